@@ -37,9 +37,9 @@ class ModelError(OedError):
     """A robot model that oed cannot use (missing file, unsupported joint, unknown frame)."""
 
 
-class InfeasibleDesign(OedError):
+class InfeasibleDesignError(OedError):
     """The design problem has no feasible point that the solver could find."""
 
 
-class SolverFailure(OedError):
+class SolverFailureError(OedError):
     """The solver stopped without a usable result."""

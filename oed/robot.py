@@ -177,7 +177,8 @@ class RobotModel:
     def _forward(self, q, dq, ddq, base_acceleration):
         """Forward pass: per joint, (R, p) in the world, liMi, local v and a."""
         model = self.model
-        world, local, vel, acc = [None] * model.njoints, [None] * model.njoints, [None] * model.njoints, [None] * model.njoints
+        n = model.njoints
+        world, local, vel, acc = [None] * n, [None] * n, [None] * n, [None] * n
         world[0] = (ca.DM.eye(3), ca.DM.zeros(3))
         vel[0] = (ca.DM.zeros(3), ca.DM.zeros(3))
         acc[0] = (ca.DM(base_acceleration), ca.DM.zeros(3))

@@ -27,7 +27,7 @@ a compiled ``casadi.Function`` that is mapped over samples.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import casadi as ca
 import numpy as np
@@ -83,7 +83,7 @@ def body_regressor(omega, domega, acc, gravity):
     return ca.vertcat(force_rows, torque_rows)
 
 
-@lru_cache(maxsize=None)
+@cache
 def regressor_function() -> ca.Function:
     """``Y = f(omega, domega, acc, gravity)`` as a compiled CasADi Function (6, 10)."""
     w, dw, a, g = (ca.SX.sym(name, 3) for name in ("omega", "domega", "acc", "gravity"))

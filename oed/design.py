@@ -1,0 +1,426 @@
+"""The optimal-excitation NLP: maximise a criterion of the Gramian under limits.
+
+For the E criterion (the seed paper's) the problem ``max λ_min(G(x))`` is
+written as the epigraph ``max t  s.t.  G(x)/s − t I ⪰ 0`` and the matrix
+inequality as a smooth equality with a Cholesky slack,
+``G(x)/s − t I = L Lᵀ`` (L lower triangular, free), so that Ipopt sees a
+smooth NLP with exact first and second derivatives. ``s`` is a fixed scale
+(a parameter of the NLP, computed from the random starts) that brings G to
+order one. D uses ``G/s = L Lᵀ`` with ``log det = 2 Σ log L_ii``; A uses a
+slack ``Z`` with ``(G Z + Z G)/2 = I`` and minimises ``trace Z``.
+
+The graph is built once per problem (:class:`DesignProblem`) and the solver
+is called from every start.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from . import wrench
+from .errors import InfeasibleDesignError, SolverFailureError
+from .excitation import AngularVelocitySegments, FourierJoints
+from .gramian import Criterion, InformationTerm, Phase, criteria, noise_whitening, quadrature, unvech
+from .robot import PANDA_HOME, RobotModel, load_model
+from .spec import Spec
+
+log = logging.getLogger("oed")
+
+
+@dataclass(frozen=True)
+class LimitBlock:
+    """Rows of the node constraints that belong to one limit (for reports)."""
+
+    name: str  # position, velocity, acceleration, jerk, torque, table
+    rows: slice
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+@dataclass(frozen=True)
+class StartResult:
+    """One start of the multistart: its initial guess and what Ipopt made of it."""
+
+    index: int
+    x_initial: np.ndarray
+    x: np.ndarray
+    criteria_initial: dict
+    criteria: dict
+    status: str
+    success: bool
+    iterations: int
+    solve_time_s: float
+    node_violation: float  # largest excess over the margined limits at the nodes
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    """The outcome of a multistart design."""
+
+    spec: Spec
+    best: StartResult
+    starts: list[StartResult]
+    build_time_s: float
+    gramian: np.ndarray = field(repr=False)
+
+    @property
+    def criterion_value(self) -> float:
+        return _criterion_value(self.spec.criterion, self.best.criteria)
+
+
+def _criterion_value(criterion: Criterion, values: dict) -> float:
+    """The value to maximise: λ_min, log det, or −trace(G⁻¹)."""
+    if criterion is Criterion.E:
+        return values["lambda_min"]
+    if criterion is Criterion.D:
+        return values["log_det"]
+    return -values["trace_inverse"]
+
+
+def _so3_step() -> ca.Function:
+    """``R_next = R exp(S(ω dt))`` for the orientation of the task-space problem."""
+    R = ca.SX.sym("R", 3, 3)
+    phi = ca.SX.sym("phi", 3)
+    angle = ca.sqrt(ca.sumsqr(phi) + 1e-30)
+    K = wrench.skew(phi)
+    step = ca.DM.eye(3) + ca.sin(angle) / angle * K + (1 - ca.cos(angle)) / angle**2 * (K @ K)
+    return ca.Function("so3_step", [R, phi], [R @ step])
+
+
+def quaternion_to_rotation(q) -> np.ndarray:
+    """Rotation matrix (3, 3) of a unit quaternion [w, x, y, z] (Hamilton)."""
+    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+class DesignProblem:
+    """The symbolic design problem of a spec, built once, solvable from many starts.
+
+    Attributes:
+        excitation: the parameterisation; decision vector ``x = vec(C)``, C (n_basis, n_channels).
+        robot: the :class:`RobotModel` (joint-space problems) or None (task space).
+        nodes, weights: quadrature nodes (N,) s and weights (N,) s.
+        limit_blocks: which rows of :meth:`limit_values` hold which limit.
+    """
+
+    def __init__(self, spec: Spec) -> None:
+        started = time.perf_counter()
+        self.spec = spec
+        self.phase = spec.phase
+        q = spec.quadrature
+        self.nodes, self.weights = quadrature(q.rule, q.nodes, spec.duration, q.order)
+        n_nodes = len(self.nodes)
+        self.object_parameters = wrench.parameters_from_physical(
+            spec.object.mass, spec.object.com, spec.object.inertia)
+        whitening = noise_whitening(spec.phase, spec.noise.force, spec.noise.torque)
+        self.information = InformationTerm.build(spec.phase, whitening, spec.object.mass)
+        if spec.task_space:
+            ex = spec.excitation
+            self.robot = None
+            self.excitation = AngularVelocitySegments(ex.segments, spec.duration, ex.rest_to_rest)
+        else:
+            rs = spec.robot
+            self.robot = RobotModel(load_model(rs.model, rs.locked_joints), rs.sensor_frame,
+                                    self.object_parameters, spec.gravity)
+            self.excitation = FourierJoints(self.robot.nq, spec.excitation.harmonics, spec.duration)
+            self.home = np.array(rs.home) if rs.home is not None else PANDA_HOME[: self.robot.nq].copy()
+        ex = self.excitation
+        self.n_x = ex.n_basis * ex.n_channels
+        x = ca.MX.sym("x", self.n_x)
+        C = ca.reshape(x, ex.n_basis, ex.n_channels)
+        basis = [ca.DM(ex.basis(self.nodes, d)) for d in range(4 if not spec.task_space else 2)]
+        limit_rows: list[ca.MX] = []
+        self.limit_blocks: list[LimitBlock] = []
+
+        def add_limit(name: str, expression: ca.MX, lower: np.ndarray, upper: np.ndarray) -> None:
+            start = sum(int(r.numel()) for r in limit_rows)
+            flat = ca.vec(expression)
+            limit_rows.append(flat)
+            count = int(flat.numel())
+            self.limit_blocks.append(LimitBlock(
+                name, slice(start, start + count),
+                np.broadcast_to(lower, expression.shape).reshape(-1, order="F").copy(),
+                np.broadcast_to(upper, expression.shape).reshape(-1, order="F").copy()))
+
+        if spec.task_space:
+            omega = (basis[0] @ C).T
+            domega = (basis[1] @ C).T
+            acc = ca.DM.zeros(3, n_nodes)
+            gravity = self._task_space_gravity(C) if spec.phase is Phase.FULL else ca.DM.zeros(3, n_nodes)
+        else:
+            joints = [(basis[d] @ C).T for d in range(4)]  # (nq, N) each
+            kin = self.robot.kinematics_function.map(n_nodes)
+            position, _, omega, domega, acc, gravity = kin(*joints[:3])
+            self._add_joint_limits(add_limit, joints, position)
+        G = self.information.gramian(omega, domega, acc, gravity, self.weights)
+        self.gramian_function = ca.Function("gramian", [x], [G], ["x"], ["G"])
+        g_limits = ca.vertcat(*limit_rows) if limit_rows else ca.MX.zeros(0, 1)
+        self.limit_function = ca.Function("limits", [x], [g_limits], ["x"], ["g"])
+        self.limit_lower = np.concatenate([b.lower for b in self.limit_blocks]) if limit_rows else np.zeros(0)
+        self.limit_upper = np.concatenate([b.upper for b in self.limit_blocks]) if limit_rows else np.zeros(0)
+        self._build_solver(x, G, g_limits)
+        self.build_time_s = time.perf_counter() - started
+
+    # --- construction ---------------------------------------------------------------------
+
+    def _task_space_gravity(self, C: ca.MX) -> ca.MX:
+        """Gravity in the body frame at the nodes (3, N), R integrated from ω(C)."""
+        ex, nodes = self.excitation, self.nodes
+        middles = 0.5 * (nodes[1:] + nodes[:-1])
+        omega_mid = (ca.DM(ex.basis(middles, 0)) @ C).T  # (3, N-1)
+        steps = omega_mid * ca.repmat(ca.DM(np.diff(nodes)).T, 3, 1)
+        start = ca.DM(quaternion_to_rotation(self.spec.excitation.initial_orientation))
+        rotations = _so3_step().mapaccum(len(nodes) - 1)(start, steps)  # (3, 3(N-1))
+        g_world = ca.DM(self.spec.gravity)
+        columns = [start.T @ g_world]
+        for k in range(len(nodes) - 1):
+            columns.append(rotations[:, 3 * k: 3 * k + 3].T @ g_world)
+        return ca.horzcat(*columns)
+
+    def _add_joint_limits(self, add_limit: Callable, joints: list, position: ca.MX) -> None:
+        limits, spec_limits = self.robot.limits, self.spec.limits
+        keep = 1.0 - spec_limits.margin
+        n_nodes = len(self.nodes)
+        def column(v):
+            return (np.asarray(v, dtype=float).reshape(-1, 1))
+        if spec_limits.position:
+            half_margin = spec_limits.margin / 2 * (limits.upper - limits.lower)
+            add_limit("position", joints[0], column(limits.lower + half_margin),
+                      column(limits.upper - half_margin))
+        for name, values, order in (("velocity", limits.velocity, 1),
+                                    ("acceleration", limits.acceleration, 2),
+                                    ("jerk", limits.jerk, 3)):
+            if getattr(spec_limits, name):
+                add_limit(name, joints[order], -keep * column(values), keep * column(values))
+        if spec_limits.torque:
+            tau = self.robot.dynamics_function.map(n_nodes)(*joints[:3])
+            add_limit("torque", tau, -keep * column(limits.effort), keep * column(limits.effort))
+        if spec_limits.table_height is not None:
+            add_limit("table", position[2, :], np.array([[spec_limits.table_height]]), np.array([[np.inf]]))
+
+    def _build_solver(self, x: ca.MX, G: ca.MX, g_limits: ca.MX) -> None:
+        n = self.phase.n_parameters
+        n_tri = n * (n + 1) // 2
+        scale = ca.MX.sym("scale")
+        Gs = G / scale
+        rows, cols = np.tril_indices(n)
+        criterion = self.spec.criterion
+        extra_lower: list[float] = []
+        if criterion is Criterion.E:
+            t = ca.MX.sym("t")
+            lvec = ca.MX.sym("l", n_tri)
+            L = _lower_from_vech(lvec, n)
+            residual = Gs - t * ca.DM.eye(n) - L @ L.T
+            extra = ca.vertcat(t, lvec)
+            objective = -t
+            extra_lower = [-np.inf] * (1 + n_tri)
+        elif criterion is Criterion.D:
+            lvec = ca.MX.sym("l", n_tri)
+            L = _lower_from_vech(lvec, n)
+            residual = Gs - L @ L.T
+            extra = lvec
+            diagonal = [k for k, (i, j) in enumerate(zip(rows, cols, strict=True)) if i == j]
+            objective = -2 * ca.sum1(ca.log(ca.vertcat(*[lvec[k] for k in diagonal])))
+            extra_lower = [1e-8 if k in diagonal else -np.inf for k in range(n_tri)]
+        else:
+            zvec = ca.MX.sym("z", n_tri)
+            Z = unvech(zvec, n)
+            residual = 0.5 * (Gs @ Z + Z @ Gs) - ca.DM.eye(n)
+            extra = zvec
+            objective = ca.trace(Z)
+            extra_lower = [-np.inf] * n_tri
+        residual_vech = ca.vertcat(*[residual[int(i), int(j)] for i, j in zip(rows, cols, strict=True)])
+        self._n_extra = int(extra.numel())
+        self._extra_lower = np.array(extra_lower)
+        self._n_residual = n_tri
+        nlp = {"x": ca.vertcat(x, extra), "p": scale, "f": objective,
+               "g": ca.vertcat(residual_vech, g_limits)}
+        s = self.spec.solver
+        options = {
+            "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.max_iter": s.max_iter, "ipopt.tol": s.tol,
+            "ipopt.max_cpu_time": s.max_cpu_time,
+            "ipopt.hessian_approximation": s.hessian,
+            "ipopt.mu_strategy": "adaptive",
+        }
+        self.solver = ca.nlpsol("oed_design", "ipopt", nlp, options)
+        if self.spec.task_space:
+            bound = self.spec.excitation.omega_max
+            self._x_lower, self._x_upper = np.full(self.n_x, -bound), np.full(self.n_x, bound)
+        else:
+            self._x_lower, self._x_upper = self._fourier_bounds()
+
+    def _fourier_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Offsets within the joint range (or fixed at home); oscillation coefficients free."""
+        ex, limits = self.excitation, self.robot.limits
+        lower = np.full((ex.n_basis, ex.n_channels), -np.inf)
+        upper = np.full((ex.n_basis, ex.n_channels), np.inf)
+        if self.spec.excitation.center == "home":
+            lower[0] = upper[0] = self.home
+        else:
+            lower[0], upper[0] = limits.lower, limits.upper
+        return lower.reshape(-1, order="F"), upper.reshape(-1, order="F")
+
+    # --- numerics ---------------------------------------------------------------------------
+
+    def coefficients(self, x: np.ndarray) -> np.ndarray:
+        """C (n_basis, n_channels) from the decision vector x (n_x,)."""
+        return np.asarray(x, dtype=float).reshape(self.excitation.n_basis, self.excitation.n_channels,
+                                                  order="F")
+
+    def gramian(self, x: np.ndarray) -> np.ndarray:
+        """G (n, n) at the nodes for decision vector x."""
+        return np.asarray(self.gramian_function(x))
+
+    def limit_values(self, x: np.ndarray) -> np.ndarray:
+        return np.asarray(self.limit_function(x)).reshape(-1)
+
+    def node_violation(self, x: np.ndarray) -> float:
+        """Largest excess over the margined limits at the nodes (0 when feasible); x in bounds too."""
+        values = np.zeros(0) if self.limit_lower.size == 0 else self.limit_values(x)
+        excess = [np.maximum(self.limit_lower - values, 0), np.maximum(values - self.limit_upper, 0),
+                  np.maximum(self._x_lower - x, 0), np.maximum(x - self._x_upper, 0)]
+        return float(max((e.max() if e.size else 0.0) for e in excess))
+
+    def random_start(self, rng: np.random.Generator) -> np.ndarray:
+        """A random movement inside the bounds: the initial guess of one optimisation.
+
+        Task space: control points uniform in the ±omega_max box (the seed's protocol).
+        Joint space: a random offset near home and a random oscillation direction, scaled to
+        the largest amplitude that satisfies every margined limit at the nodes.
+        """
+        if self.spec.task_space:
+            return self.excitation.random_coefficients(rng, self.spec.excitation.omega_max).reshape(
+                -1, order="F")
+        ex, limits = self.excitation, self.robot.limits
+        lo = limits.lower + self.spec.limits.margin / 2 * (limits.upper - limits.lower)
+        hi = limits.upper - self.spec.limits.margin / 2 * (limits.upper - limits.lower)
+        for _ in range(100):
+            C = ex.random_direction(rng)
+            if self.spec.excitation.center == "home":
+                C[0] = self.home
+            else:
+                spread = self.spec.excitation.center_range
+                C[0] = np.clip(self.home + rng.uniform(-spread, spread, ex.n_channels), lo, hi)
+            direction = C.copy()
+            direction[0] = 0
+            center = C - direction
+
+            def feasible(alpha: float, center=center, direction=direction) -> bool:
+                return self.node_violation((center + alpha * direction).reshape(-1, order="F")) == 0
+
+            if not feasible(0.0):
+                continue
+            high = 1.0
+            while feasible(high) and high < 1e4:
+                high *= 2
+            low = 0.0
+            for _ in range(40):
+                mid = 0.5 * (low + high)
+                low, high = (mid, high) if feasible(mid) else (low, mid)
+            if low > 0:
+                return (center + low * direction).reshape(-1, order="F")
+        raise InfeasibleDesignError(
+            f"{self.spec.source}: no random start satisfies the limits near the home configuration "
+            "(check robot.home, limits.table_height and limits.margin)")
+
+    def gramian_scale(self, starts: list[np.ndarray]) -> float:
+        """A fixed scale s for G: the median of trace(G)/n over the starts."""
+        n = self.phase.n_parameters
+        traces = [np.trace(self.gramian(x)) / n for x in starts]
+        return float(max(np.median(traces), 1e-12))
+
+    def solve(self, x0: np.ndarray, scale: float, index: int = 0) -> StartResult:
+        """Run Ipopt from x0 (n_x,) with Gramian scale ``scale``."""
+        n = self.phase.n_parameters
+        G0 = self.gramian(x0)
+        initial = criteria(G0)
+        Gs = G0 / scale
+        eigen_min = np.linalg.eigvalsh(0.5 * (Gs + Gs.T))[0]
+        criterion = self.spec.criterion
+        if criterion is Criterion.E:
+            t0 = 0.9 * eigen_min if eigen_min > 0 else eigen_min - 1e-3
+            L0 = np.linalg.cholesky(Gs - t0 * np.eye(n) + 1e-12 * np.eye(n))
+            extra0 = np.r_[t0, L0[np.tril_indices(n)]]
+        elif criterion is Criterion.D:
+            shift = max(0.0, 1e-6 - eigen_min)
+            L0 = np.linalg.cholesky(Gs + shift * np.eye(n))
+            extra0 = L0[np.tril_indices(n)]
+        else:
+            shift = max(0.0, 1e-6 - eigen_min)
+            extra0 = np.linalg.inv(Gs + shift * np.eye(n))[np.tril_indices(n)]
+        lbx = np.r_[self._x_lower, self._extra_lower]
+        ubx = np.r_[self._x_upper, np.full(self._n_extra, np.inf)]
+        lbg = np.r_[np.zeros(self._n_residual), self.limit_lower]
+        ubg = np.r_[np.zeros(self._n_residual), self.limit_upper]
+        started = time.perf_counter()
+        solution = self.solver(x0=np.r_[x0, extra0], p=scale, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        elapsed = time.perf_counter() - started
+        stats = self.solver.stats()
+        x = np.asarray(solution["x"]).reshape(-1)[: self.n_x]
+        return StartResult(
+            index=index, x_initial=np.asarray(x0, dtype=float), x=x,
+            criteria_initial=initial, criteria=criteria(self.gramian(x)),
+            status=str(stats.get("return_status", "unknown")), success=bool(stats.get("success", False)),
+            iterations=int(stats.get("iter_count", -1)), solve_time_s=elapsed,
+            node_violation=self.node_violation(x))
+
+
+def _lower_from_vech(vector: ca.MX, n: int) -> ca.MX:
+    """Lower-triangular (n, n) from its entries row by row."""
+    rows, cols = np.tril_indices(n)
+    entries = [[0] * n for _ in range(n)]
+    for k, (i, j) in enumerate(zip(rows, cols, strict=True)):
+        entries[i][j] = vector[k]
+    return ca.vertcat(*[ca.horzcat(*row) for row in entries])
+
+
+def random_starts(problem: DesignProblem, count: int, seed: int) -> list[np.ndarray]:
+    """``count`` random movements; start k depends only on (seed, k), not on the others."""
+    return [problem.random_start(np.random.default_rng([seed, k])) for k in range(count)]
+
+
+def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
+           problem: DesignProblem | None = None) -> DesignResult:
+    """Build the problem (unless given) and solve it from ``spec.multistart.starts`` random starts.
+
+    The best start is the one with the best criterion among those that satisfy the margined
+    limits at the nodes (to 1e-6 of the limit); raises :class:`InfeasibleDesignError` or
+    :class:`SolverFailureError` with advice when none does.
+    """
+    problem = problem or DesignProblem(spec)
+    starts = random_starts(problem, spec.multistart.starts, spec.multistart.seed)
+    scale = problem.gramian_scale(starts)
+    results = []
+    for k, x0 in enumerate(starts):
+        result = problem.solve(x0, scale, k)
+        log.info("start %d: %s, criterion %.4g → %.4g in %.2f s", k, result.status,
+                 _criterion_value(spec.criterion, result.criteria_initial),
+                 _criterion_value(spec.criterion, result.criteria), result.solve_time_s)
+        results.append(result)
+        if progress:
+            progress(result)
+    feasible = [r for r in results if r.node_violation <= 1e-6]
+    if not feasible:
+        statuses = sorted({r.status for r in results})
+        if any("Infeasible" in s for s in statuses):
+            raise InfeasibleDesignError(
+                f"{spec.source}: no start reached a point that satisfies the limits (Ipopt: "
+                f"{', '.join(statuses)}); relax limits.margin or limits.table_height, lengthen "
+                "duration, or lower excitation.harmonics")
+        raise SolverFailureError(
+            f"{spec.source}: Ipopt ended every start away from a feasible point ({', '.join(statuses)}); "
+            "raise solver.max_iter or solver.max_cpu_time, or add multistart.starts")
+    best = max(feasible, key=lambda r: (r.success, _criterion_value(spec.criterion, r.criteria)))
+    return DesignResult(spec=spec, best=best, starts=results, build_time_s=problem.build_time_s,
+                        gramian=problem.gramian(best.x))

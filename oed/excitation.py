@@ -1,0 +1,151 @@
+"""Trajectory parameterisations, linear in their coefficients, with closed-form derivatives.
+
+Each parameterisation writes a channel ``y_j(t)`` (a joint angle, or a
+component of the body angular velocity) as ``y_j(t) = Φ(t) C[:, j]`` with a
+numeric basis row ``Φ(t)`` and a coefficient matrix ``C`` (n_basis, n_channels).
+Derivatives of any order are basis rows too, so positions, velocities,
+accelerations and jerks at the quadrature nodes are matrix products, and the
+symbolic graph stays small. The decision vector of the optimiser is
+``vec(C)``, channel after channel (CasADi's column-major order).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def _sin_derivative(k: float, t: np.ndarray, order: int) -> np.ndarray:
+    """d^order/dt^order of sin(k t)."""
+    return k**order * np.sin(k * t + order * np.pi / 2)
+
+
+def _one_minus_cos_derivative(k: float, t: np.ndarray, order: int) -> np.ndarray:
+    """d^order/dt^order of 1 - cos(k t)."""
+    if order == 0:
+        return 1.0 - np.cos(k * t)
+    return -(k**order) * np.cos(k * t + order * np.pi / 2)
+
+
+@dataclass(frozen=True)
+class FourierJoints:
+    """Rest-to-rest Fourier series of joint angles, in the style of Swevers et al.
+
+    Each joint follows, over one period ``T = duration``::
+
+        q(t) = q_c + Σ_{l=1..L} a_l sin(l ω_f t) + b_l (1 - cos(l ω_f t)),   ω_f = 2π / T
+
+    so ``q(0) = q(T) = q_c``. Rest to rest (``dq = ddq = 0`` at both ends) holds by
+    construction: ``a_1 = -Σ_{l≥2} l a_l`` and ``b_1 = -Σ_{l≥2} l² b_l`` are
+    eliminated, leaving per joint the basis ``[1, sin-terms l=2..L, cos-terms l=2..L]``.
+    Units: q in rad, t in s.
+    """
+
+    n_channels: int
+    harmonics: int
+    duration: float
+
+    @property
+    def n_basis(self) -> int:
+        return 1 + 2 * (self.harmonics - 1)
+
+    @property
+    def base_frequency(self) -> float:
+        """ω_f, rad/s."""
+        return 2 * np.pi / self.duration
+
+    def basis(self, t: np.ndarray, order: int = 0) -> np.ndarray:
+        """Basis matrix (N, n_basis) of the ``order``-th time derivative at times t (N,) s."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        wf = self.base_frequency
+        columns = [np.ones_like(t) if order == 0 else np.zeros_like(t)]
+        for harmonic in range(2, self.harmonics + 1):
+            columns.append(_sin_derivative(harmonic * wf, t, order)
+                           - harmonic * _sin_derivative(wf, t, order))
+        for harmonic in range(2, self.harmonics + 1):
+            columns.append(_one_minus_cos_derivative(harmonic * wf, t, order)
+                           - harmonic**2 * _one_minus_cos_derivative(wf, t, order))
+        return np.stack(columns, axis=1)
+
+    def random_direction(self, rng: np.random.Generator) -> np.ndarray:
+        """Random oscillation coefficients (n_basis, n_channels), zero offset, amplitudes ∝ 1/l²."""
+        coefficients = np.zeros((self.n_basis, self.n_channels))
+        decay = 1.0 / np.arange(2, self.harmonics + 1) ** 2
+        half = self.harmonics - 1
+        coefficients[1:1 + half] = rng.uniform(-1, 1, (half, self.n_channels)) * decay[:, None]
+        coefficients[1 + half:] = rng.uniform(-1, 1, (half, self.n_channels)) * decay[:, None]
+        return coefficients
+
+
+@dataclass(frozen=True)
+class AngularVelocitySegments:
+    """The seed paper's body angular velocity: sinusoidal blends between control points.
+
+    With control points ``W_k`` (3,) rad/s at ``t_k = k T / K``, on segment k::
+
+        ω(t) = W_k + (W_{k+1} - W_k) (1 - cos(π s)) / 2,   s = (t - t_k) / (T / K)
+
+    so ω is a convex combination of neighbouring control points (a box bound
+    on the points bounds ω everywhere) and ω̇ is continuous, zero at the knots.
+    With ``rest_to_rest`` the first and last control points are 0 and are not
+    coefficients. ω and ω̇ are in the body (sensor) frame.
+    """
+
+    segments: int
+    duration: float
+    rest_to_rest: bool = False
+    n_channels: int = 3
+
+    @property
+    def n_basis(self) -> int:
+        return self.segments + 1 - (2 if self.rest_to_rest else 0)
+
+    def basis(self, t: np.ndarray, order: int = 0) -> np.ndarray:
+        """Basis matrix (N, n_basis) of the ``order``-th derivative (order ≤ 2) at times t (N,) s."""
+        if order > 2:
+            raise ValueError("the segment parameterisation has no continuous derivative beyond ω̈")
+        t = np.asarray(t, dtype=float).reshape(-1)
+        h = self.duration / self.segments
+        position = np.clip(t / h, 0, self.segments)
+        segment = np.minimum(np.floor(position).astype(int), self.segments - 1)
+        s = position - segment
+        if order == 0:
+            blend = (1 - np.cos(np.pi * s)) / 2
+        elif order == 1:
+            blend = np.pi / (2 * h) * np.sin(np.pi * s)
+        else:
+            blend = (np.pi / h) ** 2 / 2 * np.cos(np.pi * s)
+        full = np.zeros((t.size, self.segments + 1))
+        rows = np.arange(t.size)
+        full[rows, segment] = (1.0 if order == 0 else 0.0) - blend
+        full[rows, segment + 1] += blend
+        return full[:, 1:-1] if self.rest_to_rest else full
+
+    def random_coefficients(self, rng: np.random.Generator, bound: float) -> np.ndarray:
+        """Control points drawn uniformly in the box ±bound rad/s: (n_basis, 3)."""
+        return rng.uniform(-bound, bound, (self.n_basis, self.n_channels))
+
+
+def integrate_orientation(omega: np.ndarray, t: np.ndarray, initial=None) -> np.ndarray:
+    """Rotations R(t) (N, 3, 3), body → world, from body angular velocities ω (N, 3) rad/s.
+
+    Integrates ``Ṙ = R S(ω)`` with the exact exponential of the mid-interval ω,
+    which is second-order accurate on a dense grid.
+    """
+    rotation = np.eye(3) if initial is None else np.asarray(initial, dtype=float)
+    out = np.empty((len(t), 3, 3))
+    out[0] = rotation
+    for k in range(1, len(t)):
+        rotation = rotation @ exp_so3(0.5 * (omega[k] + omega[k - 1]) * (t[k] - t[k - 1]))
+        out[k] = rotation
+    return out
+
+
+def exp_so3(phi: np.ndarray) -> np.ndarray:
+    """Rotation matrix exp(S(φ)) of a rotation vector φ (3,) rad (Rodrigues)."""
+    angle = float(np.linalg.norm(phi))
+    k = np.array([[0, -phi[2], phi[1]], [phi[2], 0, -phi[0]], [-phi[1], phi[0], 0]])
+    if angle < 1e-12:
+        return np.eye(3) + k
+    return np.eye(3) + np.sin(angle) / angle * k + (1 - np.cos(angle)) / angle**2 * (k @ k)

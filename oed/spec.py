@@ -1,0 +1,342 @@
+"""Problem specifications: YAML → frozen, validated dataclasses.
+
+A spec is validated once, here; every error names the file and the dotted
+key path and says what was expected (unknown keys are errors too, so that a
+typo cannot silently fall back to a default). See ``problems/*.yaml`` and the
+README for the format.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .errors import SpecError
+from .gramian import Criterion, Phase, QuadratureRule
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """The arm (joint-space problems only)."""
+
+    model: str = "panda"  # example-robot-data name
+    sensor_frame: str = "panda_hand_tcp"  # frame in which the object is held
+    locked_joints: tuple[str, ...] = ("panda_finger_joint1", "panda_finger_joint2")
+    home: tuple[float, ...] | None = None  # rad; the Panda's ready pose when None
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """Nominal held object: mass kg, COM m and inertia about the COM kg·m², sensor axes."""
+
+    mass: float = 1.0
+    com: tuple[float, float, float] = (0.0, 0.0, 0.05)
+    inertia: tuple[tuple[float, ...], ...] = ((0.002, 0, 0), (0, 0.002, 0), (0, 0, 0.002))
+
+
+@dataclass(frozen=True)
+class ExcitationSpec:
+    """The trajectory parameterisation.
+
+    ``fourier``: rest-to-rest joint Fourier series (joint space, needs ``robot``);
+    ``segments``: the seed paper's sinusoidal ω segments (task space, no robot).
+    """
+
+    kind: str = "fourier"
+    harmonics: int = 5  # fourier: number of harmonics L (≥ 2)
+    center: str = "free"  # fourier: "free" (optimised) or "home" (q(0) = q(T) = home)
+    center_range: float = 0.5  # fourier: random starts draw q_c within home ± this, rad
+    segments: int = 20  # segments: number of segments K
+    omega_max: float = 1.0  # segments: box bound on control points, rad/s
+    rest_to_rest: bool = False  # segments: first and last control point 0
+    initial_orientation: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0)  # segments: quaternion wxyz
+
+
+@dataclass(frozen=True)
+class LimitsSpec:
+    """Which limits are enforced at the quadrature nodes, and how much margin is kept.
+
+    ``margin`` (0 ≤ margin < 1) shrinks velocity, acceleration, jerk and torque
+    limits to (1 - margin) of their value, and the joint range by margin/2 of
+    its width at each end.
+    """
+
+    margin: float = 0.05
+    position: bool = True
+    velocity: bool = True
+    acceleration: bool = True
+    jerk: bool = True
+    torque: bool = True
+    table_height: float | None = None  # m, minimum height of the sensor origin (world z)
+
+
+@dataclass(frozen=True)
+class NoiseSpec:
+    """Sensor noise standard deviations per axis: force N, torque N·m."""
+
+    force: float = 0.05
+    torque: float = 0.005
+
+
+@dataclass(frozen=True)
+class QuadratureSpec:
+    rule: QuadratureRule = QuadratureRule.TRAPEZOID
+    nodes: int = 101
+    order: int = 3  # gauss-legendre points per interval
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """Ipopt settings."""
+
+    max_iter: int = 300
+    tol: float = 1e-7
+    hessian: str = "exact"  # "exact" or "limited-memory"
+    max_cpu_time: float = 60.0  # s per start
+
+
+@dataclass(frozen=True)
+class MultistartSpec:
+    starts: int = 8
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A validated design problem."""
+
+    name: str
+    phase: Phase
+    criterion: Criterion
+    duration: float  # s
+    excitation: ExcitationSpec
+    robot: RobotSpec | None = None
+    object: ObjectSpec = field(default_factory=ObjectSpec)
+    limits: LimitsSpec = field(default_factory=LimitsSpec)
+    noise: NoiseSpec = field(default_factory=NoiseSpec)
+    quadrature: QuadratureSpec = field(default_factory=QuadratureSpec)
+    solver: SolverSpec = field(default_factory=SolverSpec)
+    multistart: MultistartSpec = field(default_factory=MultistartSpec)
+    output_rate: float = 1000.0  # Hz, of trajectory.csv
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)  # m/s², world
+    source: str = "<spec>"
+
+    @property
+    def task_space(self) -> bool:
+        return self.excitation.kind == "segments"
+
+
+class _Section:
+    """Reads one mapping of the YAML, tracking the key path and the keys used."""
+
+    def __init__(self, data: Any, source: str, path: str) -> None:
+        if not isinstance(data, dict):
+            raise SpecError(source, path, f"expected a mapping, got {type(data).__name__}")
+        self.data, self.source, self.path, self.used = data, source, path, set()
+
+    def key(self, name: str) -> str:
+        return f"{self.path}.{name}" if self.path else name
+
+    def error(self, name: str, message: str) -> SpecError:
+        return SpecError(self.source, self.key(name), message)
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def raw(self, name: str, default: Any = None) -> Any:
+        self.used.add(name)
+        return self.data.get(name, default)
+
+    def number(self, name: str, default: float | None, *, low: float | None = None,
+               high: float | None = None, strict_low: bool = False, integer: bool = False):
+        value = self.raw(name, default)
+        if value is None and default is None and name not in self.data:
+            return None
+        kind = "an integer" if integer else "a number"
+        if isinstance(value, bool) or not isinstance(value, int | float) or (
+                integer and not isinstance(value, int)) or not math.isfinite(value):
+            raise self.error(name, f"expected {kind}, got {value!r}")
+        if low is not None and (value <= low if strict_low else value < low):
+            raise self.error(name, f"expected {kind} {'>' if strict_low else '≥'} {low}, got {value!r}")
+        if high is not None and value > high:
+            raise self.error(name, f"expected {kind} ≤ {high}, got {value!r}")
+        return int(value) if integer else float(value)
+
+    def flag(self, name: str, default: bool) -> bool:
+        value = self.raw(name, default)
+        if not isinstance(value, bool):
+            raise self.error(name, f"expected true or false, got {value!r}")
+        return value
+
+    def choice(self, name: str, default: str, options) -> str:
+        value = self.raw(name, default)
+        valid = [str(o) for o in options]
+        if value not in valid:
+            raise self.error(name, f"expected one of {', '.join(valid)}, got {value!r}")
+        return value
+
+    def vector(self, name: str, default, length: int | None):
+        value = self.raw(name, default)
+        if value is None:
+            return None
+        if (not isinstance(value, list | tuple) or (length is not None and len(value) != length)
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)):
+            size = f"{length} numbers" if length else "a list of numbers"
+            raise self.error(name, f"expected a list of {size}, got {value!r}")
+        return tuple(float(v) for v in value)
+
+    def text(self, name: str, default: str) -> str:
+        value = self.raw(name, default)
+        if not isinstance(value, str) or not value:
+            raise self.error(name, f"expected a non-empty string, got {value!r}")
+        return value
+
+    def section(self, name: str) -> _Section:
+        return _Section(self.raw(name, {}) or {}, self.source, self.key(name))
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used, key=str)
+        if unknown:
+            raise SpecError(self.source, self.key(str(unknown[0])),
+                            f"unknown key; valid keys here: {', '.join(sorted(self.used))}")
+
+
+def _robot(sec: _Section) -> RobotSpec:
+    d = RobotSpec()
+    locked = sec.raw("locked_joints", list(d.locked_joints))
+    if not isinstance(locked, list) or not all(isinstance(v, str) for v in locked):
+        raise sec.error("locked_joints", f"expected a list of joint names, got {locked!r}")
+    spec = RobotSpec(model=sec.choice("model", d.model, ["panda"]),
+                     sensor_frame=sec.text("sensor_frame", d.sensor_frame),
+                     locked_joints=tuple(locked), home=sec.vector("home", None, 7))
+    sec.finish()
+    return spec
+
+
+def _object(sec: _Section) -> ObjectSpec:
+    d = ObjectSpec()
+    mass = sec.number("mass", d.mass, low=0, strict_low=True)
+    com = sec.vector("com", list(d.com), 3)
+    inertia_raw = sec.raw("inertia", [list(r) for r in d.inertia])
+    try:
+        inertia = np.array(inertia_raw, dtype=float)
+        if inertia.shape == (3,):
+            inertia = np.diag(inertia)
+        ok = inertia.shape == (3, 3) and np.allclose(inertia, inertia.T)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise sec.error("inertia", "expected a symmetric 3x3 matrix or its 3 diagonal entries, kg·m²")
+    eig = np.linalg.eigvalsh(inertia)
+    if eig[0] <= 0 or eig[2] > eig[0] + eig[1] + 1e-12:
+        raise sec.error("inertia", f"expected a physical inertia (positive, triangle inequality); "
+                        f"eigenvalues {eig.round(6).tolist()}")
+    sec.finish()
+    return ObjectSpec(mass=mass, com=com, inertia=tuple(tuple(r) for r in inertia.tolist()))
+
+
+def _excitation(sec: _Section) -> ExcitationSpec:
+    d = ExcitationSpec()
+    kind = sec.choice("kind", d.kind, ["fourier", "segments"])
+    if kind == "fourier":
+        spec = ExcitationSpec(kind=kind, harmonics=sec.number("harmonics", d.harmonics, low=2, integer=True),
+                              center=sec.choice("center", d.center, ["free", "home"]),
+                              center_range=sec.number("center_range", d.center_range, low=0))
+    else:
+        q = sec.vector("initial_orientation", list(d.initial_orientation), 4)
+        if abs(np.linalg.norm(q) - 1) > 1e-6:
+            raise sec.error("initial_orientation", f"expected a unit quaternion [w, x, y, z], got {list(q)}")
+        spec = ExcitationSpec(kind=kind, segments=sec.number("segments", d.segments, low=1, integer=True),
+                              omega_max=sec.number("omega_max", d.omega_max, low=0, strict_low=True),
+                              rest_to_rest=sec.flag("rest_to_rest", d.rest_to_rest),
+                              initial_orientation=q)
+        if spec.rest_to_rest and spec.segments < 2:
+            raise sec.error("segments", "expected at least 2 segments with rest_to_rest")
+    sec.finish()
+    return spec
+
+
+def _limits(sec: _Section) -> LimitsSpec:
+    d = LimitsSpec()
+    spec = LimitsSpec(margin=sec.number("margin", d.margin, low=0, high=0.9),
+                      position=sec.flag("position", d.position), velocity=sec.flag("velocity", d.velocity),
+                      acceleration=sec.flag("acceleration", d.acceleration), jerk=sec.flag("jerk", d.jerk),
+                      torque=sec.flag("torque", d.torque),
+                      table_height=sec.number("table_height", None))
+    sec.finish()
+    return spec
+
+
+def parse_spec(data: Any, source: str = "<spec>") -> Spec:
+    """Validate a mapping (the parsed YAML) into a :class:`Spec`; raises :class:`SpecError`."""
+    top = _Section(data, source, "")
+    name = top.text("name", Path(source).stem if source != "<spec>" else "problem")
+    phase = Phase(top.choice("phase", "com", [p.value for p in Phase]))
+    criterion = Criterion(top.choice("criterion", "E", [c.value for c in Criterion]))
+    duration = top.number("duration", 10.0, low=0, strict_low=True)
+    excitation = _excitation(top.section("excitation"))
+    task_space = excitation.kind == "segments"
+    if task_space and top.has("robot"):
+        raise top.error("robot", "a task-space problem (excitation.kind: segments) uses no robot; "
+                        "remove this key or use excitation.kind: fourier")
+    robot = None if task_space else _robot(top.section("robot"))
+    num = _Section.number
+    quad = top.section("quadrature")
+    quadrature = QuadratureSpec(
+        rule=QuadratureRule(quad.choice("rule", QuadratureSpec.rule.value,
+                                        [r.value for r in QuadratureRule])),
+        nodes=quad.number("nodes", QuadratureSpec.nodes, low=3, integer=True),
+        order=quad.number("order", QuadratureSpec.order, low=1, high=10, integer=True))
+    quad.finish()
+    if quadrature.rule is QuadratureRule.SIMPSON and quadrature.nodes % 2 == 0:
+        raise quad.error("nodes", f"Simpson's rule needs an odd number of nodes, got {quadrature.nodes}")
+    if quadrature.rule is QuadratureRule.GAUSS_LEGENDRE and quadrature.nodes % quadrature.order:
+        raise quad.error("nodes", f"expected a multiple of order={quadrature.order}, got {quadrature.nodes}")
+    solver_sec = top.section("solver")
+    solver = SolverSpec(
+        max_iter=solver_sec.number("max_iter", SolverSpec.max_iter, low=1, integer=True),
+        tol=solver_sec.number("tol", SolverSpec.tol, low=0, strict_low=True),
+        hessian=solver_sec.choice("hessian", SolverSpec.hessian, ["exact", "limited-memory"]),
+        max_cpu_time=solver_sec.number("max_cpu_time", SolverSpec.max_cpu_time, low=0, strict_low=True))
+    solver_sec.finish()
+    ms = top.section("multistart")
+    multistart = MultistartSpec(starts=ms.number("starts", MultistartSpec.starts, low=1, integer=True),
+                                seed=ms.number("seed", MultistartSpec.seed, low=0, integer=True))
+    ms.finish()
+    noise_sec = top.section("noise")
+    noise = NoiseSpec(force=num(noise_sec, "force", NoiseSpec.force, low=0, strict_low=True),
+                      torque=num(noise_sec, "torque", NoiseSpec.torque, low=0, strict_low=True))
+    noise_sec.finish()
+    spec = Spec(
+        name=name, phase=phase, criterion=criterion, duration=duration, excitation=excitation,
+        robot=robot, object=_object(top.section("object")),
+        limits=_limits(top.section("limits")), noise=noise, quadrature=quadrature, solver=solver,
+        multistart=multistart,
+        output_rate=top.number("output_rate", 1000.0, low=0, strict_low=True),
+        gravity=top.vector("gravity", [0.0, 0.0, -9.81], 3), source=source)
+    top.finish()
+    return spec
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Read and validate a YAML spec file; raises :class:`SpecError` naming the file and key."""
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise SpecError(source, "", f"cannot read the file ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise SpecError(source, "", f"not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+    if data is None:
+        raise SpecError(source, "", "the file is empty; expected a mapping of spec keys")
+    return parse_spec(data, source)

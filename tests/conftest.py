@@ -1,0 +1,66 @@
+"""Shared fixtures of the oed tests."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from oed.robot import RobotModel, load_model
+from oed.wrench import parameters_from_physical
+
+#: A non-trivial held object: 1.2 kg, COM off every axis, anisotropic inertia
+#: about the COM (principal moments rotated off the sensor axes).
+OBJECT_MASS = 1.2
+OBJECT_COM = np.array([0.03, -0.02, 0.07])
+
+
+def _object_inertia_com() -> np.ndarray:
+    angle = 0.4
+    c, s = np.cos(angle), np.sin(angle)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ np.array(
+        [[1.0, 0.0, 0.0], [0.0, np.cos(0.3), -np.sin(0.3)], [0.0, np.sin(0.3), np.cos(0.3)]])
+    return rot @ np.diag([4e-3, 7e-3, 9e-3]) @ rot.T
+
+
+OBJECT_INERTIA_COM = _object_inertia_com()
+
+
+@pytest.fixture(scope="session")
+def object_parameters() -> np.ndarray:
+    return parameters_from_physical(OBJECT_MASS, OBJECT_COM, OBJECT_INERTIA_COM)
+
+
+@pytest.fixture(scope="session")
+def bare_model():
+    return load_model()
+
+
+@pytest.fixture(scope="session")
+def robot(bare_model, object_parameters) -> RobotModel:
+    """The Panda with the nominal object held in ``panda_hand_tcp``."""
+    return RobotModel(bare_model, object_parameters=object_parameters)
+
+
+@pytest.fixture(scope="session")
+def empty_robot(bare_model) -> RobotModel:
+    """The Panda with no object."""
+    return RobotModel(bare_model)
+
+
+def random_states(model, n: int = 25, seed: int = 0):
+    """``n`` random (q, dq, ddq): q uniform within the position limits, dq and ddq normal."""
+    rng = np.random.default_rng(seed)
+    lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+    states = []
+    for _ in range(n):
+        q = rng.uniform(lower, upper)
+        dq = rng.normal(scale=1.5, size=model.nv)
+        ddq = rng.normal(scale=3.0, size=model.nv)
+        states.append((q, dq, ddq))
+    return states
+
+
+@pytest.fixture(scope="session")
+def states(bare_model):
+    """25 random (q, dq, ddq) of the Panda (seeded)."""
+    return random_states(bare_model, n=25, seed=7)
