@@ -32,15 +32,20 @@ from .spec import Spec
 
 log = logging.getLogger("oed")
 
+#: Largest excess over a margined limit at the nodes that still counts as feasible (SI units);
+#: Ipopt relaxes bounds by about 1e-8 relative, far inside the margin.
+FEASIBILITY_TOLERANCE = 1e-5
+
 
 @dataclass(frozen=True)
 class LimitBlock:
     """Rows of the node constraints that belong to one limit (for reports)."""
 
     name: str  # position, velocity, acceleration, jerk, torque, table
-    rows: slice
+    rows: slice  # in :meth:`DesignProblem.limit_values`
     lower: np.ndarray
     upper: np.ndarray
+    lifted: slice | None = None  # entries of z it bounds directly, if it is z itself
 
 
 @dataclass(frozen=True)
@@ -142,7 +147,8 @@ class DesignProblem:
         limit_rows: list[ca.MX] = []
         self.limit_blocks: list[LimitBlock] = []
 
-        def add_limit(name: str, expression: ca.MX, lower: np.ndarray, upper: np.ndarray) -> None:
+        def add_limit(name: str, expression: ca.MX, lower: np.ndarray, upper: np.ndarray,
+                      lifted: slice | None = None) -> None:
             start = sum(int(r.numel()) for r in limit_rows)
             flat = ca.vec(expression)
             limit_rows.append(flat)
@@ -150,25 +156,48 @@ class DesignProblem:
             self.limit_blocks.append(LimitBlock(
                 name, slice(start, start + count),
                 np.broadcast_to(lower, expression.shape).reshape(-1, order="F").copy(),
-                np.broadcast_to(upper, expression.shape).reshape(-1, order="F").copy()))
+                np.broadcast_to(upper, expression.shape).reshape(-1, order="F").copy(), lifted))
 
         if spec.task_space:
             omega = (basis[0] @ C).T
             domega = (basis[1] @ C).T
             acc = ca.DM.zeros(3, n_nodes)
             gravity = self._task_space_gravity(C) if spec.phase is Phase.FULL else ca.DM.zeros(3, n_nodes)
+            z = ca.MX.sym("z", 0)
+            self.lift = ca.DM(0, self.n_x)
         else:
-            joints = [(basis[d] @ C).T for d in range(4)]  # (nq, N) each
-            kin = self.robot.kinematics_function.map(n_nodes)
-            position, _, omega, domega, acc, gravity = kin(*joints[:3])
-            self._add_joint_limits(add_limit, joints, position)
+            # Lift the joint states at the nodes into decision variables z = B x: the nonlinear
+            # functions (kinematics, torques) then act on separate nodes, so their derivatives
+            # are block sparse and cheap, instead of dense in the Fourier coefficients.
+            nq = self.robot.nq
+            exact = [(basis[d] @ C).T for d in range(3)]  # (nq, N) each
+            self.lift = ca.DM(ca.Function("lift", [x], [ca.jacobian(
+                ca.vertcat(*[ca.vec(e) for e in exact]), x)])(np.zeros(self.n_x)))
+            z = ca.MX.sym("z", 3 * nq * n_nodes)
+            joints = [ca.reshape(z[d * nq * n_nodes:(d + 1) * nq * n_nodes], nq, n_nodes)
+                      for d in range(3)] + [(basis[3] @ C).T]
+            position, omega, domega, acc, tau = self.robot.node_function.map(n_nodes)(*joints[:3])
+            gravity = ca.DM.zeros(3, n_nodes)  # acc is already the specific force a − g
+            self._add_joint_limits(add_limit, joints, position, tau)
         G = self.information.gramian(omega, domega, acc, gravity, self.weights)
-        self.gramian_function = ca.Function("gramian", [x], [G], ["x"], ["G"])
         g_limits = ca.vertcat(*limit_rows) if limit_rows else ca.MX.zeros(0, 1)
-        self.limit_function = ca.Function("limits", [x], [g_limits], ["x"], ["g"])
+        lifted = ca.Function("lifted", [x, z], [G, g_limits])
+        self.gramian_function = ca.Function("gramian", [x], [lifted(x, self.lift @ x)[0]], ["x"], ["G"])
+        self.limit_function = ca.Function("limits", [x], [lifted(x, self.lift @ x)[1]], ["x"], ["g"])
+        self._z = z
         self.limit_lower = np.concatenate([b.lower for b in self.limit_blocks]) if limit_rows else np.zeros(0)
         self.limit_upper = np.concatenate([b.upper for b in self.limit_blocks]) if limit_rows else np.zeros(0)
-        self._build_solver(x, G, g_limits)
+        # Limits on lifted node states are simple bounds on z; the others are constraint rows.
+        self._z_lower, self._z_upper = np.full(int(z.numel()), -np.inf), np.full(int(z.numel()), np.inf)
+        rows = []
+        for block in self.limit_blocks:
+            if block.lifted is None:
+                rows.append(g_limits[block.rows])
+            else:
+                self._z_lower[block.lifted], self._z_upper[block.lifted] = block.lower, block.upper
+        self._row_lower = np.concatenate([b.lower for b in self.limit_blocks if b.lifted is None] or [[]])
+        self._row_upper = np.concatenate([b.upper for b in self.limit_blocks if b.lifted is None] or [[]])
+        self._build_solver(x, G, ca.vertcat(*rows) if rows else ca.MX.zeros(0, 1))
         self.build_time_s = time.perf_counter() - started
 
     # --- construction ---------------------------------------------------------------------
@@ -187,23 +216,27 @@ class DesignProblem:
             columns.append(rotations[:, 3 * k: 3 * k + 3].T @ g_world)
         return ca.horzcat(*columns)
 
-    def _add_joint_limits(self, add_limit: Callable, joints: list, position: ca.MX) -> None:
+    def _add_joint_limits(self, add_limit: Callable, joints: list, position: ca.MX, tau: ca.MX) -> None:
         limits, spec_limits = self.robot.limits, self.spec.limits
         keep = 1.0 - spec_limits.margin
         n_nodes = len(self.nodes)
+
+        def block(order: int) -> slice:
+            return slice(order * self.robot.nq * n_nodes, (order + 1) * self.robot.nq * n_nodes)
+
         def column(v):
             return (np.asarray(v, dtype=float).reshape(-1, 1))
         if spec_limits.position:
             half_margin = spec_limits.margin / 2 * (limits.upper - limits.lower)
             add_limit("position", joints[0], column(limits.lower + half_margin),
-                      column(limits.upper - half_margin))
+                      column(limits.upper - half_margin), lifted=block(0))
         for name, values, order in (("velocity", limits.velocity, 1),
                                     ("acceleration", limits.acceleration, 2),
                                     ("jerk", limits.jerk, 3)):
             if getattr(spec_limits, name):
-                add_limit(name, joints[order], -keep * column(values), keep * column(values))
+                add_limit(name, joints[order], -keep * column(values), keep * column(values),
+                          lifted=block(order) if order < 3 else None)
         if spec_limits.torque:
-            tau = self.robot.dynamics_function.map(n_nodes)(*joints[:3])
             add_limit("torque", tau, -keep * column(limits.effort), keep * column(limits.effort))
         if spec_limits.table_height is not None:
             add_limit("table", position[2, :], np.array([[spec_limits.table_height]]), np.array([[np.inf]]))
@@ -243,8 +276,10 @@ class DesignProblem:
         self._n_extra = int(extra.numel())
         self._extra_lower = np.array(extra_lower)
         self._n_residual = n_tri
-        nlp = {"x": ca.vertcat(x, extra), "p": scale, "f": objective,
-               "g": ca.vertcat(residual_vech, g_limits)}
+        z = self._z
+        self._n_z = int(z.numel())
+        nlp = {"x": ca.vertcat(x, z, extra), "p": scale, "f": objective,
+               "g": ca.vertcat(residual_vech, z - self.lift @ x, g_limits)}
         s = self.spec.solver
         options = {
             "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
@@ -359,15 +394,17 @@ class DesignProblem:
         else:
             shift = max(0.0, 1e-6 - eigen_min)
             extra0 = np.linalg.inv(Gs + shift * np.eye(n))[np.tril_indices(n)]
-        lbx = np.r_[self._x_lower, self._extra_lower]
-        ubx = np.r_[self._x_upper, np.full(self._n_extra, np.inf)]
-        lbg = np.r_[np.zeros(self._n_residual), self.limit_lower]
-        ubg = np.r_[np.zeros(self._n_residual), self.limit_upper]
+        lbx = np.r_[self._x_lower, self._z_lower, self._extra_lower]
+        ubx = np.r_[self._x_upper, self._z_upper, np.full(self._n_extra, np.inf)]
+        lbg = np.r_[np.zeros(self._n_residual + self._n_z), self._row_lower]
+        ubg = np.r_[np.zeros(self._n_residual + self._n_z), self._row_upper]
+        z0 = np.asarray(self.lift @ x0).reshape(-1)
         started = time.perf_counter()
-        solution = self.solver(x0=np.r_[x0, extra0], p=scale, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        solution = self.solver(x0=np.r_[x0, z0, extra0], p=scale, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         elapsed = time.perf_counter() - started
         stats = self.solver.stats()
-        x = np.asarray(solution["x"]).reshape(-1)[: self.n_x]
+        # Ipopt relaxes bounds by ~1e-8; the box bounds on x are exact, so clip onto them.
+        x = np.clip(np.asarray(solution["x"]).reshape(-1)[: self.n_x], self._x_lower, self._x_upper)
         return StartResult(
             index=index, x_initial=np.asarray(x0, dtype=float), x=x,
             criteria_initial=initial, criteria=criteria(self.gramian(x)),
@@ -395,7 +432,7 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
     """Build the problem (unless given) and solve it from ``spec.multistart.starts`` random starts.
 
     The best start is the one with the best criterion among those that satisfy the margined
-    limits at the nodes (to 1e-6 of the limit); raises :class:`InfeasibleDesignError` or
+    limits at the nodes (to FEASIBILITY_TOLERANCE); raises :class:`InfeasibleDesignError` or
     :class:`SolverFailureError` with advice when none does.
     """
     problem = problem or DesignProblem(spec)
@@ -410,7 +447,7 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
         results.append(result)
         if progress:
             progress(result)
-    feasible = [r for r in results if r.node_violation <= 1e-6]
+    feasible = [r for r in results if r.node_violation <= FEASIBILITY_TOLERANCE]
     if not feasible:
         statuses = sorted({r.status for r in results})
         if any("Infeasible" in s for s in statuses):

@@ -229,8 +229,29 @@ class RobotModel:
 
     def inverse_dynamics(self, q, dq, ddq):
         """Joint torques (nq,) N·m of recursive Newton–Euler, nominal object included."""
-        model = self.model
         _, local, vel, acc = self._forward(q, dq, ddq, -self.gravity)
+        return self._backward(local, vel, acc)
+
+    def node_expressions(self, q, dq, ddq):
+        """What a design needs at one node, from a single Newton–Euler forward pass.
+
+        With the base accelerating at −g, the sensor frame's classical acceleration is the
+        specific force ``a − g`` that the wrench regressor uses. Returns ``(position (3,) m
+        world, ω (3,) rad/s, ω̇ (3,) rad/s², a − g (3,) m/s², tau (nq,) N·m)``, sensor axes.
+        """
+        world, local, vel, acc = self._forward(q, dq, ddq, -self.gravity)
+        frame = self.model.frames[self.frame_id]
+        joint = frame.parentJoint
+        rot_f, pos_f = ca.DM(frame.placement.rotation), ca.DM(frame.placement.translation)
+        v_lin, omega = _act_inv_motion(rot_f, pos_f, *vel[joint])
+        a_lin, domega = _act_inv_motion(rot_f, pos_f, *acc[joint])
+        position = world[joint][1] + world[joint][0] @ pos_f
+        specific_force = a_lin + ca.cross(omega, v_lin)
+        return position, omega, domega, specific_force, self._backward(local, vel, acc)
+
+    def _backward(self, local, vel, acc):
+        """Backward pass of Newton–Euler: joint torques (nq,) from the forward pass."""
+        model = self.model
         forces = [None] * model.njoints
         for j in range(1, model.njoints):
             inertia = model.inertias[j]
@@ -258,6 +279,13 @@ class RobotModel:
         return ca.Function("sensor_kinematics", [q, dq, ddq], list(out),
                            ["q", "dq", "ddq"],
                            ["position", "rotation", "omega", "domega", "acc", "gravity"])
+
+    @cached_property
+    def node_function(self) -> ca.Function:
+        """``(q, dq, ddq) ↦ (position, omega, domega, specific_force, tau)``, see :meth:`node_expressions`."""
+        q, dq, ddq = (ca.SX.sym(n, self.nq) for n in ("q", "dq", "ddq"))
+        return ca.Function("node", [q, dq, ddq], list(self.node_expressions(q, dq, ddq)),
+                           ["q", "dq", "ddq"], ["position", "omega", "domega", "specific_force", "tau"])
 
     @cached_property
     def dynamics_function(self) -> ca.Function:

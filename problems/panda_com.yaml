@@ -30,9 +30,10 @@ noise:
   torque: 0.005
 quadrature:
   rule: trapezoid
-  nodes: 101
+  nodes: 41
 solver:
   max_iter: 300
+  tol: 1.0e-6
   hessian: exact
 multistart:
   starts: 8

@@ -1,0 +1,68 @@
+"""Every figure of oed. matplotlib is imported lazily, with a file-only backend."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def gramian_spectrum(path: Path, optimal: list[float], initial: list[float], names: list[str],
+                     random_lambda_min: list[float]) -> None:
+    """Eigenvalues of G, optimal vs its initial guess, and λ_min of every start (log scale)."""
+    plt = _pyplot()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
+    index = np.arange(len(optimal))
+    left.bar(index - 0.2, initial, 0.4, label="initial guess")
+    left.bar(index + 0.2, optimal, 0.4, label="optimal")
+    left.set_yscale("log")
+    left.set_xticks(index, [f"λ{i + 1}" for i in index])
+    left.set_ylabel("eigenvalue of G (whitened)")
+    left.set_title("Gramian spectrum, ascending")
+    left.legend()
+    right.scatter(np.arange(len(random_lambda_min)), random_lambda_min, label="random start", marker="o")
+    right.axhline(optimal[0], color="C1", label="optimal λ_min")
+    right.set_yscale("log")
+    right.set_xlabel("start")
+    right.set_ylabel("λ_min(G)")
+    right.set_title(f"λ_min: optimal vs random starts ({', '.join(names)})")
+    right.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def joint_trajectories(path: Path, t: np.ndarray, series: dict[str, np.ndarray],
+                       limits: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+    """One row per quantity (position, velocity, …), one column per joint, limits dashed."""
+    plt = _pyplot()
+    rows = list(series)
+    n_joints = next(iter(series.values())).shape[1]
+    fig, axes = plt.subplots(len(rows), n_joints, figsize=(2.2 * n_joints, 1.8 * len(rows)),
+                             sharex=True, squeeze=False)
+    for r, name in enumerate(rows):
+        for j in range(n_joints):
+            ax = axes[r, j]
+            ax.plot(t, series[name][:, j], lw=1)
+            if name in limits:
+                lower, upper = limits[name]
+                for bound in (lower[j], upper[j]):
+                    ax.axhline(bound, color="k", ls="--", lw=0.8)
+            if r == 0:
+                ax.set_title(f"joint {j + 1}", fontsize=9)
+            if j == 0:
+                ax.set_ylabel(name, fontsize=9)
+            ax.tick_params(labelsize=7)
+        axes[-1, n_joints // 2].set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,117 @@
+"""From a :class:`~oed.design.DesignResult` to the files and the summary of ``oed design``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .design import DesignProblem, DesignResult
+from .gramian import criteria
+from .output import write_atomically, write_json, write_trajectory_csv
+from .sampling import SampledTrajectory, dense_violations, sample, sampled_gramian
+
+
+@dataclass(frozen=True)
+class DesignReport:
+    """The designed trajectory as written, its Gramian and checks, and result.json's payload."""
+
+    trajectory: SampledTrajectory
+    trajectory_initial: SampledTrajectory
+    gramian: np.ndarray
+    payload: dict
+
+    def summary(self) -> str:
+        p = self.payload
+        ratio = p["lambda_min"] / p["lambda_min_initial"] if p["lambda_min_initial"] > 0 else float("inf")
+        violations = ", ".join(f"{k} {v:.3g}" for k, v in p["max_violation"].items() if v > 0) or "none"
+        return "\n".join([
+            f"{p['name']}: phase {p['phase']}, criterion {p['criterion']}, solver {p['status']} "
+            f"after {p['iterations']} iterations",
+            f"  λ_min(G) {p['lambda_min']:.4g} (initial guess {p['lambda_min_initial']:.4g}, ×{ratio:.1f}; "
+            f"median random start {p['random_starts']['lambda_min_median']:.4g})",
+            f"  condition number {p['condition_number']:.3g}, eigenvalues "
+            + " ".join(f"{v:.3g}" for v in p["eigenvalues"]),
+            f"  build {p['build_time_s']:.2f} s, solve {p['solve_time_s']:.2f} s "
+            f"(median per start {p['solve_time_median_s']:.2f} s)",
+            f"  limit violations on the {p['output_rate']:g} Hz trajectory: {violations}",
+        ])
+
+
+def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
+    """Sample the best and its initial guess at the output rate, recompute G there, check limits."""
+    spec = problem.spec
+    best = result.best
+    trajectory = sample(problem, best.x, spec.output_rate)
+    initial = sample(problem, best.x_initial, spec.output_rate)
+    G = sampled_gramian(problem, trajectory)
+    values = criteria(G)
+    values_initial = criteria(sampled_gramian(problem, initial))
+    random_lambdas = [r.criteria_initial["lambda_min"] for r in result.starts]
+    payload = {
+        "name": spec.name,
+        "criterion": spec.criterion.value,
+        "phase": spec.phase.value,
+        "parameters": list(spec.phase.parameter_names),
+        "lambda_min": values["lambda_min"],
+        "eigenvalues": values["eigenvalues"],
+        "lambda_min_initial": values_initial["lambda_min"],
+        "eigenvalues_initial": values_initial["eigenvalues"],
+        "log_det": values["log_det"],
+        "trace_inverse": values["trace_inverse"],
+        "condition_number": values["condition_number"],
+        "gramian": G.tolist(),
+        "status": best.status,
+        "success": best.success,
+        "iterations": best.iterations,
+        "build_time_s": result.build_time_s,
+        "solve_time_s": best.solve_time_s,
+        "solve_time_median_s": float(np.median([r.solve_time_s for r in result.starts])),
+        "max_violation": dense_violations(problem, trajectory),
+        "output_rate": spec.output_rate,
+        "duration": spec.duration,
+        "coefficients": problem.coefficients(best.x).tolist(),
+        "random_starts": {
+            "lambda_min": random_lambdas,
+            "lambda_min_median": float(np.median(random_lambdas)),
+            "lambda_min_optimal": [r.criteria["lambda_min"] for r in result.starts],
+            "status": [r.status for r in result.starts],
+        },
+    }
+    return DesignReport(trajectory=trajectory, trajectory_initial=initial, gramian=G, payload=payload)
+
+
+def write_design(out_dir: Path, problem: DesignProblem, result: DesignResult, report: DesignReport,
+                 plots: bool = True) -> None:
+    """Write trajectory.csv, result.json and the figures into out_dir, all or nothing."""
+    from . import plots as figures
+
+    writers = {
+        "trajectory.csv": lambda path: write_trajectory_csv(path, report.trajectory),
+        "result.json": lambda path: write_json(path, report.payload),
+    }
+    if plots:
+        p = report.payload
+        writers["spectrum.png"] = lambda path: figures.gramian_spectrum(
+            path, p["eigenvalues"], p["eigenvalues_initial"], p["parameters"],
+            p["random_starts"]["lambda_min"])
+        writers["joints.png" if report.trajectory.joint_space else "omega.png"] = (
+            lambda path: _trajectory_figure(path, problem, report.trajectory))
+    write_atomically(out_dir, writers)
+
+
+def _trajectory_figure(path: Path, problem: DesignProblem, trajectory: SampledTrajectory) -> None:
+    from . import plots as figures
+
+    if trajectory.joint_space:
+        limits = problem.robot.limits
+        series = {"q [rad]": trajectory.q, "dq [rad/s]": trajectory.dq, "ddq [rad/s²]": trajectory.ddq}
+        bounds = {"q [rad]": (limits.lower, limits.upper),
+                  "dq [rad/s]": (-limits.velocity, limits.velocity),
+                  "ddq [rad/s²]": (-limits.acceleration, limits.acceleration)}
+    else:
+        bound = np.full(3, problem.spec.excitation.omega_max)
+        series = {"ω [rad/s]": trajectory.omega, "ω̇ [rad/s²]": trajectory.domega}
+        bounds = {"ω [rad/s]": (-bound, bound)}
+    figures.joint_trajectories(path, trajectory.t, series, bounds)

@@ -1,0 +1,123 @@
+"""Dense sampling of a designed trajectory, its Gramian on the samples, and dense limit checks.
+
+Numeric only: the symbolic graph lives in :mod:`oed.design`. Torques and the
+sensor height are checked with Pinocchio's own ``rnea`` and forward
+kinematics, independently of the CasADi expressions used in the NLP.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .gramian import Phase
+
+
+@dataclass(frozen=True)
+class SampledTrajectory:
+    """A trajectory at a fixed rate.
+
+    Joint space: ``q, dq, ddq, dddq`` (N, nq) rad, rad/s, rad/s², rad/s³.
+    Task space: ``omega, domega`` (N, 3) rad/s, rad/s², body frame; joint arrays are None.
+    """
+
+    t: np.ndarray
+    q: np.ndarray | None = None
+    dq: np.ndarray | None = None
+    ddq: np.ndarray | None = None
+    dddq: np.ndarray | None = None
+    omega: np.ndarray | None = None
+    domega: np.ndarray | None = None
+
+    @property
+    def joint_space(self) -> bool:
+        return self.q is not None
+
+
+def sample(problem, x: np.ndarray, rate: float) -> SampledTrajectory:
+    """Sample the trajectory of decision vector x (n_x,) of a DesignProblem at ``rate`` Hz."""
+    duration = problem.spec.duration
+    t = np.arange(int(round(duration * rate)) + 1) / rate
+    t[-1] = min(t[-1], duration)
+    C = problem.coefficients(x)
+    ex = problem.excitation
+    if problem.spec.task_space:
+        return SampledTrajectory(t=t, omega=ex.basis(t, 0) @ C, domega=ex.basis(t, 1) @ C)
+    q, dq, ddq, dddq = (ex.basis(t, d) @ C for d in range(4))
+    return SampledTrajectory(t=t, q=q, dq=dq, ddq=ddq, dddq=dddq)
+
+
+def body_motion(problem, trajectory: SampledTrajectory):
+    """ω, ω̇, a − g at the samples (each (N, 3), sensor frame), through the robot's node function."""
+    if not trajectory.joint_space:
+        zeros = np.zeros_like(trajectory.omega)
+        return trajectory.omega, trajectory.domega, zeros
+    n = len(trajectory.t)
+    _, omega, domega, specific_force, _ = problem.robot.node_function.map(n)(
+        trajectory.q.T, trajectory.dq.T, trajectory.ddq.T)
+    return (np.asarray(omega).T, np.asarray(domega).T, np.asarray(specific_force).T)
+
+
+def sampled_gramian(problem, trajectory: SampledTrajectory) -> np.ndarray:
+    """G = ∫ Hᵀ R⁻¹ H dt (n, n) by the trapezoid rule over the samples, whitened by the spec's noise."""
+    omega, domega, specific_force = body_motion(problem, trajectory)
+    if problem.spec.phase is Phase.FULL and not trajectory.joint_space:
+        specific_force = -task_space_gravity(problem, trajectory)
+    weights = np.full(len(trajectory.t), trajectory.t[1] - trajectory.t[0])
+    weights[[0, -1]] /= 2
+    G = problem.information.gramian(omega.T, domega.T, specific_force.T, np.zeros_like(omega).T, weights)
+    return np.asarray(G)
+
+
+def task_space_gravity(problem, trajectory: SampledTrajectory) -> np.ndarray:
+    """Gravity in the body frame (N, 3) m/s², orientation integrated from ω (task space)."""
+    from .design import quaternion_to_rotation
+    from .excitation import integrate_orientation
+
+    start = quaternion_to_rotation(problem.spec.excitation.initial_orientation)
+    rotations = integrate_orientation(trajectory.omega, trajectory.t, start)
+    return np.einsum("kji,j->ki", rotations, np.asarray(problem.spec.gravity))
+
+
+def dense_violations(problem, trajectory: SampledTrajectory) -> dict[str, float]:
+    """Largest excess over each limit (not the margined one) on the samples; 0 when none.
+
+    Keys are those of the CLI contract that apply: ``position``, ``velocity``,
+    ``acceleration``, ``jerk``, ``torque`` (joint space, as enabled in the spec, with
+    ``table`` for the workspace bound); ``velocity`` (|ω| box) in task space.
+    """
+    spec_limits = problem.spec.limits
+    if not trajectory.joint_space:
+        excess = np.abs(trajectory.omega) - problem.spec.excitation.omega_max
+        return {"velocity": float(max(excess.max(), 0.0))}
+    limits = problem.robot.limits
+    out: dict[str, float] = {}
+    if spec_limits.position:
+        excess = np.maximum(trajectory.q - limits.upper, limits.lower - trajectory.q)
+        out["position"] = float(max(excess.max(), 0.0))
+    for name, values, bound in (("velocity", trajectory.dq, limits.velocity),
+                                ("acceleration", trajectory.ddq, limits.acceleration),
+                                ("jerk", trajectory.dddq, limits.jerk)):
+        if getattr(spec_limits, name):
+            out[name] = float(max((np.abs(values) - bound).max(), 0.0))
+    need_torque = spec_limits.torque
+    need_height = spec_limits.table_height is not None
+    if need_torque or need_height:
+        model = problem.robot.model
+        data = model.createData()
+        frame_id = problem.robot.frame_id
+        worst_torque, lowest = 0.0, np.inf
+        for q, dq, ddq in zip(trajectory.q, trajectory.dq, trajectory.ddq, strict=True):
+            if need_torque:
+                tau = pin.rnea(model, data, q, dq, ddq)
+                worst_torque = max(worst_torque, float((np.abs(tau) - limits.effort).max()))
+            if need_height:
+                pin.framesForwardKinematics(model, data, q)
+                lowest = min(lowest, float(data.oMf[frame_id].translation[2]))
+        if need_torque:
+            out["torque"] = max(worst_torque, 0.0)
+        if need_height:
+            out["table"] = max(spec_limits.table_height - lowest, 0.0)
+    return out
