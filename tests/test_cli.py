@@ -1,0 +1,104 @@
+"""The `oed design` command: the contract's files and keys, and clean failures on bad input."""
+
+from __future__ import annotations
+
+import csv
+import re
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from oed.cli import main
+
+TINY_PAPER = {
+    "name": "tiny_paper", "phase": "com", "criterion": "E", "duration": 2.0,
+    "excitation": {"kind": "segments", "segments": 4, "omega_max": 1.0},
+    "object": {"mass": 0.8, "com": [0.0, 0.01, 0.04], "inertia": [0.001, 0.001, 0.001]},
+    "noise": {"force": 0.05, "torque": 0.005},
+    "quadrature": {"rule": "trapezoid", "nodes": 41},
+    "multistart": {"starts": 2, "seed": 0},
+    "output_rate": 500,
+}
+
+
+def _write(tmp_path: Path, data: dict, name: str = "spec.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _skew(v):
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def test_design_writes_the_contract(tmp_path, capsys):
+    spec = _write(tmp_path, TINY_PAPER)
+    out = tmp_path / "out"
+    assert main(["design", str(spec), "--out", str(out), "--quiet"]) == 0
+    assert {"trajectory.csv", "result.json", "spectrum.png", "omega.png"} <= {p.name for p in out.iterdir()}
+    result = json.loads((out / "result.json").read_text())
+    for key in ("criterion", "phase", "lambda_min", "eigenvalues", "lambda_min_initial", "status",
+                "iterations", "build_time_s", "solve_time_s", "max_violation"):
+        assert key in result
+    assert result["criterion"] == "E" and result["phase"] == "com"
+    assert result["eigenvalues"] == sorted(result["eigenvalues"])
+    assert set(result["max_violation"]) == {"velocity"} and result["max_violation"]["velocity"] == 0
+    with open(out / "trajectory.csv") as handle:
+        rows = list(csv.reader(handle))
+    assert rows[0] == ["t", "wx", "wy", "wz", "dwx", "dwy", "dwz"]
+    data = np.array(rows[1:], dtype=float)
+    assert len(data) == 2.0 * 500 + 1
+    np.testing.assert_allclose(np.diff(data[:, 0]), 1 / 500, atol=1e-9)
+    # λ_min of the file as written: trapezoid sum of H_cᵀ H_c / σ² over the CSV rows.
+    mass, sigma = 0.8, 0.05
+    weights = np.full(len(data), 1 / 500)
+    weights[[0, -1]] /= 2
+    G = sum(w * (mass * (_skew(dw) + _skew(wv) @ _skew(wv))).T @ (mass * (_skew(dw) + _skew(wv) @ _skew(wv)))
+            for w, wv, dw in zip(weights, data[:, 1:4], data[:, 4:7], strict=True)) / sigma**2
+    np.testing.assert_allclose(result["lambda_min"], np.linalg.eigvalsh(G)[0], rtol=1e-6)
+    assert result["lambda_min"] > result["lambda_min_initial"]
+    assert "λ_min" in capsys.readouterr().out
+
+
+def test_same_seed_same_result(tmp_path):
+    spec = _write(tmp_path, TINY_PAPER)
+    for name in ("a", "b"):
+        assert main(["design", str(spec), "--out", str(tmp_path / name), "--quiet", "--no-plots"]) == 0
+    assert (tmp_path / "a" / "trajectory.csv").read_text() == (tmp_path / "b" / "trajectory.csv").read_text()
+
+
+@pytest.mark.parametrize("change, pattern", [
+    ({"duration": -1}, r"duration: expected a number > 0"),
+    ({"limits": {"marginn": 0.1}}, r"limits\.marginn: unknown key"),
+    ({"excitation": {"kind": "spline"}}, r"excitation\.kind: expected one of fourier, segments"),
+])
+def test_bad_spec_is_one_clear_error_and_writes_nothing(tmp_path, capsys, change, pattern):
+    spec = _write(tmp_path, {**TINY_PAPER, **change})
+    out = tmp_path / "out"
+    assert main(["design", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert str(spec) in err
+    assert re.search(pattern, err), err
+    assert "Traceback" not in err
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == [spec]
+
+
+def test_bad_option_exits_non_zero(tmp_path, capsys):
+    spec = _write(tmp_path, TINY_PAPER)
+    with pytest.raises(SystemExit) as exit_info:
+        main(["design", str(spec), "--out", str(tmp_path / "o"), "--starts", "0"])
+    assert exit_info.value.code == 2
+    assert "expected a positive integer" in capsys.readouterr().err
+
+
+def test_help_teaches(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["design", "--help"])
+    assert exit_info.value.code == 0
+    text = capsys.readouterr().out
+    for needle in ("trajectory.csv", "result.json", "λ_min", "example:", "--starts"):
+        assert needle in text

@@ -1,0 +1,119 @@
+"""The design NLP on small problems: it beats every random start and keeps every limit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from oed.design import FEASIBILITY_TOLERANCE, DesignProblem, design
+from oed.gramian import criteria
+from oed.sampling import dense_violations, sample, sampled_gramian
+from oed.spec import parse_spec
+
+TASK_SPACE = {
+    "name": "tiny_task", "phase": "com", "criterion": "E", "duration": 4.0,
+    "excitation": {"kind": "segments", "segments": 6, "omega_max": 1.0},
+    "quadrature": {"rule": "trapezoid", "nodes": 49},
+    "multistart": {"starts": 3, "seed": 3},
+}
+
+JOINT_SPACE = {
+    "name": "tiny_panda", "phase": "com", "criterion": "E", "duration": 4.0,
+    "robot": {"model": "panda", "sensor_frame": "panda_hand_tcp"},
+    "excitation": {"kind": "fourier", "harmonics": 3, "center": "free", "center_range": 0.3},
+    "limits": {"margin": 0.1, "table_height": 0.2},
+    "quadrature": {"rule": "trapezoid", "nodes": 25},
+    "solver": {"tol": 1e-6, "max_iter": 200},
+    "multistart": {"starts": 2, "seed": 0},
+    "output_rate": 200,
+}
+
+
+def _spec(base: dict, **changes):
+    data = {**base, **changes}
+    return parse_spec(data, "<test>")
+
+
+@pytest.fixture(scope="module")
+def task_result():
+    spec = _spec(TASK_SPACE)
+    problem = DesignProblem(spec)
+    return problem, design(spec, problem=problem)
+
+
+@pytest.fixture(scope="module")
+def joint_result():
+    spec = _spec(JOINT_SPACE)
+    problem = DesignProblem(spec)
+    return problem, design(spec, problem=problem)
+
+
+@pytest.mark.parametrize("fixture", ["task_result", "joint_result"])
+def test_optimum_beats_every_random_start_and_keeps_limits(fixture, request):
+    problem, result = request.getfixturevalue(fixture)
+    best = result.best.criteria["lambda_min"]
+    initial = [s.criteria_initial["lambda_min"] for s in result.starts]
+    assert result.best.success, result.best.status
+    assert best > max(initial) * 1.5
+    # The optimum satisfies the margined limits at the nodes...
+    assert problem.node_violation(result.best.x) <= FEASIBILITY_TOLERANCE
+    # ...and the real limits on the dense trajectory, checked with Pinocchio's rnea.
+    trajectory = sample(problem, result.best.x, problem.spec.output_rate)
+    violations = dense_violations(problem, trajectory)
+    assert violations and max(violations.values()) == 0.0, violations
+
+
+def test_random_starts_are_feasible_and_seeded(joint_result):
+    problem, result = joint_result
+    for start in result.starts:
+        assert problem.node_violation(start.x_initial) <= FEASIBILITY_TOLERANCE
+    again = design(problem.spec, problem=problem)
+    np.testing.assert_array_equal(again.starts[0].x_initial, result.starts[0].x_initial)
+    np.testing.assert_allclose(again.best.x, result.best.x, rtol=1e-9, atol=1e-12)
+
+
+def test_node_gramian_matches_dense_quadrature(task_result, joint_result):
+    """The symbolic quadrature at the nodes agrees with the trapezoid rule on 1 kHz samples."""
+    for problem, result in (task_result, joint_result):
+        dense = sampled_gramian(problem, sample(problem, result.best.x, 1000.0))
+        nodes = problem.gramian(result.best.x)
+        assert np.linalg.norm(nodes - dense) / np.linalg.norm(dense) < 0.05
+
+
+def test_joint_space_gramian_matches_pinocchio(joint_result):
+    """G at the nodes from Pinocchio's frame velocity and acceleration (independent kinematics)."""
+    import pinocchio as pin
+
+    problem, result = joint_result
+    robot = problem.robot
+    data = robot.model.createData()
+    C = problem.coefficients(result.best.x)
+    mass = problem.spec.object.mass
+    sigma = problem.spec.noise.force
+    G = np.zeros((3, 3))
+    for t, w in zip(problem.nodes, problem.weights, strict=True):
+        q, dq, ddq = (problem.excitation.basis(np.array([t]), d)[0] @ C for d in range(3))
+        pin.forwardKinematics(robot.model, data, q, dq, ddq)
+        omega = pin.getFrameVelocity(robot.model, data, robot.frame_id, pin.LOCAL).angular
+        domega = pin.getFrameAcceleration(robot.model, data, robot.frame_id, pin.LOCAL).angular
+        S = np.array([[0, -omega[2], omega[1]], [omega[2], 0, -omega[0]], [-omega[1], omega[0], 0]])
+        D = np.array([[0, -domega[2], domega[1]], [domega[2], 0, -domega[0]], [-domega[1], domega[0], 0]])
+        H = mass * (D + S @ S)
+        G += w * H.T @ H / sigma**2
+    np.testing.assert_allclose(problem.gramian(result.best.x), G, rtol=1e-9)
+
+
+@pytest.mark.parametrize("criterion, key, better", [("D", "log_det", max), ("A", "trace_inverse", min)])
+def test_other_criteria_improve_their_own_value(criterion, key, better):
+    spec = _spec(TASK_SPACE, criterion=criterion, multistart={"starts": 2, "seed": 1})
+    result = design(spec)
+    initial = [s.criteria_initial[key] for s in result.starts]
+    value = result.best.criteria[key]
+    assert better(value, *initial) == value and value not in initial
+    np.testing.assert_allclose(criteria(result.gramian)[key], value)
+
+
+def test_full_phase_task_space_runs_and_improves():
+    spec = _spec(TASK_SPACE, phase="full", multistart={"starts": 2, "seed": 0})
+    result = design(spec)
+    assert result.best.criteria["lambda_min"] > max(s.criteria_initial["lambda_min"] for s in result.starts)
