@@ -26,7 +26,7 @@ import numpy as np
 from . import wrench
 from .errors import InfeasibleDesignError, SolverFailureError
 from .excitation import AngularVelocitySegments, FourierJoints
-from .gramian import Criterion, InformationTerm, Phase, criteria, noise_whitening, quadrature, unvech
+from .gramian import Criterion, InformationTerm, Phase, criteria, noise_whitening, quadrature
 from .robot import PANDA_HOME, RobotModel, load_model
 from .spec import Spec
 
@@ -45,7 +45,7 @@ class LimitBlock:
     rows: slice  # in :meth:`DesignProblem.limit_values`
     lower: np.ndarray
     upper: np.ndarray
-    lifted: slice | None = None  # entries of z it bounds directly, if it is z itself
+    lifted: np.ndarray | None = None  # indices of z it bounds directly, if it is z itself
 
 
 @dataclass(frozen=True)
@@ -148,7 +148,7 @@ class DesignProblem:
         self.limit_blocks: list[LimitBlock] = []
 
         def add_limit(name: str, expression: ca.MX, lower: np.ndarray, upper: np.ndarray,
-                      lifted: slice | None = None) -> None:
+                      lifted: np.ndarray | None = None) -> None:
             start = sum(int(r.numel()) for r in limit_rows)
             flat = ca.vec(expression)
             limit_rows.append(flat)
@@ -171,11 +171,12 @@ class DesignProblem:
             # are block sparse and cheap, instead of dense in the Fourier coefficients.
             nq = self.robot.nq
             exact = [(basis[d] @ C).T for d in range(3)]  # (nq, N) each
+            # z is node-major: z_k = [q_k, dq_k, ddq_k], so the Hessian is block diagonal.
             self.lift = ca.DM(ca.Function("lift", [x], [ca.jacobian(
-                ca.vertcat(*[ca.vec(e) for e in exact]), x)])(np.zeros(self.n_x)))
+                ca.vec(ca.vertcat(*exact)), x)])(np.zeros(self.n_x)))
             z = ca.MX.sym("z", 3 * nq * n_nodes)
-            joints = [ca.reshape(z[d * nq * n_nodes:(d + 1) * nq * n_nodes], nq, n_nodes)
-                      for d in range(3)] + [(basis[3] @ C).T]
+            nodes_z = ca.reshape(z, 3 * nq, n_nodes)
+            joints = [nodes_z[d * nq:(d + 1) * nq, :] for d in range(3)] + [(basis[3] @ C).T]
             position, omega, domega, acc, tau = self.robot.node_function.map(n_nodes)(*joints[:3])
             gravity = ca.DM.zeros(3, n_nodes)  # acc is already the specific force a − g
             self._add_joint_limits(add_limit, joints, position, tau)
@@ -189,10 +190,12 @@ class DesignProblem:
         self.limit_upper = np.concatenate([b.upper for b in self.limit_blocks]) if limit_rows else np.zeros(0)
         # Limits on lifted node states are simple bounds on z; the others are constraint rows.
         self._z_lower, self._z_upper = np.full(int(z.numel()), -np.inf), np.full(int(z.numel()), np.inf)
-        rows = []
+        rows, self._row_offsets, offset = [], {}, 0
         for block in self.limit_blocks:
             if block.lifted is None:
                 rows.append(g_limits[block.rows])
+                self._row_offsets[block.name] = offset
+                offset += block.rows.stop - block.rows.start
             else:
                 self._z_lower[block.lifted], self._z_upper[block.lifted] = block.lower, block.upper
         self._row_lower = np.concatenate([b.lower for b in self.limit_blocks if b.lifted is None] or [[]])
@@ -221,8 +224,11 @@ class DesignProblem:
         keep = 1.0 - spec_limits.margin
         n_nodes = len(self.nodes)
 
-        def block(order: int) -> slice:
-            return slice(order * self.robot.nq * n_nodes, (order + 1) * self.robot.nq * n_nodes)
+        nq = self.robot.nq
+
+        def block(order: int) -> np.ndarray:
+            """Indices in z of the order-th derivative at every node, as vec of (nq, N)."""
+            return (np.arange(n_nodes)[:, None] * 3 * nq + order * nq + np.arange(nq)[None, :]).reshape(-1)
 
         def column(v):
             return (np.asarray(v, dtype=float).reshape(-1, 1))
@@ -245,41 +251,15 @@ class DesignProblem:
         n = self.phase.n_parameters
         n_tri = n * (n + 1) // 2
         scale = ca.MX.sym("scale")
-        Gs = G / scale
-        rows, cols = np.tril_indices(n)
-        criterion = self.spec.criterion
-        extra_lower: list[float] = []
-        if criterion is Criterion.E:
-            t = ca.MX.sym("t")
-            lvec = ca.MX.sym("l", n_tri)
-            L = _lower_from_vech(lvec, n)
-            residual = Gs - t * ca.DM.eye(n) - L @ L.T
-            extra = ca.vertcat(t, lvec)
-            objective = -t
-            extra_lower = [-np.inf] * (1 + n_tri)
-        elif criterion is Criterion.D:
-            lvec = ca.MX.sym("l", n_tri)
-            L = _lower_from_vech(lvec, n)
-            residual = Gs - L @ L.T
-            extra = lvec
-            diagonal = [k for k, (i, j) in enumerate(zip(rows, cols, strict=True)) if i == j]
-            objective = -2 * ca.sum1(ca.log(ca.vertcat(*[lvec[k] for k in diagonal])))
-            extra_lower = [1e-8 if k in diagonal else -np.inf for k in range(n_tri)]
-        else:
-            zvec = ca.MX.sym("z", n_tri)
-            Z = unvech(zvec, n)
-            residual = 0.5 * (Gs @ Z + Z @ Gs) - ca.DM.eye(n)
-            extra = zvec
-            objective = ca.trace(Z)
-            extra_lower = [-np.inf] * n_tri
-        residual_vech = ca.vertcat(*[residual[int(i), int(j)] for i, j in zip(rows, cols, strict=True)])
-        self._n_extra = int(extra.numel())
-        self._extra_lower = np.array(extra_lower)
-        self._n_residual = n_tri
+        slack = _CriterionSlack(self.spec.criterion, n)
+        residual_vech = _vech(G / scale - slack.matrix)
+        self._slack = slack
+        self._n_extra = int(slack.variables.numel())
+        self._n_residual = n_tri + int(slack.rows.numel())
         z = self._z
         self._n_z = int(z.numel())
-        nlp = {"x": ca.vertcat(x, z, extra), "p": scale, "f": objective,
-               "g": ca.vertcat(residual_vech, z - self.lift @ x, g_limits)}
+        nlp = {"x": ca.vertcat(x, z, slack.variables), "p": scale, "f": slack.objective,
+               "g": ca.vertcat(residual_vech, slack.rows, z - self.lift @ x, g_limits)}
         s = self.spec.solver
         options = {
             "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
@@ -288,12 +268,60 @@ class DesignProblem:
             "ipopt.hessian_approximation": s.hessian,
             "ipopt.mu_strategy": "adaptive",
         }
+        if not self.spec.task_space and s.hessian == "exact":
+            options["hess_lag"] = self._lagrangian_hessian(int(nlp["g"].numel()))
         self.solver = ca.nlpsol("oed_design", "ipopt", nlp, options)
         if self.spec.task_space:
             bound = self.spec.excitation.omega_max
             self._x_lower, self._x_upper = np.full(self.n_x, -bound), np.full(self.n_x, bound)
         else:
             self._x_lower, self._x_upper = self._fourier_bounds()
+
+    def _lagrangian_hessian(self, n_g: int) -> ca.Function:
+        """Exact Hessian of the Lagrangian, assembled node by node (joint space).
+
+        The Lagrangian ``σ f + λᵀ g`` depends on the lifted node states only through
+        ``Σ_k (w_k / s) μᵀ vech(Hᵀ R⁻¹ H)(z_k) + λ_τ,kᵀ τ(z_k) + λ_h,k z_sensor(z_k)``, so its
+        Hessian in z is block diagonal with one (3nq, 3nq) block per node: a small SX
+        Hessian mapped over the nodes. The criterion's slack variables add their own block;
+        x enters linearly. CasADi's generic Hessian of the same graph is several times slower.
+        """
+        robot, n_nodes, nq = self.robot, len(self.nodes), self.robot.nq
+        n_tri = self.phase.n_parameters * (self.phase.n_parameters + 1) // 2
+        zk = ca.SX.sym("z_k", 3 * nq)
+        info_weight, lam_tau, lam_height = ca.SX.sym("c", n_tri), ca.SX.sym("lt", nq), ca.SX.sym("lh")
+        position, omega, domega, specific_force, tau = robot.node_expressions(
+            zk[:nq], zk[nq:2 * nq], zk[2 * nq:])
+        info = self.information.function(omega, domega, specific_force, ca.DM.zeros(3))
+        lagrangian = ca.dot(info_weight, info) + ca.dot(lam_tau, tau) + lam_height * position[2]
+        node_hessian = ca.Function("node_hessian", [zk, info_weight, lam_tau, lam_height],
+                                   [ca.hessian(lagrangian, zk)[0]])
+        w = ca.MX.sym("x", self.n_x + self._n_z + self._n_extra)
+        scale, lam_f, lam_g = ca.MX.sym("p"), ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
+        mu = lam_g[:n_tri]
+        rows_start = self._n_residual + self._n_z
+
+        def multipliers(name: str, height: int) -> ca.MX:
+            if name not in self._row_offsets:
+                return ca.MX.zeros(height, n_nodes)
+            first = rows_start + self._row_offsets[name]
+            return ca.reshape(lam_g[first:first + height * n_nodes], height, n_nodes)
+
+        z = ca.reshape(w[self.n_x:self.n_x + self._n_z], 3 * nq, n_nodes)
+        blocks = node_hessian.map(n_nodes)(z, mu @ ca.DM(self.weights).T / scale,
+                                           multipliers("torque", nq), multipliers("table", 1))
+        slack = self._slack
+        sigma, mu_s = ca.MX.sym("sigma"), ca.MX.sym("mu", n_tri)
+        lam_rows = ca.MX.sym("lr", slack.rows.numel())
+        slack_lagrangian = (sigma * slack.objective - ca.dot(mu_s, _vech(slack.matrix))
+                            + ca.dot(lam_rows, slack.rows))
+        slack_hessian = ca.Function("slack_hessian", [slack.variables, sigma, mu_s, lam_rows],
+                                    [ca.hessian(slack_lagrangian, slack.variables)[0]])
+        hessian = ca.diagcat(ca.MX(self.n_x, self.n_x), *ca.horzsplit(blocks, 3 * nq),
+                             slack_hessian(w[self.n_x + self._n_z:], lam_f, mu,
+                                           lam_g[n_tri:self._n_residual]))
+        return ca.Function("nlp_hess_l", [w, scale, lam_f, lam_g], [ca.triu(hessian)],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
     def _fourier_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Offsets within the joint range (or fixed at home); oscillation coefficients free."""
@@ -377,24 +405,12 @@ class DesignProblem:
 
     def solve(self, x0: np.ndarray, scale: float, index: int = 0) -> StartResult:
         """Run Ipopt from x0 (n_x,) with Gramian scale ``scale``."""
-        n = self.phase.n_parameters
         G0 = self.gramian(x0)
         initial = criteria(G0)
         Gs = G0 / scale
         eigen_min = np.linalg.eigvalsh(0.5 * (Gs + Gs.T))[0]
-        criterion = self.spec.criterion
-        if criterion is Criterion.E:
-            t0 = 0.9 * eigen_min if eigen_min > 0 else eigen_min - 1e-3
-            L0 = np.linalg.cholesky(Gs - t0 * np.eye(n) + 1e-12 * np.eye(n))
-            extra0 = np.r_[t0, L0[np.tril_indices(n)]]
-        elif criterion is Criterion.D:
-            shift = max(0.0, 1e-6 - eigen_min)
-            L0 = np.linalg.cholesky(Gs + shift * np.eye(n))
-            extra0 = L0[np.tril_indices(n)]
-        else:
-            shift = max(0.0, 1e-6 - eigen_min)
-            extra0 = np.linalg.inv(Gs + shift * np.eye(n))[np.tril_indices(n)]
-        lbx = np.r_[self._x_lower, self._z_lower, self._extra_lower]
+        extra0 = self._slack.initial_guess(Gs, eigen_min)
+        lbx = np.r_[self._x_lower, self._z_lower, self._slack.lower]
         ubx = np.r_[self._x_upper, self._z_upper, np.full(self._n_extra, np.inf)]
         lbg = np.r_[np.zeros(self._n_residual + self._n_z), self._row_lower]
         ubg = np.r_[np.zeros(self._n_residual + self._n_z), self._row_upper]
@@ -420,6 +436,61 @@ def _lower_from_vech(vector: ca.MX, n: int) -> ca.MX:
     for k, (i, j) in enumerate(zip(rows, cols, strict=True)):
         entries[i][j] = vector[k]
     return ca.vertcat(*[ca.horzcat(*row) for row in entries])
+
+
+def _vech(matrix) -> ca.MX:
+    """Lower triangle of a square matrix, row by row."""
+    rows, cols = np.tril_indices(matrix.shape[0])
+    return ca.vertcat(*[matrix[int(i), int(j)] for i, j in zip(rows, cols, strict=True)])
+
+
+class _CriterionSlack:
+    """Slack variables that turn a criterion of ``Gs = G/s`` into a smooth NLP.
+
+    ``Gs − matrix(v) = 0`` is imposed, with ``rows(v) = 0`` and objective ``objective(v)``:
+
+    * E: v = (t, L),    matrix = t I + L Lᵀ,   objective −t           (so λ_min(Gs) ≥ t)
+    * D: v = L,         matrix = L Lᵀ,         objective −2 Σ log L_ii (L_ii > 0)
+    * A: v = (L, M),    matrix = L Lᵀ,  rows = tril(L M − I),  objective ‖M‖²_F = trace(Gs⁻¹)
+    """
+
+    def __init__(self, criterion: Criterion, n: int) -> None:
+        self.criterion, self.n = criterion, n
+        n_tri = n * (n + 1) // 2
+        rows, cols = np.tril_indices(n)
+        self.diagonal = [k for k, (i, j) in enumerate(zip(rows, cols, strict=True)) if i == j]
+        lvec = ca.MX.sym("l", n_tri)
+        L = _lower_from_vech(lvec, n)
+        self.rows = ca.MX.zeros(0, 1)
+        if criterion is Criterion.E:
+            t = ca.MX.sym("t")
+            self.variables = ca.vertcat(t, lvec)
+            self.matrix = t * ca.DM.eye(n) + L @ L.T
+            self.objective = -t
+            self.lower = np.full(1 + n_tri, -np.inf)
+        elif criterion is Criterion.D:
+            self.variables = lvec
+            self.matrix = L @ L.T
+            self.objective = -2 * ca.sum1(ca.log(ca.vertcat(*[lvec[k] for k in self.diagonal])))
+            self.lower = np.array([1e-8 if k in self.diagonal else -np.inf for k in range(n_tri)])
+        else:
+            mvec = ca.MX.sym("m", n_tri)
+            self.variables = ca.vertcat(lvec, mvec)
+            self.matrix = L @ L.T
+            self.rows = _vech(L @ _lower_from_vech(mvec, n) - ca.DM.eye(n))
+            self.objective = ca.sumsqr(mvec)
+            self.lower = np.full(2 * n_tri, -np.inf)
+
+    def initial_guess(self, Gs: np.ndarray, eigen_min: float) -> np.ndarray:
+        """Slack values consistent with Gs (n, n) at the initial guess."""
+        n, tril = self.n, np.tril_indices(self.n)
+        if self.criterion is Criterion.E:
+            t0 = 0.9 * eigen_min if eigen_min > 0 else eigen_min - 1e-3
+            return np.r_[t0, np.linalg.cholesky(Gs - t0 * np.eye(n) + 1e-12 * np.eye(n))[tril]]
+        L0 = np.linalg.cholesky(Gs + max(0.0, 1e-6 - eigen_min) * np.eye(n))
+        if self.criterion is Criterion.D:
+            return L0[tril]
+        return np.r_[L0[tril], np.linalg.inv(L0)[tril]]
 
 
 def random_starts(problem: DesignProblem, count: int, seed: int) -> list[np.ndarray]:

@@ -117,3 +117,29 @@ def test_full_phase_task_space_runs_and_improves():
     spec = _spec(TASK_SPACE, phase="full", multistart={"starts": 2, "seed": 0})
     result = design(spec)
     assert result.best.criteria["lambda_min"] > max(s.criteria_initial["lambda_min"] for s in result.starts)
+
+
+@pytest.mark.parametrize("criterion", ["E", "D", "A"])
+def test_node_by_node_hessian_equals_casadi_hessian(criterion):
+    """The hand-assembled Hessian of the Lagrangian equals CasADi's own, at a random point."""
+    import casadi as ca
+
+    spec = _spec(JOINT_SPACE, criterion=criterion, phase="full" if criterion == "D" else "com")
+    problem = DesignProblem(spec)
+    nlp_hessian = problem.solver.get_function("nlp_hess_l")
+    rng = np.random.default_rng(7)
+    n_w = problem.n_x + problem._n_z + problem._n_extra
+    n_g = problem.solver.size_in("lbg")[0]
+    w = rng.normal(size=n_w) * 0.3
+    if criterion == "D":
+        diagonal = problem.n_x + problem._n_z + np.array(problem._slack.diagonal)
+        w[diagonal] = rng.uniform(0.5, 1.5, len(diagonal))
+    lam_g = rng.normal(size=n_g)
+    mine = np.asarray(ca.densify(nlp_hessian(w, 2.5, 0.7, lam_g)))
+    # CasADi's reference: the exact Hessian of σ f + λᵀ g built from the solver's own functions.
+    x = ca.MX.sym("x", n_w)
+    f = problem.solver.get_function("nlp_f")(x=x, p=2.5)["f"]
+    g = problem.solver.get_function("nlp_g")(x=x, p=2.5)["g"]
+    reference = ca.Function("ref", [x], [ca.hessian(0.7 * f + ca.dot(ca.DM(lam_g), g), x)[0]])
+    expected = np.triu(np.asarray(reference(w)))
+    np.testing.assert_allclose(mine, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
