@@ -179,7 +179,7 @@ class DesignProblem:
             joints = [nodes_z[d * nq:(d + 1) * nq, :] for d in range(3)] + [(basis[3] @ C).T]
             position, omega, domega, acc, tau = self.robot.node_function.map(n_nodes)(*joints[:3])
             gravity = ca.DM.zeros(3, n_nodes)  # acc is already the specific force a − g
-            self._add_joint_limits(add_limit, joints, position, tau)
+            self._add_joint_limits(add_limit, C, joints, position, tau)
         G = self.information.gramian(omega, domega, acc, gravity, self.weights)
         g_limits = ca.vertcat(*limit_rows) if limit_rows else ca.MX.zeros(0, 1)
         lifted = ca.Function("lifted", [x, z], [G, g_limits])
@@ -219,7 +219,8 @@ class DesignProblem:
             columns.append(rotations[:, 3 * k: 3 * k + 3].T @ g_world)
         return ca.horzcat(*columns)
 
-    def _add_joint_limits(self, add_limit: Callable, joints: list, position: ca.MX, tau: ca.MX) -> None:
+    def _add_joint_limits(self, add_limit: Callable, coefficients: ca.MX, joints: list, position: ca.MX,
+                          tau: ca.MX) -> None:
         limits, spec_limits = self.robot.limits, self.spec.limits
         keep = 1.0 - spec_limits.margin
         n_nodes = len(self.nodes)
@@ -232,16 +233,28 @@ class DesignProblem:
 
         def column(v):
             return (np.asarray(v, dtype=float).reshape(-1, 1))
+
+        # Position to jerk are linear in x: enforce them on a dense grid (cheap, constant
+        # Jacobian) unless limits.grid is 0, then as bounds on the lifted node states.
+        grid = spec_limits.grid
+        times = np.linspace(0.0, self.spec.duration, grid) if grid else None
+
+        def linear(order: int):
+            if times is None:
+                return joints[order], (block(order) if order < 3 else None)
+            return (ca.DM(self.excitation.basis(times, order)) @ coefficients).T, None
+
         if spec_limits.position:
             half_margin = spec_limits.margin / 2 * (limits.upper - limits.lower)
-            add_limit("position", joints[0], column(limits.lower + half_margin),
-                      column(limits.upper - half_margin), lifted=block(0))
+            expression, lifted = linear(0)
+            add_limit("position", expression, column(limits.lower + half_margin),
+                      column(limits.upper - half_margin), lifted=lifted)
         for name, values, order in (("velocity", limits.velocity, 1),
                                     ("acceleration", limits.acceleration, 2),
                                     ("jerk", limits.jerk, 3)):
             if getattr(spec_limits, name):
-                add_limit(name, joints[order], -keep * column(values), keep * column(values),
-                          lifted=block(order) if order < 3 else None)
+                expression, lifted = linear(order)
+                add_limit(name, expression, -keep * column(values), keep * column(values), lifted=lifted)
         if spec_limits.torque:
             add_limit("torque", tau, -keep * column(limits.effort), keep * column(limits.effort))
         if spec_limits.table_height is not None:

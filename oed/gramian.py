@@ -145,7 +145,8 @@ def criteria(G: np.ndarray) -> dict:
     G = 0.5 * (np.asarray(G, dtype=float) + np.asarray(G, dtype=float).T)
     eigenvalues = np.linalg.eigvalsh(G)
     lam_min = float(eigenvalues[0])
-    positive = lam_min > 0
+    # Eigenvalues within rounding of zero (relative to the largest) count as singular.
+    positive = lam_min > 64 * np.finfo(float).eps * max(abs(float(eigenvalues[-1])), np.finfo(float).tiny)
     return {
         "lambda_min": lam_min,
         "eigenvalues": eigenvalues.tolist(),

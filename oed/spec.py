@@ -73,6 +73,7 @@ class LimitsSpec:
     jerk: bool = True
     torque: bool = True
     table_height: float | None = None  # m, minimum height of the sensor origin (world z)
+    grid: int = 201  # evenly spaced times where position…jerk are enforced; 0: at the nodes
 
 
 @dataclass(frozen=True)
@@ -181,12 +182,14 @@ class _Section:
         return value
 
     def vector(self, name: str, default, length: int | None):
-        value = self.raw(name, default)
-        if value is None:
+        if name not in self.data and default is None:
+            self.used.add(name)
             return None
+        value = self.raw(name, default)
         if (not isinstance(value, list | tuple) or (length is not None and len(value) != length)
-                or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)):
-            size = f"{length} numbers" if length else "a list of numbers"
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                           for v in value)):
+            size = f"{length} numbers" if length else "numbers"
             raise self.error(name, f"expected a list of {size}, got {value!r}")
         return tuple(float(v) for v in value)
 
@@ -267,7 +270,10 @@ def _limits(sec: _Section) -> LimitsSpec:
                       position=sec.flag("position", d.position), velocity=sec.flag("velocity", d.velocity),
                       acceleration=sec.flag("acceleration", d.acceleration), jerk=sec.flag("jerk", d.jerk),
                       torque=sec.flag("torque", d.torque),
-                      table_height=sec.number("table_height", None))
+                      table_height=sec.number("table_height", None),
+                      grid=sec.number("grid", d.grid, low=0, integer=True))
+    if spec.grid == 1:
+        raise sec.error("grid", "expected 0 (at the quadrature nodes) or at least 2 times")
     sec.finish()
     return spec
 
@@ -328,9 +334,11 @@ def load_spec(path: str | Path) -> Spec:
     path = Path(path)
     source = str(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise SpecError(source, "", f"cannot read the file ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise SpecError(source, "", f"not UTF-8 text (byte {exc.start}); expected a YAML file") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:

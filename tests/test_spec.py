@@ -385,9 +385,6 @@ def test_panda_com_values():
 # --- found bugs (see the report) ----------------------------------------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="an explicit null for a list-valued key is taken as 'absent with no "
-                   "default' by _Section.vector, so the Spec gets None instead of a SpecError",
-                   raises=pytest.fail.Exception)
 @pytest.mark.parametrize("key", ["gravity", "object.com"])
 def test_null_vector_is_rejected(key):
     expected = rf"^<spec>: {re.escape(key)}: expected a list of 3 numbers, got None$"
@@ -395,15 +392,11 @@ def test_null_vector_is_rejected(key):
         parse_spec(_with(TASK_SPACE, key, None))
 
 
-@pytest.mark.xfail(strict=True, reason="excitation.initial_orientation: null reaches np.linalg.norm(None) "
-                   "and raises TypeError instead of SpecError", raises=TypeError)
 def test_null_initial_orientation_is_rejected():
     with pytest.raises(SpecError, match=r"^<spec>: excitation\.initial_orientation: expected"):
         parse_spec(_with(TASK_SPACE, "excitation.initial_orientation", None))
 
 
-@pytest.mark.xfail(strict=True, reason="load_spec catches OSError only; a file that is not UTF-8 raises "
-                   "UnicodeDecodeError instead of a SpecError naming the file", raises=UnicodeDecodeError)
 def test_non_utf8_file_is_a_spec_error(tmp_path):
     path = tmp_path / "latin1.yaml"
     path.write_bytes(b"name: caf\xe9\nexcitation: {kind: segments}\n")

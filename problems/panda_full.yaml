@@ -1,0 +1,41 @@
+# All ten inertial parameters at once on the Franka Emika Panda (forces and torques).
+name: panda_full
+phase: full
+criterion: E
+duration: 10.0          # s, one period of the Fourier series
+robot:
+  model: panda
+  sensor_frame: panda_hand_tcp
+  locked_joints: [panda_finger_joint1, panda_finger_joint2]
+  home: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]   # rad
+object:
+  mass: 1.0
+  com: [0.0, 0.0, 0.05]
+  inertia: [0.002, 0.002, 0.002]
+excitation:
+  kind: fourier
+  harmonics: 5
+  center: free          # free: q(0) = q(T) optimised | home: fixed at robot.home
+  center_range: 0.5     # rad, random starts draw q(0) within home ± this
+limits:
+  margin: 0.05          # keep 5 % off every limit
+  position: true
+  velocity: true
+  acceleration: true
+  jerk: true
+  torque: true
+  table_height: 0.15    # m, sensor origin stays above this height
+noise:
+  force: 0.05
+  torque: 0.005
+quadrature:
+  rule: trapezoid
+  nodes: 41
+solver:
+  max_iter: 300
+  tol: 1.0e-6
+  hessian: exact
+multistart:
+  starts: 8
+  seed: 0
+output_rate: 1000
