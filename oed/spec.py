@@ -73,7 +73,7 @@ class LimitsSpec:
     jerk: bool = True
     torque: bool = True
     table_height: float | None = None  # m, minimum height of the sensor origin (world z)
-    grid: int = 201  # evenly spaced times where position…jerk are enforced; 0: at the nodes
+    grid: int = 0  # evenly spaced times where position…jerk are enforced; 0: at the nodes
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ noise:
   torque: 0.005
 quadrature:
   rule: trapezoid
-  nodes: 41
+  nodes: 81
 solver:
   max_iter: 300
   tol: 1.0e-6

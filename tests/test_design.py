@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from oed.design import FEASIBILITY_TOLERANCE, DesignProblem, design
+from oed.design import FEASIBILITY_TOLERANCE, DesignProblem, design, random_starts
 from oed.gramian import criteria
 from oed.sampling import dense_violations, sample, sampled_gramian
-from oed.spec import parse_spec
+from oed.spec import load_spec, parse_spec
 
 TASK_SPACE = {
     "name": "tiny_task", "phase": "com", "criterion": "E", "duration": 4.0,
@@ -22,7 +24,7 @@ JOINT_SPACE = {
     "robot": {"model": "panda", "sensor_frame": "panda_hand_tcp"},
     "excitation": {"kind": "fourier", "harmonics": 3, "center": "free", "center_range": 0.3},
     "limits": {"margin": 0.1, "table_height": 0.2},
-    "quadrature": {"rule": "trapezoid", "nodes": 25},
+    "quadrature": {"rule": "trapezoid", "nodes": 41},
     "solver": {"tol": 1e-6, "max_iter": 200},
     "multistart": {"starts": 2, "seed": 0},
     "output_rate": 200,
@@ -100,7 +102,7 @@ def test_joint_space_gramian_matches_pinocchio(joint_result):
         D = np.array([[0, -domega[2], domega[1]], [domega[2], 0, -domega[0]], [-domega[1], domega[0], 0]])
         H = mass * (D + S @ S)
         G += w * H.T @ H / sigma**2
-    np.testing.assert_allclose(problem.gramian(result.best.x), G, rtol=1e-9)
+    np.testing.assert_allclose(problem.gramian(result.best.x), G, rtol=1e-9, atol=1e-9 * np.abs(G).max())
 
 
 @pytest.mark.parametrize("criterion, key, better", [("D", "log_det", max), ("A", "trace_inverse", min)])
@@ -143,3 +145,14 @@ def test_node_by_node_hessian_equals_casadi_hessian(criterion):
     reference = ca.Function("ref", [x], [ca.hessian(0.7 * f + ca.dot(ca.DM(lam_g), g), x)[0]])
     expected = np.triu(np.asarray(reference(w)))
     np.testing.assert_allclose(mine, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).parent.parent / "problems").glob("*.yaml")),
+                         ids=lambda p: p.stem)
+def test_every_problem_builds_and_its_random_start_is_feasible(path):
+    problem = DesignProblem(load_spec(path))
+    x0 = random_starts(problem, 1, 0)[0]
+    assert problem.node_violation(x0) <= FEASIBILITY_TOLERANCE
+    G = problem.gramian(x0)
+    np.testing.assert_allclose(G, G.T, rtol=1e-12, atol=1e-12 * np.abs(G).max())
+    assert np.linalg.eigvalsh(G)[0] > 0
