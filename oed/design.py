@@ -26,7 +26,7 @@ import numpy as np
 from . import wrench
 from .errors import InfeasibleDesignError, SolverFailureError
 from .excitation import AngularVelocitySegments, FourierJoints
-from .gramian import Criterion, InformationTerm, Phase, criteria, noise_whitening, quadrature
+from .gramian import Criterion, InformationTerm, Phase, criteria, noise_whitening, quadrature, vech
 from .robot import PANDA_HOME, RobotModel, load_model
 from .spec import Spec
 
@@ -265,7 +265,7 @@ class DesignProblem:
         n_tri = n * (n + 1) // 2
         scale = ca.MX.sym("scale")
         slack = _CriterionSlack(self.spec.criterion, n)
-        residual_vech = _vech(G / scale - slack.matrix)
+        residual_vech = vech(G / scale - slack.matrix)
         self._slack = slack
         self._n_extra = int(slack.variables.numel())
         self._n_residual = n_tri + int(slack.rows.numel())
@@ -326,7 +326,7 @@ class DesignProblem:
         slack = self._slack
         sigma, mu_s = ca.MX.sym("sigma"), ca.MX.sym("mu", n_tri)
         lam_rows = ca.MX.sym("lr", slack.rows.numel())
-        slack_lagrangian = (sigma * slack.objective - ca.dot(mu_s, _vech(slack.matrix))
+        slack_lagrangian = (sigma * slack.objective - ca.dot(mu_s, vech(slack.matrix))
                             + ca.dot(lam_rows, slack.rows))
         slack_hessian = ca.Function("slack_hessian", [slack.variables, sigma, mu_s, lam_rows],
                                     [ca.hessian(slack_lagrangian, slack.variables)[0]])
@@ -451,12 +451,6 @@ def _lower_from_vech(vector: ca.MX, n: int) -> ca.MX:
     return ca.vertcat(*[ca.horzcat(*row) for row in entries])
 
 
-def _vech(matrix) -> ca.MX:
-    """Lower triangle of a square matrix, row by row."""
-    rows, cols = np.tril_indices(matrix.shape[0])
-    return ca.vertcat(*[matrix[int(i), int(j)] for i, j in zip(rows, cols, strict=True)])
-
-
 class _CriterionSlack:
     """Slack variables that turn a criterion of ``Gs = G/s`` into a smooth NLP.
 
@@ -490,7 +484,7 @@ class _CriterionSlack:
             mvec = ca.MX.sym("m", n_tri)
             self.variables = ca.vertcat(lvec, mvec)
             self.matrix = L @ L.T
-            self.rows = _vech(L @ _lower_from_vech(mvec, n) - ca.DM.eye(n))
+            self.rows = vech(L @ _lower_from_vech(mvec, n) - ca.DM.eye(n))
             self.objective = ca.sumsqr(mvec)
             self.lower = np.full(2 * n_tri, -np.inf)
 

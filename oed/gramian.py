@@ -106,6 +106,12 @@ def triangle_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.tril_indices(n)
 
 
+def vech(matrix):
+    """Lower triangle of a square CasADi matrix, row by row (column vector)."""
+    rows, cols = triangle_indices(matrix.shape[0])
+    return ca.vertcat(*[matrix[int(i), int(j)] for i, j in zip(rows, cols, strict=True)])
+
+
 @dataclass(frozen=True)
 class InformationTerm:
     """``(omega, domega, acc, gravity) ↦ vech(Hᵀ R⁻¹ H)`` as a CasADi Function (one node)."""
@@ -118,9 +124,7 @@ class InformationTerm:
         w, dw, a, g = (ca.SX.sym(n, 3) for n in ("omega", "domega", "acc", "gravity"))
         H = output_matrix(phase, w, dw, a, g, mass)
         info = H.T @ ca.diag(ca.DM(whitening)) @ H
-        rows, cols = triangle_indices(phase.n_parameters)
-        vech = ca.vertcat(*[info[int(i), int(j)] for i, j in zip(rows, cols, strict=True)])
-        fn = ca.Function("information_term", [w, dw, a, g], [vech],
+        fn = ca.Function("information_term", [w, dw, a, g], [vech(info)],
                          ["omega", "domega", "acc", "gravity"], ["vech"])
         return cls(phase, fn)
 
