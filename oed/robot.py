@@ -216,6 +216,12 @@ class RobotModel:
         g (3,) m/s² gravity)``; ω, ω̇, a and g in sensor axes.
         """
         world, _, vel, acc = self._forward(q, dq, ddq, np.zeros(3))
+        rotation, position, omega, domega, classical = self._sensor_motion(world, vel, acc)
+        gravity = rotation.T @ ca.DM(self.gravity)
+        return position, rotation, omega, domega, classical, gravity
+
+    def _sensor_motion(self, world, vel, acc):
+        """Sensor frame from a forward pass: rotation, position (world), ω, ω̇, classical acceleration."""
         frame = self.model.frames[self.frame_id]
         joint = frame.parentJoint
         rot_f, pos_f = ca.DM(frame.placement.rotation), ca.DM(frame.placement.translation)
@@ -223,9 +229,7 @@ class RobotModel:
         a_lin, domega = _act_inv_motion(rot_f, pos_f, *acc[joint])
         rotation = world[joint][0] @ rot_f
         position = world[joint][1] + world[joint][0] @ pos_f
-        classical = a_lin + ca.cross(omega, v_lin)
-        gravity = rotation.T @ ca.DM(self.gravity)
-        return position, rotation, omega, domega, classical, gravity
+        return rotation, position, omega, domega, a_lin + ca.cross(omega, v_lin)
 
     def inverse_dynamics(self, q, dq, ddq):
         """Joint torques (nq,) N·m of recursive Newton–Euler, nominal object included."""
@@ -240,13 +244,7 @@ class RobotModel:
         world, ω (3,) rad/s, ω̇ (3,) rad/s², a − g (3,) m/s², tau (nq,) N·m)``, sensor axes.
         """
         world, local, vel, acc = self._forward(q, dq, ddq, -self.gravity)
-        frame = self.model.frames[self.frame_id]
-        joint = frame.parentJoint
-        rot_f, pos_f = ca.DM(frame.placement.rotation), ca.DM(frame.placement.translation)
-        v_lin, omega = _act_inv_motion(rot_f, pos_f, *vel[joint])
-        a_lin, domega = _act_inv_motion(rot_f, pos_f, *acc[joint])
-        position = world[joint][1] + world[joint][0] @ pos_f
-        specific_force = a_lin + ca.cross(omega, v_lin)
+        _, position, omega, domega, specific_force = self._sensor_motion(world, vel, acc)
         return position, omega, domega, specific_force, self._backward(local, vel, acc)
 
     def _backward(self, local, vel, acc):
