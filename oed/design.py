@@ -190,16 +190,17 @@ class DesignProblem:
         self.limit_upper = np.concatenate([b.upper for b in self.limit_blocks]) if limit_rows else np.zeros(0)
         # Limits on lifted node states are simple bounds on z; the others are constraint rows.
         self._z_lower, self._z_upper = np.full(int(z.numel()), -np.inf), np.full(int(z.numel()), np.inf)
-        rows, self._row_offsets, offset = [], {}, 0
+        rows, row_lower, row_upper, self._row_offsets, offset = [], [np.zeros(0)], [np.zeros(0)], {}, 0
         for block in self.limit_blocks:
             if block.lifted is None:
                 rows.append(g_limits[block.rows])
+                row_lower.append(block.lower)
+                row_upper.append(block.upper)
                 self._row_offsets[block.name] = offset
                 offset += block.rows.stop - block.rows.start
             else:
                 self._z_lower[block.lifted], self._z_upper[block.lifted] = block.lower, block.upper
-        self._row_lower = np.concatenate([b.lower for b in self.limit_blocks if b.lifted is None] or [[]])
-        self._row_upper = np.concatenate([b.upper for b in self.limit_blocks if b.lifted is None] or [[]])
+        self._row_lower, self._row_upper = np.concatenate(row_lower), np.concatenate(row_upper)
         self._build_solver(x, G, ca.vertcat(*rows) if rows else ca.MX.zeros(0, 1))
         self.build_time_s = time.perf_counter() - started
 
@@ -223,9 +224,7 @@ class DesignProblem:
                           tau: ca.MX) -> None:
         limits, spec_limits = self.robot.limits, self.spec.limits
         keep = 1.0 - spec_limits.margin
-        n_nodes = len(self.nodes)
-
-        nq = self.robot.nq
+        n_nodes, nq = len(self.nodes), self.robot.nq
 
         def block(order: int) -> np.ndarray:
             """Indices in z of the order-th derivative at every node, as vec of (nq, N)."""
