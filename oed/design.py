@@ -191,9 +191,11 @@ class DesignProblem:
         # Limits on lifted node states are simple bounds on z; the others are constraint rows.
         self._z_lower, self._z_upper = np.full(int(z.numel()), -np.inf), np.full(int(z.numel()), np.inf)
         rows, row_lower, row_upper, self._row_offsets, offset = [], [np.zeros(0)], [np.zeros(0)], {}, 0
+        self._row_blocks: list[tuple[LimitBlock, ca.MX]] = []
         for block in self.limit_blocks:
             if block.lifted is None:
                 rows.append(g_limits[block.rows])
+                self._row_blocks.append((block, rows[-1]))
                 row_lower.append(block.lower)
                 row_upper.append(block.upper)
                 self._row_offsets[block.name] = offset
@@ -280,8 +282,10 @@ class DesignProblem:
             "ipopt.hessian_approximation": s.hessian,
             "ipopt.mu_strategy": "adaptive",
         }
-        if not self.spec.task_space and s.hessian == "exact":
-            options["hess_lag"] = self._lagrangian_hessian(int(nlp["g"].numel()))
+        if not self.spec.task_space:
+            options["jac_g"] = self._constraint_jacobian(x, z, slack, scale, nlp["g"])
+            if s.hessian == "exact":
+                options["hess_lag"] = self._lagrangian_hessian(int(nlp["g"].numel()))
         self.solver = ca.nlpsol("oed_design", "ipopt", nlp, options)
         if self.spec.task_space:
             bound = self.spec.excitation.omega_max
@@ -298,14 +302,11 @@ class DesignProblem:
         Hessian mapped over the nodes. The criterion's slack variables add their own block;
         x enters linearly. CasADi's generic Hessian of the same graph is several times slower.
         """
-        robot, n_nodes, nq = self.robot, len(self.nodes), self.robot.nq
+        n_nodes, nq = len(self.nodes), self.robot.nq
         n_tri = self.phase.n_parameters * (self.phase.n_parameters + 1) // 2
-        zk = ca.SX.sym("z_k", 3 * nq)
+        zk, info, tau, height = self._node_outputs()
         info_weight, lam_tau, lam_height = ca.SX.sym("c", n_tri), ca.SX.sym("lt", nq), ca.SX.sym("lh")
-        position, omega, domega, specific_force, tau = robot.node_expressions(
-            zk[:nq], zk[nq:2 * nq], zk[2 * nq:])
-        info = self.information.function(omega, domega, specific_force, ca.DM.zeros(3))
-        lagrangian = ca.dot(info_weight, info) + ca.dot(lam_tau, tau) + lam_height * position[2]
+        lagrangian = ca.dot(info_weight, info) + ca.dot(lam_tau, tau) + lam_height * height
         node_hessian = ca.Function("node_hessian", [zk, info_weight, lam_tau, lam_height],
                                    [ca.hessian(lagrangian, zk)[0]])
         w = ca.MX.sym("x", self.n_x + self._n_z + self._n_extra)
@@ -334,6 +335,59 @@ class DesignProblem:
                                            lam_g[n_tri:self._n_residual]))
         return ca.Function("nlp_hess_l", [w, scale, lam_f, lam_g], [ca.triu(hessian)],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+
+    def _node_outputs(self):
+        """One node's state z_k = [q, dq, ddq] (SX) and what depends on it nonlinearly:
+        vech(Hᵀ R⁻¹ H), the joint torques and the sensor height."""
+        nq = self.robot.nq
+        zk = ca.SX.sym("z_k", 3 * nq)
+        position, omega, domega, specific_force, tau = self.robot.node_expressions(
+            zk[:nq], zk[nq:2 * nq], zk[2 * nq:])
+        info = self.information.function(omega, domega, specific_force, ca.DM.zeros(3))
+        return zk, info, tau, position[2]
+
+    def _constraint_jacobian(self, x: ca.MX, z: ca.MX, slack: _CriterionSlack, scale: ca.MX,
+                             g: ca.MX) -> ca.Function:
+        """Jacobian of the constraints (joint space), assembled from per-node Jacobians.
+
+        Rows: the criterion residual (per-node blocks of ∂vech(Hᵀ R⁻¹ H)/∂z_k, weighted),
+        the slack rows, the lift ``z − B x`` (constant), rows linear in x (constant), and the
+        torque and height rows (block diagonal in z). CasADi's generic Jacobian of the mapped
+        graph is several times slower.
+        """
+        n_nodes, nq = len(self.nodes), self.robot.nq
+        width = 3 * nq
+        zk, info, tau, height = self._node_outputs()
+        node_jacobian = ca.Function("node_jacobian", [zk], [ca.jacobian(info, zk), ca.jacobian(tau, zk),
+                                                            ca.jacobian(height, zk)])
+        info_jac, tau_jac, height_jac = node_jacobian.map(n_nodes)(ca.reshape(z, width, n_nodes))
+        column_weights = ca.DM(np.repeat(self.weights, width)).T
+        n_x, n_z, n_v = self.n_x, int(z.numel()), int(slack.variables.numel())
+        zero = ca.MX
+
+        def per_node_rows(blocks: ca.MX, height_: int) -> ca.MX:
+            return ca.horzcat(zero(height_ * n_nodes, n_x), ca.diagcat(*ca.horzsplit(blocks, width)),
+                              zero(height_ * n_nodes, n_v))
+
+        n_tri = int(info.numel())
+        v = slack.variables
+        parts = [
+            ca.horzcat(zero(n_tri, n_x), info_jac * ca.repmat(column_weights, n_tri, 1) / scale,
+                       -ca.jacobian(vech(slack.matrix), v)),
+            ca.horzcat(zero(slack.rows.numel(), n_x + n_z), ca.jacobian(slack.rows, v)),
+            ca.horzcat(-self.lift, ca.DM.eye(n_z), zero(n_z, n_v)),
+        ]
+        for block, expression in self._row_blocks:
+            if block.name == "torque":
+                parts.append(per_node_rows(tau_jac, nq))
+            elif block.name == "table":
+                parts.append(per_node_rows(height_jac, 1))
+            else:  # linear in x: a constant matrix
+                constant = ca.Function("linear_rows", [x], [ca.jacobian(expression, x)])(np.zeros(n_x))
+                parts.append(ca.horzcat(ca.DM(constant), zero(constant.shape[0], n_z + n_v)))
+        jacobian = ca.vertcat(*parts)
+        w = ca.vertcat(x, z, v)
+        return ca.Function("nlp_jac_g", [w, scale], [g, jacobian], ["x", "p"], ["g", "jac_g_x"])
 
     def _fourier_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Offsets within the joint range (or fixed at home); oscillation coefficients free."""

@@ -156,3 +156,22 @@ def test_every_problem_builds_and_its_random_start_is_feasible(path):
     G = problem.gramian(x0)
     np.testing.assert_allclose(G, G.T, rtol=1e-12, atol=1e-12 * np.abs(G).max())
     assert np.linalg.eigvalsh(G)[0] > 0
+
+
+@pytest.mark.parametrize("criterion", ["E", "A"])
+def test_node_by_node_jacobian_equals_casadi_jacobian(criterion):
+    """The hand-assembled constraint Jacobian equals CasADi's own, at a random point."""
+    import casadi as ca
+
+    spec = _spec(JOINT_SPACE, criterion=criterion, phase="full" if criterion == "A" else "com")
+    problem = DesignProblem(spec)
+    n_w = problem.n_x + problem._n_z + problem._n_extra
+    w = np.random.default_rng(11).normal(size=n_w) * 0.3
+    values, mine = problem.solver.get_function("nlp_jac_g")(w, 2.5)
+    x = ca.MX.sym("x", n_w)
+    g = problem.solver.get_function("nlp_g")(x=x, p=2.5)["g"]
+    reference = ca.Function("ref", [x], [g, ca.jacobian(g, x)])
+    expected_values, expected = (np.asarray(ca.densify(v)) for v in reference(w))
+    np.testing.assert_allclose(np.asarray(values), expected_values, rtol=1e-12, atol=1e-12)
+    mine = np.asarray(ca.densify(mine))
+    np.testing.assert_allclose(mine, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
