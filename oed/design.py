@@ -282,7 +282,10 @@ class DesignProblem:
             "ipopt.hessian_approximation": s.hessian,
             "ipopt.mu_strategy": "adaptive",
         }
-        if not self.spec.task_space:
+        if self.spec.task_space:
+            # The task-space graph is small: expanded to SX, its derivatives run ~10x faster.
+            options["expand"] = True
+        else:
             options["jac_g"] = self._constraint_jacobian(x, z, slack, scale, nlp["g"])
             if s.hessian == "exact":
                 options["hess_lag"] = self._lagrangian_hessian(int(nlp["g"].numel()))
