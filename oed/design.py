@@ -25,9 +25,10 @@ import numpy as np
 
 from . import wrench
 from .errors import InfeasibleDesignError, SolverFailureError
-from .excitation import AngularVelocitySegments, FourierJoints
+from .excitation import AngularVelocitySegments, FourierJoints, quaternion_to_rotation
 from .gramian import Criterion, InformationTerm, Phase, criteria, noise_whitening, quadrature, vech
 from .robot import PANDA_HOME, RobotModel, load_model
+from .sampling import dense_excess, sample
 from .spec import Spec
 
 log = logging.getLogger("oed")
@@ -46,6 +47,14 @@ class LimitBlock:
     lower: np.ndarray
     upper: np.ndarray
     lifted: np.ndarray | None = None  # indices of z it bounds directly, if it is z itself
+    channels: int = 1  # joints (or 1): entry i belongs to channel i % channels
+
+    def tightened(self, amount: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) moved inwards by ``amount`` (channels,) ≥ 0, or as they are."""
+        if amount is None:
+            return self.lower, self.upper
+        shift = np.asarray(amount, dtype=float)[np.arange(self.lower.size) % self.channels]
+        return self.lower + shift, self.upper - shift
 
 
 @dataclass(frozen=True)
@@ -62,6 +71,7 @@ class StartResult:
     iterations: int
     solve_time_s: float
     node_violation: float  # largest excess over the margined limits at the nodes
+    refinements: int = 0  # re-solves with node bounds tightened by the dense check
 
 
 @dataclass(frozen=True)
@@ -96,16 +106,6 @@ def _so3_step() -> ca.Function:
     K = wrench.skew(phi)
     step = ca.DM.eye(3) + ca.sin(angle) / angle * K + (1 - ca.cos(angle)) / angle**2 * (K @ K)
     return ca.Function("so3_step", [R, phi], [R @ step])
-
-
-def quaternion_to_rotation(q) -> np.ndarray:
-    """Rotation matrix (3, 3) of a unit quaternion [w, x, y, z] (Hamilton)."""
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 class DesignProblem:
@@ -156,7 +156,8 @@ class DesignProblem:
             self.limit_blocks.append(LimitBlock(
                 name, slice(start, start + count),
                 np.broadcast_to(lower, expression.shape).reshape(-1, order="F").copy(),
-                np.broadcast_to(upper, expression.shape).reshape(-1, order="F").copy(), lifted))
+                np.broadcast_to(upper, expression.shape).reshape(-1, order="F").copy(), lifted,
+                int(expression.shape[0])))
 
         if spec.task_space:
             omega = (basis[0] @ C).T
@@ -188,21 +189,16 @@ class DesignProblem:
         self._z = z
         self.limit_lower = np.concatenate([b.lower for b in self.limit_blocks]) if limit_rows else np.zeros(0)
         self.limit_upper = np.concatenate([b.upper for b in self.limit_blocks]) if limit_rows else np.zeros(0)
-        # Limits on lifted node states are simple bounds on z; the others are constraint rows.
-        self._z_lower, self._z_upper = np.full(int(z.numel()), -np.inf), np.full(int(z.numel()), np.inf)
-        rows, row_lower, row_upper, self._row_offsets, offset = [], [np.zeros(0)], [np.zeros(0)], {}, 0
+        # Limits on lifted node states are simple bounds on z (see node_bounds); the others
+        # are constraint rows.
+        rows, self._row_offsets, offset = [], {}, 0
         self._row_blocks: list[tuple[LimitBlock, ca.MX]] = []
         for block in self.limit_blocks:
             if block.lifted is None:
                 rows.append(g_limits[block.rows])
                 self._row_blocks.append((block, rows[-1]))
-                row_lower.append(block.lower)
-                row_upper.append(block.upper)
                 self._row_offsets[block.name] = offset
                 offset += block.rows.stop - block.rows.start
-            else:
-                self._z_lower[block.lifted], self._z_upper[block.lifted] = block.lower, block.upper
-        self._row_lower, self._row_upper = np.concatenate(row_lower), np.concatenate(row_upper)
         self._build_solver(x, G, ca.vertcat(*rows) if rows else ca.MX.zeros(0, 1))
         self.build_time_s = time.perf_counter() - started
 
@@ -472,30 +468,66 @@ class DesignProblem:
         traces = [np.trace(self.gramian(x)) / n for x in starts]
         return float(max(np.median(traces), 1e-12))
 
-    def solve(self, x0: np.ndarray, scale: float, index: int = 0) -> StartResult:
-        """Run Ipopt from x0 (n_x,) with Gramian scale ``scale``."""
-        G0 = self.gramian(x0)
-        initial = criteria(G0)
-        Gs = G0 / scale
+    def node_bounds(self, tightening: dict[str, np.ndarray] | None = None):
+        """Bounds of the lifted states z and of the constraint rows, each limit block moved
+        inwards by ``tightening[name]`` (channels,): (z_lower, z_upper, row_lower, row_upper)."""
+        tightening = tightening or {}
+        z_lower, z_upper = np.full(self._n_z, -np.inf), np.full(self._n_z, np.inf)
+        row_lower, row_upper = [np.zeros(0)], [np.zeros(0)]
+        for block in self.limit_blocks:
+            lower, upper = block.tightened(tightening.get(block.name))
+            if block.lifted is None:
+                row_lower.append(lower)
+                row_upper.append(upper)
+            else:
+                z_lower[block.lifted], z_upper[block.lifted] = lower, upper
+        return z_lower, z_upper, np.concatenate(row_lower), np.concatenate(row_upper)
+
+    def _run_ipopt(self, x0: np.ndarray, scale: float, tightening: dict[str, np.ndarray]):
+        """One Ipopt run from x0: (x (n_x,), Ipopt's stats, wall time s)."""
+        Gs = self.gramian(x0) / scale
         eigen_min = np.linalg.eigvalsh(0.5 * (Gs + Gs.T))[0]
         extra0 = self._slack.initial_guess(Gs, eigen_min)
-        lbx = np.r_[self._x_lower, self._z_lower, self._slack.lower]
-        ubx = np.r_[self._x_upper, self._z_upper, np.full(self._n_extra, np.inf)]
-        lbg = np.r_[np.zeros(self._n_residual + self._n_z), self._row_lower]
-        ubg = np.r_[np.zeros(self._n_residual + self._n_z), self._row_upper]
+        z_lower, z_upper, row_lower, row_upper = self.node_bounds(tightening)
+        lbx = np.r_[self._x_lower, z_lower, self._slack.lower]
+        ubx = np.r_[self._x_upper, z_upper, np.full(self._n_extra, np.inf)]
+        lbg = np.r_[np.zeros(self._n_residual + self._n_z), row_lower]
+        ubg = np.r_[np.zeros(self._n_residual + self._n_z), row_upper]
         z0 = np.asarray(self.lift @ x0).reshape(-1)
         started = time.perf_counter()
         solution = self.solver(x0=np.r_[x0, z0, extra0], p=scale, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         elapsed = time.perf_counter() - started
-        stats = self.solver.stats()
         # Ipopt relaxes bounds by ~1e-8; the box bounds on x are exact, so clip onto them.
         x = np.clip(np.asarray(solution["x"]).reshape(-1)[: self.n_x], self._x_lower, self._x_upper)
+        return x, self.solver.stats(), elapsed
+
+    def solve(self, x0: np.ndarray, scale: float, index: int = 0) -> StartResult:
+        """Run Ipopt from x0 (n_x,) with Gramian scale ``scale``.
+
+        Joint space: the limits hold at the nodes only, so the solution is then checked on
+        the trajectory at the output rate; where a limit is exceeded between nodes, that
+        limit's node bounds are moved inwards by 1.25 × the excess (per joint) and Ipopt
+        is warm-started from the solution, up to ``limits.refinements`` times.
+        """
+        tightening: dict[str, np.ndarray] = {}
+        x, stats, elapsed = self._run_ipopt(x0, scale, tightening)
+        iterations, rounds = int(stats.get("iter_count", -1)), 0
+        while not self.spec.task_space and rounds < self.spec.limits.refinements:
+            excess = dense_excess(self, sample(self, x, self.spec.output_rate))
+            if max(float(e.max()) for e in excess.values()) <= 0:
+                break
+            for name, amount in excess.items():
+                tightening[name] = tightening.get(name, 0.0) + 1.25 * amount
+            x, stats, seconds = self._run_ipopt(x, scale, tightening)
+            elapsed += seconds
+            iterations += int(stats.get("iter_count", 0))
+            rounds += 1
         return StartResult(
             index=index, x_initial=np.asarray(x0, dtype=float), x=x,
-            criteria_initial=initial, criteria=criteria(self.gramian(x)),
+            criteria_initial=criteria(self.gramian(x0)), criteria=criteria(self.gramian(x)),
             status=str(stats.get("return_status", "unknown")), success=bool(stats.get("success", False)),
-            iterations=int(stats.get("iter_count", -1)), solve_time_s=elapsed,
-            node_violation=self.node_violation(x))
+            iterations=iterations, solve_time_s=elapsed, node_violation=self.node_violation(x),
+            refinements=rounds)
 
 
 def _lower_from_vech(vector: ca.MX, n: int) -> ca.MX:

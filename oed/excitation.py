@@ -149,3 +149,13 @@ def exp_so3(phi: np.ndarray) -> np.ndarray:
     if angle < 1e-12:
         return np.eye(3) + k
     return np.eye(3) + np.sin(angle) / angle * k + (1 - np.cos(angle)) / angle**2 * (k @ k)
+
+
+def quaternion_to_rotation(q) -> np.ndarray:
+    """Rotation matrix (3, 3) of a unit quaternion [w, x, y, z] (Hamilton)."""
+    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])

@@ -1,8 +1,8 @@
 """Dense sampling of a designed trajectory, its Gramian on the samples, and dense limit checks.
 
 Numeric only: the symbolic graph lives in :mod:`oed.design`. Torques and the
-sensor height are checked with Pinocchio's own ``rnea`` and forward
-kinematics, independently of the CasADi expressions used in the NLP.
+sensor height on the samples come from the robot's node function (the CasADi
+Newton–Euler pass, tested against Pinocchio's ``rnea``), mapped over samples.
 """
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
+from .excitation import integrate_orientation, quaternion_to_rotation
 from .gramian import Phase
 
 
@@ -73,51 +73,43 @@ def sampled_gramian(problem, trajectory: SampledTrajectory) -> np.ndarray:
 
 def task_space_gravity(problem, trajectory: SampledTrajectory) -> np.ndarray:
     """Gravity in the body frame (N, 3) m/s², orientation integrated from ω (task space)."""
-    from .design import quaternion_to_rotation
-    from .excitation import integrate_orientation
-
     start = quaternion_to_rotation(problem.spec.excitation.initial_orientation)
     rotations = integrate_orientation(trajectory.omega, trajectory.t, start)
     return np.einsum("kji,j->ki", rotations, np.asarray(problem.spec.gravity))
 
 
-def dense_violations(problem, trajectory: SampledTrajectory) -> dict[str, float]:
-    """Largest excess over each limit (not the margined one) on the samples; 0 when none.
+def dense_excess(problem, trajectory: SampledTrajectory) -> dict[str, np.ndarray]:
+    """Largest excess over each limit (not the margined one) on the samples, per channel.
 
-    Keys are those of the CLI contract that apply: ``position``, ``velocity``,
-    ``acceleration``, ``jerk``, ``torque`` (joint space, as enabled in the spec, with
-    ``table`` for the workspace bound); ``velocity`` (|ω| box) in task space.
+    Joint space: ``position``, ``velocity``, ``acceleration``, ``jerk``, ``torque`` (nq,) as
+    enabled in the spec, and ``table`` (1,) for the workspace bound; task space: ``velocity``
+    (3,) for the |ω| box. Values are ≥ 0 (0 where the limit holds everywhere).
     """
     spec_limits = problem.spec.limits
     if not trajectory.joint_space:
         excess = np.abs(trajectory.omega) - problem.spec.excitation.omega_max
-        return {"velocity": float(max(excess.max(), 0.0))}
+        return {"velocity": np.maximum(excess.max(axis=0), 0.0)}
     limits = problem.robot.limits
-    out: dict[str, float] = {}
+    series = {"velocity": (trajectory.dq, limits.velocity),
+              "acceleration": (trajectory.ddq, limits.acceleration), "jerk": (trajectory.dddq, limits.jerk)}
+    out: dict[str, np.ndarray] = {}
     if spec_limits.position:
-        excess = np.maximum(trajectory.q - limits.upper, limits.lower - trajectory.q)
-        out["position"] = float(max(excess.max(), 0.0))
-    for name, values, bound in (("velocity", trajectory.dq, limits.velocity),
-                                ("acceleration", trajectory.ddq, limits.acceleration),
-                                ("jerk", trajectory.dddq, limits.jerk)):
+        out["position"] = np.maximum(trajectory.q - limits.upper, limits.lower - trajectory.q).max(axis=0)
+    for name in ("velocity", "acceleration", "jerk"):
         if getattr(spec_limits, name):
-            out[name] = float(max((np.abs(values) - bound).max(), 0.0))
-    need_torque = spec_limits.torque
-    need_height = spec_limits.table_height is not None
-    if need_torque or need_height:
-        model = problem.robot.model
-        data = model.createData()
-        frame_id = problem.robot.frame_id
-        worst_torque, lowest = 0.0, np.inf
-        for q, dq, ddq in zip(trajectory.q, trajectory.dq, trajectory.ddq, strict=True):
-            if need_torque:
-                tau = pin.rnea(model, data, q, dq, ddq)
-                worst_torque = max(worst_torque, float((np.abs(tau) - limits.effort).max()))
-            if need_height:
-                pin.framesForwardKinematics(model, data, q)
-                lowest = min(lowest, float(data.oMf[frame_id].translation[2]))
-        if need_torque:
-            out["torque"] = max(worst_torque, 0.0)
-        if need_height:
-            out["table"] = max(spec_limits.table_height - lowest, 0.0)
-    return out
+            values, bound = series[name]
+            out[name] = (np.abs(values) - bound).max(axis=0)
+    if spec_limits.torque or spec_limits.table_height is not None:
+        n = len(trajectory.t)
+        position, _, _, _, tau = problem.robot.node_function.map(n)(
+            trajectory.q.T, trajectory.dq.T, trajectory.ddq.T)
+        if spec_limits.torque:
+            out["torque"] = (np.abs(np.asarray(tau)).T - limits.effort).max(axis=0)
+        if spec_limits.table_height is not None:
+            out["table"] = np.array([spec_limits.table_height - float(np.asarray(position)[2].min())])
+    return {name: np.maximum(values, 0.0) for name, values in out.items()}
+
+
+def dense_violations(problem, trajectory: SampledTrajectory) -> dict[str, float]:
+    """Largest excess over each limit on the samples, the keys of :func:`dense_excess`; 0 when none."""
+    return {name: float(values.max()) for name, values in dense_excess(problem, trajectory).items()}

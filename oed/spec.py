@@ -74,6 +74,7 @@ class LimitsSpec:
     torque: bool = True
     table_height: float | None = None  # m, minimum height of the sensor origin (world z)
     grid: int = 0  # evenly spaced times where position…jerk are enforced; 0: at the nodes
+    refinements: int = 3  # re-solves that tighten node bounds where the dense check finds excess
 
 
 @dataclass(frozen=True)
@@ -271,7 +272,8 @@ def _limits(sec: _Section) -> LimitsSpec:
                       acceleration=sec.flag("acceleration", d.acceleration), jerk=sec.flag("jerk", d.jerk),
                       torque=sec.flag("torque", d.torque),
                       table_height=sec.number("table_height", None),
-                      grid=sec.number("grid", d.grid, low=0, integer=True))
+                      grid=sec.number("grid", d.grid, low=0, integer=True),
+                      refinements=sec.number("refinements", d.refinements, low=0, high=20, integer=True))
     if spec.grid == 1:
         raise sec.error("grid", "expected 0 (at the quadrature nodes) or at least 2 times")
     sec.finish()

@@ -59,10 +59,18 @@ def test_optimum_beats_every_random_start_and_keeps_limits(fixture, request):
     assert best > max(initial) * 1.5
     # The optimum satisfies the margined limits at the nodes...
     assert problem.node_violation(result.best.x) <= FEASIBILITY_TOLERANCE
-    # ...and the real limits on the dense trajectory, checked with Pinocchio's rnea.
+    # ...and the real limits on the dense trajectory.
     trajectory = sample(problem, result.best.x, problem.spec.output_rate)
     violations = dense_violations(problem, trajectory)
     assert violations and max(violations.values()) == 0.0, violations
+    if problem.robot is not None:  # torques and sensor height again, with Pinocchio's own algorithms
+        import pinocchio as pin
+
+        model, data = problem.robot.model, problem.robot.model.createData()
+        for q, dq, ddq in zip(trajectory.q, trajectory.dq, trajectory.ddq, strict=True):
+            assert np.all(np.abs(pin.rnea(model, data, q, dq, ddq)) <= problem.robot.limits.effort)
+            pin.framesForwardKinematics(model, data, q)
+            assert data.oMf[problem.robot.frame_id].translation[2] >= problem.spec.limits.table_height
 
 
 def test_random_starts_are_feasible_and_seeded(joint_result):

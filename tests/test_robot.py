@@ -245,3 +245,23 @@ def test_against_pinocchio_casadi(robot, states):
     for state in states[:5]:
         np.testing.assert_allclose(_tau(robot, *state), _np(reference(*state)).reshape(-1),
                                    rtol=0, atol=ATOL)
+
+
+def test_node_function_matches_pinocchio(robot, states):
+    """One forward pass gives the frame position, ω, ω̇, a − g (specific force) and rnea's torques."""
+    model, data = robot.model, robot.model.createData()
+    for q, dq, ddq in states:
+        position, omega, domega, specific_force, tau = (
+            np.asarray(v).reshape(-1) for v in robot.node_function(q, dq, ddq))
+        np.testing.assert_allclose(tau, pin.rnea(model, data, q, dq, ddq), atol=1e-9)
+        pin.forwardKinematics(model, data, q, dq, ddq)
+        pin.updateFramePlacements(model, data)
+        frame = data.oMf[robot.frame_id]
+        np.testing.assert_allclose(position, frame.translation, atol=1e-9)
+        np.testing.assert_allclose(
+            omega, pin.getFrameVelocity(model, data, robot.frame_id, pin.LOCAL).angular, atol=1e-9)
+        np.testing.assert_allclose(
+            domega, pin.getFrameAcceleration(model, data, robot.frame_id, pin.LOCAL).angular, atol=1e-9)
+        classical = pin.getFrameClassicalAcceleration(model, data, robot.frame_id, pin.LOCAL).linear
+        np.testing.assert_allclose(specific_force, classical - frame.rotation.T @ model.gravity.linear,
+                                   atol=1e-9)
