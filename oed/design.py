@@ -286,6 +286,7 @@ class DesignProblem:
             if s.hessian == "exact":
                 options["hess_lag"] = self._lagrangian_hessian(int(nlp["g"].numel()))
         self.solver = ca.nlpsol("oed_design", "ipopt", nlp, options)
+        self._nlp, self._options, self._warm_solver = nlp, options, None
         if self.spec.task_space:
             bound = self.spec.excitation.omega_max
             self._x_lower, self._x_upper = np.full(self.n_x, -bound), np.full(self.n_x, bound)
@@ -483,23 +484,39 @@ class DesignProblem:
                 z_lower[block.lifted], z_upper[block.lifted] = lower, upper
         return z_lower, z_upper, np.concatenate(row_lower), np.concatenate(row_upper)
 
-    def _run_ipopt(self, x0: np.ndarray, scale: float, tightening: dict[str, np.ndarray]):
-        """One Ipopt run from x0: (x (n_x,), Ipopt's stats, wall time s)."""
-        Gs = self.gramian(x0) / scale
-        eigen_min = np.linalg.eigvalsh(0.5 * (Gs + Gs.T))[0]
-        extra0 = self._slack.initial_guess(Gs, eigen_min)
+    @property
+    def warm_solver(self):
+        """The same NLP with Ipopt's warm start from primal and dual values (built on first use)."""
+        if self._warm_solver is None:
+            options = {**self._options, "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
+                       "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6}
+            self._warm_solver = ca.nlpsol("oed_design_warm", "ipopt", self._nlp, options)
+        return self._warm_solver
+
+    def _run_ipopt(self, x0: np.ndarray, scale: float, tightening: dict[str, np.ndarray],
+                   previous: dict | None = None):
+        """One Ipopt run from x0, or warm-started from a previous solution's primal and dual
+        values: (x (n_x,), the solution, Ipopt's stats, wall time s)."""
         z_lower, z_upper, row_lower, row_upper = self.node_bounds(tightening)
         lbx = np.r_[self._x_lower, z_lower, self._slack.lower]
         ubx = np.r_[self._x_upper, z_upper, np.full(self._n_extra, np.inf)]
         lbg = np.r_[np.zeros(self._n_residual + self._n_z), row_lower]
         ubg = np.r_[np.zeros(self._n_residual + self._n_z), row_upper]
-        z0 = np.asarray(self.lift @ x0).reshape(-1)
+        bounds = {"p": scale, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         started = time.perf_counter()
-        solution = self.solver(x0=np.r_[x0, z0, extra0], p=scale, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        if previous is None:
+            Gs = self.gramian(x0) / scale
+            extra0 = self._slack.initial_guess(Gs, np.linalg.eigvalsh(0.5 * (Gs + Gs.T))[0])
+            z0 = np.asarray(self.lift @ x0).reshape(-1)
+            solver = self.solver
+            solution = solver(x0=np.r_[x0, z0, extra0], **bounds)
+        else:
+            solver = self.warm_solver
+            solution = solver(x0=previous["x"], lam_x0=previous["lam_x"], lam_g0=previous["lam_g"], **bounds)
         elapsed = time.perf_counter() - started
         # Ipopt relaxes bounds by ~1e-8; the box bounds on x are exact, so clip onto them.
         x = np.clip(np.asarray(solution["x"]).reshape(-1)[: self.n_x], self._x_lower, self._x_upper)
-        return x, self.solver.stats(), elapsed
+        return x, solution, solver.stats(), elapsed
 
     def solve(self, x0: np.ndarray, scale: float, index: int = 0) -> StartResult:
         """Run Ipopt from x0 (n_x,) with Gramian scale ``scale``.
@@ -507,10 +524,10 @@ class DesignProblem:
         Joint space: the limits hold at the nodes only, so the solution is then checked on
         the trajectory at the output rate; where a limit is exceeded between nodes, that
         limit's node bounds are moved inwards by 1.25 × the excess (per joint) and Ipopt
-        is warm-started from the solution, up to ``limits.refinements`` times.
+        is warm-started from the solution (primal and dual), up to ``limits.refinements`` times.
         """
         tightening: dict[str, np.ndarray] = {}
-        x, stats, elapsed = self._run_ipopt(x0, scale, tightening)
+        x, solution, stats, elapsed = self._run_ipopt(x0, scale, tightening)
         iterations, rounds = int(stats.get("iter_count", -1)), 0
         while not self.spec.task_space and rounds < self.spec.limits.refinements:
             excess = dense_excess(self, sample(self, x, self.spec.output_rate))
@@ -518,7 +535,7 @@ class DesignProblem:
                 break
             for name, amount in excess.items():
                 tightening[name] = tightening.get(name, 0.0) + 1.25 * amount
-            x, stats, seconds = self._run_ipopt(x, scale, tightening)
+            x, solution, stats, seconds = self._run_ipopt(x, scale, tightening, solution)
             elapsed += seconds
             iterations += int(stats.get("iter_count", 0))
             rounds += 1
