@@ -30,7 +30,7 @@ noise:
   torque: 0.005
 quadrature:
   rule: trapezoid
-  nodes: 81
+  nodes: 41
 solver:
   max_iter: 300
   tol: 1.0e-6
