@@ -71,10 +71,15 @@ def sampled_gramian(problem, trajectory: SampledTrajectory) -> np.ndarray:
     return np.asarray(G)
 
 
-def task_space_gravity(problem, trajectory: SampledTrajectory) -> np.ndarray:
-    """Gravity in the body frame (N, 3) m/s², orientation integrated from ω (task space)."""
+def task_space_rotations(problem, trajectory: SampledTrajectory) -> np.ndarray:
+    """Sensor → world rotations (N, 3, 3) of a task-space trajectory, integrated from ω."""
     start = quaternion_to_rotation(problem.spec.excitation.initial_orientation)
-    rotations = integrate_orientation(trajectory.omega, trajectory.t, start)
+    return integrate_orientation(trajectory.omega, trajectory.t, start)
+
+
+def task_space_gravity(problem, trajectory: SampledTrajectory, rotations: np.ndarray | None = None):
+    """Gravity in the body frame (N, 3) m/s², orientation integrated from ω (task space)."""
+    rotations = task_space_rotations(problem, trajectory) if rotations is None else rotations
     return np.einsum("kji,j->ki", rotations, np.asarray(problem.spec.gravity))
 
 
