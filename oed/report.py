@@ -10,6 +10,7 @@ import numpy as np
 from .design import DesignProblem, DesignResult
 from .gramian import criteria
 from .output import write_atomically, write_json, write_trajectory_csv
+from .retime import retime
 from .sampling import SampledTrajectory, dense_violations, sample, sampled_gramian
 
 
@@ -35,6 +36,8 @@ class DesignReport:
             + " ".join(f"{v:.3g}" for v in p["eigenvalues"]),
             f"  build {p['build_time_s']:.2f} s, solve {p['solve_time_s']:.2f} s "
             f"(median per start {p['solve_time_median_s']:.2f} s)",
+            f"  timing: {p['retime']['applied']} ({p['retime']['duration_s']:.2f} s; λ_min at the designed "
+            f"timing {p['lambda_min_designed']:.4g})",
             f"  limit violations on the {p['output_rate']:g} Hz trajectory: {violations}",
         ])
 
@@ -43,7 +46,9 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
     """Sample the best and its initial guess at the output rate, recompute G there, check limits."""
     spec = problem.spec
     best = result.best
-    trajectory = sample(problem, best.x, spec.output_rate)
+    designed = sample(problem, best.x, spec.output_rate)
+    retimed = retime(problem, best.x, spec.retime, spec.output_rate)
+    trajectory = retimed.trajectory
     initial = sample(problem, best.x_initial, spec.output_rate)
     G = sampled_gramian(problem, trajectory)
     values = criteria(G)
@@ -69,8 +74,12 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
         "solve_time_s": best.solve_time_s,
         "solve_time_median_s": float(np.median([r.solve_time_s for r in result.starts])),
         "max_violation": dense_violations(problem, trajectory),
+        "lambda_min_designed": criteria(sampled_gramian(problem, designed))["lambda_min"],
+        "retime": {"requested": spec.retime.value, "applied": retimed.mode.value,
+                   "duration_s": retimed.duration_s,
+                   "time_optimal_duration_s": retimed.time_optimal_duration_s},
         "output_rate": spec.output_rate,
-        "duration": spec.duration,
+        "duration": retimed.duration_s,
         "coefficients": problem.coefficients(best.x).tolist(),
         "random_starts": {
             "lambda_min": random_lambdas,

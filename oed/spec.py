@@ -18,6 +18,7 @@ import yaml
 
 from .errors import SpecError
 from .gramian import Criterion, Phase, QuadratureRule
+from .retime import RetimeMode
 
 
 @dataclass(frozen=True)
@@ -125,6 +126,7 @@ class Spec:
     solver: SolverSpec = field(default_factory=SolverSpec)
     multistart: MultistartSpec = field(default_factory=MultistartSpec)
     output_rate: float = 1000.0  # Hz, of trajectory.csv
+    retime: RetimeMode = RetimeMode.AUTO  # joint space: how trajectory.csv is timed
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)  # m/s², world
     source: str = "<spec>"
 
@@ -326,6 +328,7 @@ def parse_spec(data: Any, source: str = "<spec>") -> Spec:
         limits=_limits(top.section("limits")), noise=noise, quadrature=quadrature, solver=solver,
         multistart=multistart,
         output_rate=top.number("output_rate", 1000.0, low=0, strict_low=True),
+        retime=RetimeMode(top.choice("retime", RetimeMode.AUTO.value, [m.value for m in RetimeMode])),
         gravity=top.vector("gravity", [0.0, 0.0, -9.81], 3), source=source)
     top.finish()
     return spec

@@ -44,6 +44,7 @@ def test_design_writes_the_contract(tmp_path, capsys):
                 "iterations", "build_time_s", "solve_time_s", "max_violation"):
         assert key in result
     assert result["criterion"] == "E" and result["phase"] == "com"
+    assert result["retime"]["applied"] == "keep"  # task space: nothing to retime
     assert result["eigenvalues"] == sorted(result["eigenvalues"])
     assert set(result["max_violation"]) == {"velocity"} and result["max_violation"]["velocity"] == 0
     with open(out / "trajectory.csv") as handle:

@@ -1,0 +1,110 @@
+"""Time parameterisation of a designed joint path with TOPPRA, and its dense checks.
+
+The designed trajectory fixes a geometric path q(s) and a timing. TOPPRA finds the
+fastest timing of the same path under the joint velocity and acceleration limits
+and the torque limits of the arm carrying the nominal object (inverse dynamics by
+Pinocchio's ``rnea``), rest to rest; the spline parameterisation keeps the
+acceleration continuous. ``stretch`` then slows that timing uniformly to the
+designed duration, which keeps every velocity and acceleration limit.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import InfeasibleDesignError
+from .sampling import SampledTrajectory, dense_violations, sample
+
+log = logging.getLogger("oed")
+
+
+class RetimeMode(enum.Enum):
+    AUTO = "auto"  # keep the designed timing when it keeps every limit, else stretch
+    KEEP = "keep"  # the designed timing as it is
+    TIME_OPTIMAL = "time-optimal"  # the fastest timing of the path under the limits
+    STRETCH = "stretch"  # the time-optimal timing slowed to the designed duration
+
+
+@dataclass(frozen=True)
+class Retimed:
+    """A retimed trajectory at the output rate and what was done to it."""
+
+    trajectory: SampledTrajectory
+    mode: RetimeMode  # the mode actually applied (AUTO resolves to KEEP or STRETCH)
+    duration_s: float
+    time_optimal_duration_s: float | None
+
+
+def _path_samples(problem, x: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Waypoints of the designed path: s = t / T in [0, 1] (count,), q (count, nq)."""
+    s = np.linspace(0.0, 1.0, count)
+    return s, problem.excitation.basis(s * problem.spec.duration, 0) @ problem.coefficients(x)
+
+
+def time_optimal(problem, x: np.ndarray, waypoints: int = 401, gridpoints: int = 400):
+    """TOPPRA on the designed path: a callable joint trajectory (toppra's) and its duration s."""
+    import toppra as ta
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    limits, keep = problem.robot.limits, 1.0 - problem.spec.limits.margin
+    s, q = _path_samples(problem, x, waypoints)
+    path = ta.SplineInterpolator(s, q)
+    velocity = keep * limits.velocity
+    acceleration = keep * limits.acceleration
+    constraints = [constraint.JointVelocityConstraint(np.column_stack([-velocity, velocity])),
+                   constraint.JointAccelerationConstraint(np.column_stack([-acceleration, acceleration]))]
+    if problem.spec.limits.torque:
+        model, data = problem.robot.model, problem.robot.model.createData()
+
+        def inverse_dynamics(qs, dqs, ddqs):
+            """rnea on one state (nq,) or on a stack (N, nq), shape kept."""
+            if np.ndim(qs) == 1:
+                return pin.rnea(model, data, qs, dqs, ddqs).copy()
+            return np.array([pin.rnea(model, data, a, b, c) for a, b, c in zip(qs, dqs, ddqs, strict=True)])
+
+        effort = keep * limits.effort
+        constraints.append(constraint.JointTorqueConstraint(
+            inverse_dynamics, np.column_stack([-effort, effort]), np.zeros(problem.robot.nq),
+            discretization_scheme=constraint.DiscretizationType.Interpolation))
+    grid = np.linspace(0.0, 1.0, gridpoints + 1)
+    instance = algo.TOPPRA(constraints, path, gridpoints=grid, parametrizer="ParametrizeSpline")
+    trajectory = instance.compute_trajectory(0.0, 0.0)
+    if trajectory is None:
+        raise InfeasibleDesignError(
+            f"{problem.spec.source}: TOPPRA found no feasible timing of the designed path "
+            "(the path itself breaks a torque limit at rest?); lower limits.margin or raise "
+            "limits.table_height")
+    return trajectory, float(trajectory.duration)
+
+
+def retime(problem, x: np.ndarray, mode: RetimeMode, rate: float) -> Retimed:
+    """The trajectory of decision vector x at ``rate`` Hz, retimed as ``mode`` says (joint space)."""
+    designed = sample(problem, x, rate)
+    if problem.spec.task_space or mode is RetimeMode.KEEP:
+        return Retimed(designed, RetimeMode.KEEP, problem.spec.duration, None)
+    if mode is RetimeMode.AUTO and max(dense_violations(problem, designed).values(), default=0.0) == 0:
+        return Retimed(designed, RetimeMode.KEEP, problem.spec.duration, None)
+    toppra_trajectory, fastest = time_optimal(problem, x)
+    applied = RetimeMode.TIME_OPTIMAL if mode is RetimeMode.TIME_OPTIMAL else RetimeMode.STRETCH
+    duration = fastest
+    if applied is RetimeMode.STRETCH:
+        if fastest > problem.spec.duration:
+            log.warning("the time-optimal timing (%.2f s) is longer than the designed %.2f s; "
+                        "keeping the time-optimal one", fastest, problem.spec.duration)
+            applied = RetimeMode.TIME_OPTIMAL
+        else:
+            duration = problem.spec.duration
+    factor = fastest / duration  # time-optimal time per retimed second
+    t = np.arange(int(round(duration * rate)) + 1) / rate
+    t[-1] = min(t[-1], duration)
+    tau = np.minimum(t * factor, fastest)
+    q, dq, ddq = (np.asarray(toppra_trajectory(tau, order)) * factor**order for order in range(3))
+    # toppra's trajectory has no third derivative: the jerk is differentiated at the output rate.
+    trajectory = SampledTrajectory(t=t, q=q, dq=dq, ddq=ddq, dddq=np.gradient(ddq, t, axis=0))
+    return Retimed(trajectory, applied, duration, fastest)
