@@ -67,6 +67,67 @@ def _design(args: argparse.Namespace) -> int:
     return 0
 
 
+COMPARE_HELP = """\
+Reproduce the seed paper's comparison: N random movements against N optimal ones.
+
+Each random movement (drawn inside the spec's bounds) is also the initial guess of
+one optimisation, so there are N random and N optimal movements. Each is timed
+for execution (the spec's retime), its noisy wrench simulated for the spec's
+nominal object (movement k's noise is the same for the random and the optimal
+movement k), and replayed through the EKF of the spec's phase.
+
+Writes into DIR:
+  summary.json     per movement: lambda_min, lambda_max_P_final, error_final,
+                   convergence_time_s (first time the error norm stays below
+                   --threshold, null if never), plus threshold and seed
+  figure.png/.svg  λ_max(P) over time, final error per axis, convergence
+
+example:
+  oed compare problems/paper_com.yaml --random 50 --out out/compare
+"""
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from . import plots
+    from .campaign import run_campaign, summary
+    from .output import write_atomically, write_json
+    from .spec import load_spec
+
+    spec = load_spec(args.spec)
+    if args.seed is not None:
+        spec = dataclasses.replace(spec, multistart=dataclasses.replace(spec.multistart, seed=args.seed))
+    threshold = args.threshold if args.threshold is not None else _default_threshold(spec)
+    with tqdm(total=args.random, desc="movements", unit="pair", file=sys.stderr, disable=args.quiet) as bar:
+        result = run_campaign(spec, args.random, threshold, jobs=args.jobs,
+                              progress=lambda random, optimal: bar.update())
+    payload = summary(result)
+    unit = "m" if spec.phase.value == "com" else "SI"
+    write_atomically(Path(args.out), {
+        "summary.json": lambda path: write_json(path, payload),
+        ("figure.png", "figure.svg"): lambda *paths: plots.campaign_figure(
+            list(paths), result.random, result.optimal, threshold, unit),
+    })
+    for name in ("random", "optimal"):
+        m = payload[name]["median"]
+        time = "never" if m["convergence_time_s"] is None else f"{m['convergence_time_s']:.2f} s"
+        print(f"{name:8s} median λ_min {m['lambda_min']:10.4g}  λ_max(P_T) {m['lambda_max_P_final']:.3g}  "
+              f"final ‖error‖ {m['error_norm_final']:.3g}  time to stay < {threshold:g}: {time}")
+    print(f"wrote {args.out}/", file=sys.stderr)
+    return 0
+
+
+def _default_threshold(spec) -> float:
+    """5 mm for the centre of mass (the seed's); otherwise 10 % of the largest true parameter."""
+    from .campaign import truth_and_quantity
+
+    if spec.phase.value == "com":
+        return 0.005
+    _, theta, _ = truth_and_quantity(spec)
+    return 0.1 * float(abs(theta).max())
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="oed",
@@ -87,6 +148,20 @@ def build_parser() -> argparse.ArgumentParser:
     design.add_argument("--no-plots", action="store_true", help="write no figures")
     design.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     design.set_defaults(run=_design)
+    compare = commands.add_parser("compare", help="random vs optimal movements through the EKF (Fig. 1)",
+                                  description=COMPARE_HELP,
+                                  formatter_class=argparse.RawDescriptionHelpFormatter)
+    compare.add_argument("spec", metavar="SPEC", help="problem spec, YAML")
+    compare.add_argument("--random", type=_positive_int, metavar="N", required=True,
+                         help="number of random movements (and of optimal ones)")
+    compare.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    compare.add_argument("--threshold", type=_positive_float, metavar="E",
+                         help="error norm for the convergence time (default 0.005 m for com)")
+    compare.add_argument("--jobs", type=_non_negative_int, default=0, metavar="J",
+                         help="worker processes (default 0: one per core)")
+    compare.add_argument("--seed", type=_non_negative_int, metavar="S", help="overrides multistart.seed")
+    compare.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    compare.set_defaults(run=_compare)
     return parser
 
 
@@ -94,6 +169,16 @@ def _positive_int(text: str) -> int:
     value = _non_negative_int(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
     return value
 
 

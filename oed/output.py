@@ -12,7 +12,6 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -55,17 +54,24 @@ def _plain(value):
     raise TypeError(f"cannot write {type(value).__name__} to JSON")
 
 
-def write_atomically(out_dir: Path, writers: dict[str, Callable[[Path], None]]) -> None:
-    """Run each ``writers[name](path)`` into a temporary folder, then move the files into out_dir."""
+def write_atomically(out_dir: Path, writers: dict) -> None:
+    """Run each writer into a temporary folder, then move the files into out_dir.
+
+    ``writers`` maps a file name to ``writer(path)``, or a tuple of names to
+    ``writer(*paths)`` for one piece of work that writes several files.
+    """
     out_dir = Path(out_dir)
     parent = out_dir.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=parent))
     try:
-        for name, writer in writers.items():
-            writer(staging / name)
+        names: list[str] = []
+        for key, writer in writers.items():
+            group = (key,) if isinstance(key, str) else tuple(key)
+            writer(*(staging / name for name in group))
+            names += group
         out_dir.mkdir(parents=True, exist_ok=True)
-        for name in writers:
+        for name in names:
             os.replace(staging / name, out_dir / name)
     finally:
         shutil.rmtree(staging, ignore_errors=True)

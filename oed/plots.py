@@ -66,3 +66,55 @@ def joint_trajectories(path: Path, t: np.ndarray, series: dict[str, np.ndarray],
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def campaign_figure(paths: list[Path], random, optimal, threshold: float, unit: str) -> None:
+    """The seed paper's Fig. 1: λ_max(P) over time, final error per axis, error norm over time.
+
+    ``random``/``optimal``: lists of :class:`oed.campaign.MovementOutcome`; bands are the
+    interquartile range across movements, lines the mean.
+    """
+    plt = _pyplot()
+    fig, (left, middle, right) = plt.subplots(1, 3, figsize=(15, 4.2))
+    colours = {"random": "C0", "optimal": "C1"}
+    for name, outcomes in (("random", random), ("optimal", optimal)):
+        t = outcomes[0].t
+        for ax, field in ((left, "lambda_max_P"), (right, "error_norm")):
+            series = np.array([getattr(o, field) for o in outcomes])
+            low, high = np.percentile(series, [25, 75], axis=0)
+            ax.plot(t, series.mean(axis=0), color=colours[name], label=name)
+            ax.fill_between(t, low, high, color=colours[name], alpha=0.25)
+        times = [o.convergence_time_s for o in outcomes if o.convergence_time_s is not None]
+        if times:
+            right.axvline(float(np.median(times)), color=colours[name], ls=":",
+                          label=f"{name}: median time to stay < {threshold:g} {unit}")
+    left.set_yscale("log")
+    left.set_xlabel("t [s]")
+    left.set_ylabel("λ_max(P)")
+    left.set_title("largest posterior variance")
+    left.legend()
+    errors = {name: np.array([o.error_final for o in outcomes]) for name, outcomes in
+              (("random", random), ("optimal", optimal))}
+    n_axes = errors["random"].shape[1]
+    index = np.arange(n_axes)
+    for offset, name in ((-0.2, "random"), (0.2, "optimal")):
+        values = errors[name]
+        mean = values.mean(axis=0)
+        low, high = np.percentile(values, [25, 75], axis=0)
+        middle.bar(index + offset, mean, 0.4, color=colours[name], label=name,
+                   yerr=[np.maximum(mean - low, 0), np.maximum(high - mean, 0)], capsize=3)
+    labels = ["x", "y", "z"] if n_axes == 3 else [str(i + 1) for i in index]
+    middle.set_xticks(index, labels)
+    middle.set_ylabel(f"final |error| [{unit}]")
+    middle.set_title("final error per axis (mean, IQR)")
+    middle.legend()
+    right.axhline(threshold, color="k", lw=0.8)
+    right.set_yscale("log")
+    right.set_xlabel("t [s]")
+    right.set_ylabel(f"‖error‖ [{unit}]")
+    right.set_title("convergence")
+    right.legend(fontsize=8)
+    fig.tight_layout()
+    for path in paths:
+        fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -25,9 +25,9 @@ limits:
   jerk: true
   torque: true
   table_height: 0.15    # m, sensor origin stays above this height
-noise:
-  force: 0.05
-  torque: 0.005
+noise:                  # a wrist F/T sensor on a moving arm (vibration included)
+  force: 0.5            # N, per axis
+  torque: 0.02          # N·m, per axis
 quadrature:
   rule: trapezoid
   nodes: 41

@@ -13,9 +13,9 @@ object:                 # nominal object (the COM phase needs its mass)
   mass: 1.0             # kg
   com: [0.0, 0.0, 0.05] # m, sensor frame
   inertia: [0.002, 0.002, 0.002]  # kg·m² about the COM (diagonal)
-noise:
-  force: 0.05           # N, per axis
-  torque: 0.005         # N·m, per axis
+noise:                  # a wrist F/T sensor on a moving arm (vibration included)
+  force: 0.5            # N, per axis
+  torque: 0.02          # N·m, per axis
 quadrature:
   rule: trapezoid
   nodes: 201

@@ -367,7 +367,7 @@ def test_paper_com_values():
     assert spec.excitation.rest_to_rest is False
     assert spec.quadrature.rule is QuadratureRule.TRAPEZOID and spec.quadrature.nodes == 201
     assert spec.object.inertia == ((0.002, 0.0, 0.0), (0.0, 0.002, 0.0), (0.0, 0.0, 0.002))
-    assert spec.noise.force == 0.05 and spec.noise.torque == 0.005
+    assert spec.noise.force == 0.5 and spec.noise.torque == 0.02
 
 
 def test_panda_com_values():

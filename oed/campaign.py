@@ -1,0 +1,179 @@
+"""The seed paper's protocol: N random movements against N optimal ones.
+
+Each random movement is also the initial guess of one optimisation, so there are
+N random and N optimal movements. Every movement is timed for execution
+(:mod:`oed.retime`, the spec's ``retime``), its noisy wrench simulated for the
+spec's nominal object with the noise of movement k shared by the random and the
+optimal movement k, and replayed through the EKF. Movement k depends only on
+(seed, k), so results are the same whatever the number of worker processes.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+
+import numpy as np
+
+from .design import DesignProblem, random_starts
+from .ekf import Ekf, Quantity, output_model
+from .gramian import Phase, criteria
+from .retime import retime
+from .sampling import sampled_gramian
+from .simulate import body_signals, simulate_log
+from .spec import Spec
+from .wrench import parameters_from_physical
+
+#: Prior standard deviations of the EKF, per quantity (units of θ).
+PRIOR_STD = {
+    Quantity.COM: np.full(3, 0.05),  # m
+    Quantity.INERTIA: np.full(6, 0.01),  # kg·m²
+    Quantity.FULL: np.r_[0.5, np.full(3, 0.05), np.full(6, 0.01)],  # kg, kg·m, kg·m²
+}
+_QUANTITY = {Phase.COM: Quantity.COM, Phase.INERTIA: Quantity.INERTIA, Phase.FULL: Quantity.FULL}
+_TRACE_STEP = 10  # keep every 10th sample of the time series for the figure
+
+
+@dataclass(frozen=True)
+class MovementOutcome:
+    """One movement replayed through the EKF. Time series are decimated for plotting."""
+
+    kind: str  # "random" or "optimal"
+    index: int
+    lambda_min: float  # of the Gramian of the executed trajectory
+    lambda_max_P_final: float
+    error_final: np.ndarray  # (n,) |θ̂(T) − θ| per parameter (per body axis for com)
+    convergence_time_s: float | None  # first time the error norm stays below the threshold
+    t: np.ndarray
+    error_norm: np.ndarray
+    lambda_max_P: np.ndarray
+    status: str = ""  # the solver's word (optimal movements)
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    spec: Spec
+    random: list[MovementOutcome]
+    optimal: list[MovementOutcome]
+    threshold: float
+    seed: int
+
+
+def truth_and_quantity(spec: Spec) -> tuple[Quantity, np.ndarray, np.ndarray]:
+    """The EKF quantity of the phase, its true θ, and the full π (10,) of the simulated object."""
+    pi = parameters_from_physical(spec.object.mass, spec.object.com, spec.object.inertia)
+    quantity = _QUANTITY[spec.phase]
+    theta = {Quantity.COM: np.asarray(spec.object.com, dtype=float), Quantity.INERTIA: pi[4:],
+             Quantity.FULL: pi}[quantity]
+    return quantity, theta, pi
+
+
+def replay(problem: DesignProblem, x: np.ndarray, kind: str, index: int, threshold: float,
+           ekf: Ekf | None = None) -> MovementOutcome:
+    """Time, simulate and replay one movement (decision vector x); noise from (seed, index)."""
+    spec = problem.spec
+    quantity, theta, pi = truth_and_quantity(spec)
+    ekf = ekf or campaign_ekf(spec)
+    trajectory = retime(problem, x, spec.retime, spec.output_rate).trajectory
+    rng = np.random.default_rng([spec.multistart.seed, index, 7])
+    prior_std = PRIOR_STD[quantity]
+    theta0 = theta + rng.standard_normal(theta.size) * prior_std
+    log = simulate_log(problem, trajectory, pi, rng)
+    omega, domega, specific_force, _ = body_signals(problem, trajectory)
+    run = ekf.run(log.t, np.hstack([omega, domega, specific_force]), log.wrench, theta0,
+                  np.diag(prior_std**2))
+    errors = np.abs(run.theta - theta)
+    norm = np.linalg.norm(run.theta - theta, axis=1)
+    above = np.nonzero(norm >= threshold)[0]
+    if above.size == 0:
+        converged: float | None = float(run.t[0])
+    elif above[-1] + 1 < len(run.t):
+        converged = float(run.t[above[-1] + 1])
+    else:
+        converged = None
+    lambda_max = np.linalg.eigvalsh(run.P[::_TRACE_STEP])[:, -1]
+    return MovementOutcome(
+        kind=kind, index=index, lambda_min=criteria(sampled_gramian(problem, trajectory))["lambda_min"],
+        lambda_max_P_final=float(np.linalg.eigvalsh(run.P[-1])[-1]), error_final=errors[-1],
+        convergence_time_s=converged, t=run.t[::_TRACE_STEP], error_norm=norm[::_TRACE_STEP],
+        lambda_max_P=lambda_max)
+
+
+def campaign_ekf(spec: Spec) -> Ekf:
+    """The EKF of the spec's phase, with the nominal mass and COM as the known values."""
+    quantity = _QUANTITY[spec.phase]
+    return Ekf(output_model(quantity, spec.object.mass, spec.object.com, spec.noise.force, spec.noise.torque))
+
+
+_WORKER: dict = {}  # per process: the problem and EKF of the spec, built once
+
+
+def _worker_problem(spec: Spec) -> DesignProblem:
+    if _WORKER.get("spec") is not spec:
+        _WORKER.update(spec=spec, problem=DesignProblem(spec), ekf=campaign_ekf(spec))
+    return _WORKER["problem"]
+
+
+def _pair(spec: Spec, index: int, x0: np.ndarray, scale: float, threshold: float):
+    """Movement ``index``: its random start and the optimum reached from it, both replayed."""
+    problem = _worker_problem(spec)
+    solved = problem.solve(x0, scale, index)
+    random = replay(problem, x0, "random", index, threshold, _WORKER["ekf"])
+    optimal = replay(problem, solved.x, "optimal", index, threshold, _WORKER["ekf"])
+    return random, MovementOutcome(**{**optimal.__dict__, "status": solved.status})
+
+
+def run_campaign(spec: Spec, count: int, threshold: float = 0.005, jobs: int = 1,
+                 progress: Callable[[MovementOutcome, MovementOutcome], None] | None = None,
+                 ) -> CampaignResult:
+    """``count`` random and ``count`` optimal movements; ``jobs`` worker processes (0: all cores)."""
+    problem = _worker_problem(spec)
+    starts = random_starts(problem, count, spec.multistart.seed)
+    scale = problem.gramian_scale(starts)
+    jobs = os.cpu_count() or 1 if jobs == 0 else jobs
+    pairs: list = [None] * count
+    if jobs <= 1:
+        for k, x0 in enumerate(starts):
+            pairs[k] = _pair(spec, k, x0, scale, threshold)
+            if progress:
+                progress(*pairs[k])
+    else:
+        with ProcessPoolExecutor(max_workers=min(jobs, count)) as pool:
+            futures = {pool.submit(_pair, spec, k, x0, scale, threshold): k for k, x0 in enumerate(starts)}
+            for future in as_completed(futures):
+                pairs[futures[future]] = future.result()
+                if progress:
+                    progress(*pairs[futures[future]])
+    return CampaignResult(spec=spec, random=[p[0] for p in pairs], optimal=[p[1] for p in pairs],
+                          threshold=threshold, seed=spec.multistart.seed)
+
+
+def summary(result: CampaignResult) -> dict:
+    """``summary.json`` as the CLI contract says, plus medians."""
+    def block(outcomes: list[MovementOutcome]) -> dict:
+        return {
+            "lambda_min": [o.lambda_min for o in outcomes],
+            "lambda_max_P_final": [o.lambda_max_P_final for o in outcomes],
+            "error_final": [o.error_final.tolist() for o in outcomes],
+            "convergence_time_s": [o.convergence_time_s for o in outcomes],
+            "status": [o.status for o in outcomes],
+            "median": {
+                "lambda_min": float(np.median([o.lambda_min for o in outcomes])),
+                "lambda_max_P_final": float(np.median([o.lambda_max_P_final for o in outcomes])),
+                "error_norm_final": float(np.median([np.linalg.norm(o.error_final) for o in outcomes])),
+                "convergence_time_s": _median_time(outcomes),
+            },
+        }
+
+    return {"spec": result.spec.name, "phase": result.spec.phase.value, "threshold": result.threshold,
+            "seed": result.seed, "count": len(result.random),
+            "random": block(result.random), "optimal": block(result.optimal)}
+
+
+def _median_time(outcomes: list[MovementOutcome]) -> float | None:
+    """Median convergence time, a movement that never converges counting as +∞; None if the median is."""
+    times = sorted(np.inf if o.convergence_time_s is None else o.convergence_time_s for o in outcomes)
+    value = float(np.median(times))
+    return None if not np.isfinite(value) else value
