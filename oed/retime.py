@@ -41,12 +41,19 @@ class Retimed:
 
 
 def _path_samples(problem, x: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Waypoints of the designed path: s = t / T in [0, 1] (count,), q (count, nq)."""
-    s = np.linspace(0.0, 1.0, count)
-    return s, problem.excitation.basis(s * problem.spec.duration, 0) @ problem.coefficients(x)
+    """Waypoints of the designed path by arc length: s (M,) rad (joint-space distance), q (M, nq).
+
+    The designed path is rest to rest, so in its own time q'(t) vanishes at both ends;
+    parameterised by arc length, |q'(s)| = 1 and TOPPRA is well conditioned.
+    """
+    t = np.linspace(0.0, problem.spec.duration, count)
+    q = problem.excitation.basis(t, 0) @ problem.coefficients(x)
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))]
+    keep = np.r_[True, np.diff(s) > 1e-9 * max(s[-1], 1e-12)]
+    return s[keep], q[keep]
 
 
-def time_optimal(problem, x: np.ndarray, waypoints: int = 401, gridpoints: int = 400):
+def time_optimal(problem, x: np.ndarray, waypoints: int = 2001, gridpoints: int = 800):
     """TOPPRA on the designed path: a callable joint trajectory (toppra's) and its duration s."""
     import toppra as ta
     import toppra.algorithm as algo
@@ -72,7 +79,7 @@ def time_optimal(problem, x: np.ndarray, waypoints: int = 401, gridpoints: int =
         constraints.append(constraint.JointTorqueConstraint(
             inverse_dynamics, np.column_stack([-effort, effort]), np.zeros(problem.robot.nq),
             discretization_scheme=constraint.DiscretizationType.Interpolation))
-    grid = np.linspace(0.0, 1.0, gridpoints + 1)
+    grid = np.linspace(0.0, s[-1], gridpoints + 1)
     instance = algo.TOPPRA(constraints, path, gridpoints=grid, parametrizer="ParametrizeSpline")
     trajectory = instance.compute_trajectory(0.0, 0.0)
     if trajectory is None:
