@@ -19,6 +19,7 @@ import numpy as np
 
 from .design import DesignProblem, random_starts
 from .ekf import Ekf, Quantity, output_model
+from .errors import OedError
 from .gramian import Phase, criteria
 from .retime import retime
 from .sampling import sampled_gramian
@@ -111,7 +112,7 @@ _WORKER: dict = {}  # per process: the problem and EKF of the spec, built once
 
 
 def _worker_problem(spec: Spec) -> DesignProblem:
-    if _WORKER.get("spec") is not spec:
+    if _WORKER.get("spec") != spec:  # each task brings its own (pickled) copy of the spec
         _WORKER.update(spec=spec, problem=DesignProblem(spec), ekf=campaign_ekf(spec))
     return _WORKER["problem"]
 
@@ -127,14 +128,20 @@ def _pair(spec: Spec, index: int, x0: np.ndarray, scale: float, threshold: float
 
 def run_campaign(spec: Spec, count: int, threshold: float = 0.005, jobs: int = 1,
                  progress: Callable[[MovementOutcome, MovementOutcome], None] | None = None,
-                 ) -> CampaignResult:
-    """``count`` random and ``count`` optimal movements; ``jobs`` worker processes (0: all cores)."""
+                 scheduler: str | None = None) -> CampaignResult:
+    """``count`` random and ``count`` optimal movements.
+
+    Runs on ``jobs`` local worker processes (0: one per core), or, with ``scheduler``
+    (a Dask scheduler address, or a ``distributed.Client``), on that Dask cluster.
+    """
     problem = _worker_problem(spec)
     starts = random_starts(problem, count, spec.multistart.seed)
     scale = problem.gramian_scale(starts)
     jobs = os.cpu_count() or 1 if jobs == 0 else jobs
     pairs: list = [None] * count
-    if jobs <= 1:
+    if scheduler is not None:
+        _run_on_dask(scheduler, spec, starts, scale, threshold, pairs, progress)
+    elif jobs <= 1:
         for k, x0 in enumerate(starts):
             pairs[k] = _pair(spec, k, x0, scale, threshold)
             if progress:
@@ -148,6 +155,29 @@ def run_campaign(spec: Spec, count: int, threshold: float = 0.005, jobs: int = 1
                     progress(*pairs[futures[future]])
     return CampaignResult(spec=spec, random=[p[0] for p in pairs], optimal=[p[1] for p in pairs],
                           threshold=threshold, seed=spec.multistart.seed)
+
+
+def _run_on_dask(scheduler, spec: Spec, starts: list[np.ndarray], scale: float, threshold: float,
+                 pairs: list, progress) -> None:
+    """Submit every pair to a Dask cluster (the optional ``distributed`` package)."""
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError:
+        raise OedError("the Dask executor needs the 'distributed' package: "
+                       "pip install 'oed[dask]'") from None
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    try:
+        futures = [client.submit(_pair, spec, k, x0, scale, threshold, pure=False)
+                   for k, x0 in enumerate(starts)]
+        index = {future.key: k for k, future in enumerate(futures)}
+        for future in dask_completed(futures):
+            pairs[index[future.key]] = future.result()
+            if progress:
+                progress(*pairs[index[future.key]])
+    finally:
+        if client is not scheduler:
+            client.close()
 
 
 def summary(result: CampaignResult) -> dict:

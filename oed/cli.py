@@ -84,6 +84,8 @@ Writes into DIR:
 
 example:
   oed compare problems/paper_com.yaml --random 50 --out out/compare
+  oed compare problems/panda_com.yaml --random 50 --out out/panda \\
+      --executor dask --scheduler tcp://scheduler:8786
 """
 
 
@@ -95,13 +97,16 @@ def _compare(args: argparse.Namespace) -> int:
     from .output import write_atomically, write_json
     from .spec import load_spec
 
+    if args.executor == "dask" and not args.scheduler:
+        raise OedError("--executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
     spec = load_spec(args.spec)
     if args.seed is not None:
         spec = dataclasses.replace(spec, multistart=dataclasses.replace(spec.multistart, seed=args.seed))
     threshold = args.threshold if args.threshold is not None else _default_threshold(spec)
     with tqdm(total=args.random, desc="movements", unit="pair", file=sys.stderr, disable=args.quiet) as bar:
         result = run_campaign(spec, args.random, threshold, jobs=args.jobs,
-                              progress=lambda random, optimal: bar.update())
+                              progress=lambda random, optimal: bar.update(),
+                              scheduler=args.scheduler if args.executor == "dask" else None)
     payload = summary(result)
     unit = "m" if spec.phase.value == "com" else "SI"
     write_atomically(Path(args.out), {
@@ -159,6 +164,10 @@ def build_parser() -> argparse.ArgumentParser:
                          help="error norm for the convergence time (default 0.005 m for com)")
     compare.add_argument("--jobs", type=_non_negative_int, default=0, metavar="J",
                          help="worker processes (default 0: one per core)")
+    compare.add_argument("--executor", choices=["local", "dask"], default="local",
+                         help="local worker processes (default) or a Dask cluster")
+    compare.add_argument("--scheduler", metavar="ADDRESS",
+                         help="Dask scheduler address, e.g. tcp://10.0.0.2:8786 (with --executor dask)")
     compare.add_argument("--seed", type=_non_negative_int, metavar="S", help="overrides multistart.seed")
     compare.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     compare.set_defaults(run=_compare)

@@ -69,3 +69,19 @@ def test_compare_cli_writes_the_contract(tmp_path):
             assert len(payload[name][key]) == 2
         assert all(len(e) == 3 for e in payload[name]["error_final"])
     assert (out / "figure.png").stat().st_size > 0 and (out / "figure.svg").exists()
+
+
+def test_dask_executor_gives_the_same_results(campaign):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        on_dask = run_campaign(parse_spec(SMALL, "<test>"), 4, threshold=0.005, scheduler=client)
+    assert summary(on_dask)["optimal"]["lambda_min"] == summary(campaign)["optimal"]["lambda_min"]
+    assert summary(on_dask)["random"]["convergence_time_s"] == summary(campaign)["random"]["convergence_time_s"]
+
+
+def test_dask_executor_needs_a_scheduler(tmp_path, capsys):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(yaml.safe_dump(SMALL))
+    assert main(["compare", str(spec), "--random", "2", "--out", str(tmp_path / "o"), "--executor", "dask"]) == 2
+    assert "--scheduler" in capsys.readouterr().err and not (tmp_path / "o").exists()
