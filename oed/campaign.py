@@ -10,6 +10,7 @@ optimal movement k, and replayed through the EKF. Movement k depends only on
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -85,8 +86,8 @@ def replay(problem: DesignProblem, x: np.ndarray, kind: str, index: int, thresho
     omega, domega, specific_force, _ = body_signals(problem, trajectory)
     run = ekf.run(log.t, np.hstack([omega, domega, specific_force]), log.wrench, theta0,
                   np.diag(prior_std**2))
-    errors = np.abs(run.theta - theta)
-    norm = np.linalg.norm(run.theta - theta, axis=1)
+    error = run.theta - theta
+    norm = np.linalg.norm(error, axis=1)
     above = np.nonzero(norm >= threshold)[0]
     if above.size == 0:
         converged: float | None = float(run.t[0])
@@ -97,7 +98,7 @@ def replay(problem: DesignProblem, x: np.ndarray, kind: str, index: int, thresho
     lambda_max = np.linalg.eigvalsh(run.P[::_TRACE_STEP])[:, -1]
     return MovementOutcome(
         kind=kind, index=index, lambda_min=criteria(sampled_gramian(problem, trajectory))["lambda_min"],
-        lambda_max_P_final=float(np.linalg.eigvalsh(run.P[-1])[-1]), error_final=errors[-1],
+        lambda_max_P_final=float(np.linalg.eigvalsh(run.P[-1])[-1]), error_final=np.abs(error[-1]),
         convergence_time_s=converged, t=run.t[::_TRACE_STEP], error_norm=norm[::_TRACE_STEP],
         lambda_max_P=lambda_max)
 
@@ -123,7 +124,7 @@ def _pair(spec: Spec, index: int, x0: np.ndarray, scale: float, threshold: float
     solved = problem.solve(x0, scale, index)
     random = replay(problem, x0, "random", index, threshold, _WORKER["ekf"])
     optimal = replay(problem, solved.x, "optimal", index, threshold, _WORKER["ekf"])
-    return random, MovementOutcome(**{**optimal.__dict__, "status": solved.status})
+    return random, dataclasses.replace(optimal, status=solved.status)
 
 
 def run_campaign(spec: Spec, count: int, threshold: float = 0.005, jobs: int = 1,
@@ -137,7 +138,7 @@ def run_campaign(spec: Spec, count: int, threshold: float = 0.005, jobs: int = 1
     problem = _worker_problem(spec)
     starts = random_starts(problem, count, spec.multistart.seed)
     scale = problem.gramian_scale(starts)
-    jobs = os.cpu_count() or 1 if jobs == 0 else jobs
+    jobs = (os.cpu_count() or 1) if jobs == 0 else jobs
     pairs: list = [None] * count
     if scheduler is not None:
         _run_on_dask(scheduler, spec, starts, scale, threshold, pairs, progress)

@@ -112,3 +112,18 @@ def test_mass_and_com_converge(problem, trajectory):
     sigma = np.sqrt(np.diag(run.P[-1]))
     assert np.all(np.abs(error) < 4 * sigma), (error, sigma)
     assert sigma[0] < 0.01 and np.all(sigma[1:] < 0.005)
+
+
+def test_process_noise_keeps_the_covariance_larger(problem, trajectory):
+    """A random-walk state never ends more certain than a constant one (Loewner order), and
+    with no measurements P grows by exactly Q·T."""
+    log = simulate_log(problem, trajectory, TRUE, np.random.default_rng(3))
+    model = output_model("com", MASS, COM, FORCE_STD, TORQUE_STD)
+    signals = _signals(problem, trajectory)
+    P0 = np.eye(3) * 1e-2
+    constant = Ekf(model).run(log.t, signals, log.wrench, COM, P0)
+    drifting = Ekf(model, process_noise=np.full(3, 1e-6)).run(log.t, signals, log.wrench, COM, P0)
+    assert np.linalg.eigvalsh(drifting.P[-1] - constant.P[-1]).min() > 0
+    blind = output_model("com", MASS, COM, 1e150, 1e150)  # measurements carry no information
+    run = Ekf(blind, process_noise=np.full(3, 1e-6)).run(log.t, signals, log.wrench, COM, P0)
+    np.testing.assert_allclose(run.P[-1], P0 + np.eye(3) * 1e-6 * (log.t[-1] - log.t[0]), rtol=1e-9, atol=1e-15)
