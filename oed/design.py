@@ -72,6 +72,7 @@ class StartResult:
     solve_time_s: float
     node_violation: float  # largest excess over the margined limits at the nodes
     refinements: int = 0  # re-solves with node bounds tightened by the dense check
+    dense_violation: float = 0.0  # largest excess over a real limit at the output rate (joint space)
 
 
 @dataclass(frozen=True)
@@ -528,10 +529,11 @@ class DesignProblem:
         """
         tightening: dict[str, np.ndarray] = {}
         x, solution, stats, elapsed = self._run_ipopt(x0, scale, tightening)
-        iterations, rounds = int(stats.get("iter_count", -1)), 0
-        while not self.spec.task_space and rounds < self.spec.limits.refinements:
+        iterations, rounds, worst = int(stats.get("iter_count", -1)), 0, 0.0
+        while not self.spec.task_space:
             excess = dense_excess(self, sample(self, x, self.spec.output_rate))
-            if max(float(e.max()) for e in excess.values()) <= 0:
+            worst = max((float(e.max()) for e in excess.values()), default=0.0)
+            if worst <= 0 or rounds >= self.spec.limits.refinements:
                 break
             for name, amount in excess.items():
                 tightening[name] = tightening.get(name, 0.0) + 1.25 * amount
@@ -544,7 +546,7 @@ class DesignProblem:
             criteria_initial=criteria(self.gramian(x0)), criteria=criteria(self.gramian(x)),
             status=str(stats.get("return_status", "unknown")), success=bool(stats.get("success", False)),
             iterations=iterations, solve_time_s=elapsed, node_violation=self.node_violation(x),
-            refinements=rounds)
+            refinements=rounds, dense_violation=worst)
 
 
 def _lower_from_vech(vector: ca.MX, n: int) -> ca.MX:
@@ -615,7 +617,8 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
     """Build the problem (unless given) and solve it from ``spec.multistart.starts`` random starts.
 
     The best start is the one with the best criterion among those that satisfy the margined
-    limits at the nodes (to FEASIBILITY_TOLERANCE); raises :class:`InfeasibleDesignError` or
+    limits at the nodes (to FEASIBILITY_TOLERANCE), those that also keep every limit on the
+    dense trajectory first; raises :class:`InfeasibleDesignError` or
     :class:`SolverFailureError` with advice when none does.
     """
     problem = problem or DesignProblem(spec)
@@ -641,6 +644,8 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
         raise SolverFailureError(
             f"{spec.source}: Ipopt ended every start away from a feasible point ({', '.join(statuses)}); "
             "raise solver.max_iter or solver.max_cpu_time, or add multistart.starts")
-    best = max(feasible, key=lambda r: (r.success, _criterion_value(spec.criterion, r.criteria)))
+    # Prefer optima that keep every limit on the dense trajectory too, then converged ones.
+    best = max(feasible, key=lambda r: (r.dense_violation <= 0, r.success,
+                                        _criterion_value(spec.criterion, r.criteria)))
     return DesignResult(spec=spec, best=best, starts=results, build_time_s=problem.build_time_s,
                         gramian=problem.gramian(best.x))

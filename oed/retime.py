@@ -22,9 +22,12 @@ from .sampling import SampledTrajectory, dense_violations, sample
 
 log = logging.getLogger("oed")
 
+#: The limits that a new timing of the same path changes.
+TIMING_LIMITS = ("velocity", "acceleration", "jerk", "torque")
+
 
 class RetimeMode(enum.Enum):
-    AUTO = "auto"  # keep the designed timing when it keeps every limit, else stretch
+    AUTO = "auto"  # keep the designed timing when it keeps every timing limit, else stretch
     KEEP = "keep"  # the designed timing as it is
     TIME_OPTIMAL = "time-optimal"  # the fastest timing of the path under the limits
     STRETCH = "stretch"  # the time-optimal timing slowed to the designed duration
@@ -95,8 +98,11 @@ def retime(problem, x: np.ndarray, mode: RetimeMode, rate: float) -> Retimed:
     designed = sample(problem, x, rate)
     if problem.spec.task_space or mode is RetimeMode.KEEP:
         return Retimed(designed, RetimeMode.KEEP, problem.spec.duration, None)
-    if mode is RetimeMode.AUTO and max(dense_violations(problem, designed).values(), default=0.0) == 0:
-        return Retimed(designed, RetimeMode.KEEP, problem.spec.duration, None)
+    if mode is RetimeMode.AUTO:
+        # Retiming can mend velocity, acceleration, jerk and torque, not the path's positions.
+        violations = dense_violations(problem, designed)
+        if max((v for k, v in violations.items() if k in TIMING_LIMITS), default=0.0) == 0:
+            return Retimed(designed, RetimeMode.KEEP, problem.spec.duration, None)
     toppra_trajectory, fastest = time_optimal(problem, x)
     applied = RetimeMode.TIME_OPTIMAL if mode is RetimeMode.TIME_OPTIMAL else RetimeMode.STRETCH
     duration = fastest

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from oed.design import DesignProblem
-from oed.retime import RetimeMode, retime
+from oed.retime import TIMING_LIMITS, RetimeMode, retime
 from oed.sampling import dense_violations, sample
 from oed.spec import parse_spec
 
@@ -66,7 +66,8 @@ def test_stretch_restores_the_designed_duration_and_slows_down(designed, fastest
 def test_auto_keeps_a_feasible_design(designed):
     problem, x = designed
     kept = retime(problem, x, RetimeMode.AUTO, 250.0)
-    if max(dense_violations(problem, sample(problem, x, 250.0)).values()) == 0:
+    violations = dense_violations(problem, sample(problem, x, 250.0))
+    if max(violations[k] for k in TIMING_LIMITS) == 0:
         assert kept.mode is RetimeMode.KEEP
         np.testing.assert_array_equal(kept.trajectory.q, sample(problem, x, 250.0).q)
     else:
