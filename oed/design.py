@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from . import wrench
+from . import node_maps, wrench
 from .errors import InfeasibleDesignError, SolverFailureError
 from .excitation import AngularVelocitySegments, FourierJoints, quaternion_to_rotation
 from .gramian import Criterion, InformationTerm, Phase, criteria, noise_whitening, quadrature, vech
@@ -277,11 +277,19 @@ class DesignProblem:
             "ipopt.max_iter": s.max_iter, "ipopt.tol": s.tol,
             "ipopt.max_cpu_time": s.max_cpu_time,
             "ipopt.hessian_approximation": s.hessian,
-            "ipopt.mu_strategy": "adaptive",
         }
+        barrier = s.barrier if s.barrier != "auto" else ("monotone" if self.spec.task_space else "adaptive")
+        options["ipopt.mu_strategy"] = barrier
+        if barrier == "monotone":
+            options["ipopt.mu_init"] = s.mu_init
         if self.spec.task_space:
             # The task-space graph is small: expanded to SX, its derivatives run ~10x faster.
             options["expand"] = True
+            if self.phase is not Phase.FULL and s.hessian == "exact":
+                # com and inertia: G depends on x only through (ω_k, ω̇_k), linear in x, so
+                # its derivatives are per-node blocks mapped through constant sparse maps.
+                options["jac_g"], options["hess_lag"] = self._task_space_derivatives(
+                    x, slack, scale, nlp["g"])
         else:
             options["jac_g"] = self._constraint_jacobian(x, z, slack, scale, nlp["g"])
             if s.hessian == "exact":
@@ -293,6 +301,50 @@ class DesignProblem:
             self._x_lower, self._x_upper = np.full(self.n_x, -bound), np.full(self.n_x, bound)
         else:
             self._x_lower, self._x_upper = self._fourier_bounds()
+
+    def _task_space_derivatives(self, x: ca.MX, slack: _CriterionSlack, scale: ca.MX,
+                                g: ca.MX) -> tuple[ca.Function, ca.Function]:
+        """Constraint Jacobian and Lagrangian Hessian of the task-space com/inertia NLP.
+
+        The node inputs ``v_k = (ω_k, ω̇_k)`` (6,) are ``B_k x``; vech(Hᵀ R⁻¹ H) and its first
+        and second derivatives in v_k are mapped over the nodes and summed into x by the
+        constant maps of :mod:`oed.node_maps`. CasADi's generic Hessian of the same graph
+        takes about ten times the instructions.
+        """
+        n_nodes, ex = len(self.nodes), self.excitation
+        n_tri = self.phase.n_parameters * (self.phase.n_parameters + 1) // 2
+        lift = np.zeros((6 * n_nodes, self.n_x))
+        for order in range(2):
+            values = ex.basis(self.nodes, order)  # (N, n_basis)
+            for axis in range(3):
+                lift[order * 3 + axis::6, axis * ex.n_basis:(axis + 1) * ex.n_basis] = values
+        v = ca.SX.sym("v", 6)
+        info = self.information.function(v[:3], v[3:], ca.DM.zeros(3), ca.DM.zeros(3))
+        mu_node = ca.SX.sym("mu", n_tri)
+        node_jacobian = ca.Function("node_jacobian", [v], [ca.jacobian(info, v)])
+        node_hessian = ca.Function("node_hessian", [v, mu_node],
+                                   [ca.hessian(ca.dot(mu_node, info), v)[0]])
+        nodes_v = ca.reshape(ca.mtimes(ca.sparsify(ca.DM(lift)), x), 6, n_nodes)
+        jacobian_map = node_maps.jacobian_assembly(lift, self.weights, n_tri)
+        hessian_map = node_maps.hessian_assembly(lift, self.weights)
+        variables, n_rows = slack.variables, int(slack.rows.numel())
+        jacobian = ca.vertcat(
+            ca.horzcat(jacobian_map.apply(node_jacobian.map(n_nodes)(nodes_v)) / scale,
+                       -ca.jacobian(vech(slack.matrix), variables)),
+            ca.horzcat(ca.MX(n_rows, self.n_x), ca.jacobian(slack.rows, variables)))
+        w = ca.vertcat(x, variables)
+        jac_g = ca.Function("nlp_jac_g", [w, scale], [g, jacobian], ["x", "p"], ["g", "jac_g_x"])
+
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_tri + n_rows)
+        mu = lam_g[:n_tri]
+        blocks = node_hessian.map(n_nodes)(nodes_v, ca.repmat(mu, 1, n_nodes))
+        slack_lagrangian = (lam_f * slack.objective - ca.dot(mu, vech(slack.matrix))
+                            + ca.dot(lam_g[n_tri:], slack.rows))
+        hessian = ca.diagcat(hessian_map.apply(blocks) / scale,
+                             ca.triu(ca.hessian(slack_lagrangian, variables)[0]))
+        hess_lag = ca.Function("nlp_hess_l", [w, scale, lam_f, lam_g], [hessian],
+                               ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+        return jac_g.expand(), hess_lag
 
     def _lagrangian_hessian(self, n_g: int) -> ca.Function:
         """Exact Hessian of the Lagrangian, assembled node by node (joint space).

@@ -16,9 +16,10 @@ object:                 # nominal object (the COM phase needs its mass)
 noise:                  # a wrist F/T sensor on a moving arm (vibration included)
   force: 0.5            # N, per axis
   torque: 0.02          # N·m, per axis
-quadrature:
-  rule: trapezoid
-  nodes: 201
+quadrature:             # 5 Gauss points on each of the 20 segments: G within 2e-4 (relative)
+  rule: gauss-legendre  # of the exact integral; 201 trapezoid nodes give 3e-4
+  nodes: 100
+  order: 5
 multistart:
   starts: 8
   seed: 0

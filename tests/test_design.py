@@ -82,6 +82,15 @@ def test_random_starts_are_feasible_and_seeded(joint_result):
     np.testing.assert_allclose(again.best.x, result.best.x, rtol=1e-9, atol=1e-12)
 
 
+def test_paper_com_quadrature_is_within_its_stated_accuracy():
+    """paper_com's 100 Gauss nodes give G within 2e-4 of the trapezoid rule on 20 kHz samples
+    (whose own error is ~1e-8), at random starts: the accuracy its spec states."""
+    problem = DesignProblem(load_spec(Path(__file__).parent.parent / "problems" / "paper_com.yaml"))
+    for x in random_starts(problem, 3, 5):
+        dense = sampled_gramian(problem, sample(problem, x, 20000.0))
+        assert np.abs(problem.gramian(x) - dense).max() < 2e-4 * np.abs(dense).max()
+
+
 def test_node_gramian_matches_dense_quadrature(task_result, joint_result):
     """The symbolic quadrature at the nodes agrees with the trapezoid rule on 1 kHz samples."""
     for problem, result in (task_result, joint_result):
@@ -129,13 +138,21 @@ def test_full_phase_task_space_runs_and_improves():
     assert result.best.criteria["lambda_min"] > max(s.criteria_initial["lambda_min"] for s in result.starts)
 
 
-@pytest.mark.parametrize("criterion", ["E", "D", "A"])
-def test_node_by_node_hessian_equals_casadi_hessian(criterion):
+ASSEMBLED = [("joint", "E", "com"), ("joint", "D", "full"), ("joint", "A", "com"),
+             ("task", "E", "com"), ("task", "D", "inertia"), ("task", "A", "com")]
+
+
+def _assembled_problem(space: str, criterion: str, phase: str) -> DesignProblem:
+    return DesignProblem(_spec(JOINT_SPACE if space == "joint" else TASK_SPACE,
+                               criterion=criterion, phase=phase))
+
+
+@pytest.mark.parametrize(("space", "criterion", "phase"), ASSEMBLED)
+def test_node_by_node_hessian_equals_casadi_hessian(space, criterion, phase):
     """The hand-assembled Hessian of the Lagrangian equals CasADi's own, at a random point."""
     import casadi as ca
 
-    spec = _spec(JOINT_SPACE, criterion=criterion, phase="full" if criterion == "D" else "com")
-    problem = DesignProblem(spec)
+    problem = _assembled_problem(space, criterion, phase)
     nlp_hessian = problem.solver.get_function("nlp_hess_l")
     rng = np.random.default_rng(7)
     n_w = problem.n_x + problem._n_z + problem._n_extra
@@ -166,13 +183,12 @@ def test_every_problem_builds_and_its_random_start_is_feasible(path):
     assert np.linalg.eigvalsh(G)[0] > 0
 
 
-@pytest.mark.parametrize("criterion", ["E", "A"])
-def test_node_by_node_jacobian_equals_casadi_jacobian(criterion):
+@pytest.mark.parametrize(("space", "criterion", "phase"), ASSEMBLED)
+def test_node_by_node_jacobian_equals_casadi_jacobian(space, criterion, phase):
     """The hand-assembled constraint Jacobian equals CasADi's own, at a random point."""
     import casadi as ca
 
-    spec = _spec(JOINT_SPACE, criterion=criterion, phase="full" if criterion == "A" else "com")
-    problem = DesignProblem(spec)
+    problem = _assembled_problem(space, criterion, phase)
     n_w = problem.n_x + problem._n_z + problem._n_extra
     w = np.random.default_rng(11).normal(size=n_w) * 0.3
     values, mine = problem.solver.get_function("nlp_jac_g")(w, 2.5)

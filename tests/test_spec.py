@@ -165,6 +165,7 @@ def test_quoted_yes_is_a_string_not_a_flag(tmp_path):
     ("excitation.harmonics", 1, "expected an integer ≥ 2, got 1"),
     ("noise.force", 0, "expected a number > 0, got 0"),
     ("noise.torque", -0.01, "expected a number > 0, got -0.01"),
+    ("solver.mu_init", 0, "expected a number > 0, got 0"),
     ("object.mass", 0.0, "expected a number > 0, got 0.0"),
     ("quadrature.nodes", 2, "expected an integer ≥ 3, got 2"),
     ("quadrature.order", 11, "expected an integer ≤ 10, got 11"),
@@ -194,6 +195,7 @@ def test_bounds_are_inclusive_where_documented():
     ("excitation.kind", "spline", "expected one of fourier, segments, got 'spline'"),
     ("excitation.center", "middle", "expected one of free, home, got 'middle'"),
     ("solver.hessian", "bfgs", "expected one of exact, limited-memory, got 'bfgs'"),
+    ("solver.barrier", "probing", "expected one of auto, monotone, adaptive, got 'probing'"),
     ("robot.model", "ur5", "expected one of panda, got 'ur5'"),
 ])
 def test_invalid_choices(tmp_path, key, value, expected):
@@ -365,7 +367,7 @@ def test_paper_com_values():
     assert spec.name == "paper_com" and spec.phase is Phase.COM and spec.criterion is Criterion.E
     assert spec.excitation.segments == 20 and spec.excitation.omega_max == 1.0
     assert spec.excitation.rest_to_rest is False
-    assert spec.quadrature.rule is QuadratureRule.TRAPEZOID and spec.quadrature.nodes == 201
+    assert spec.quadrature.rule is QuadratureRule.GAUSS_LEGENDRE and spec.quadrature.nodes == 100
     assert spec.object.inertia == ((0.002, 0.0, 0.0), (0.0, 0.002, 0.0), (0.0, 0.0, 0.002))
     assert spec.noise.force == 0.5 and spec.noise.torque == 0.02
 
