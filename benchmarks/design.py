@@ -4,9 +4,9 @@ For each spec (default: problems/panda_com.yaml and problems/paper_com.yaml) it 
 run: the symbolic build time, the Ipopt solve time per start (median over --starts), λ_min of
 the optimum vs the median random start, and the same problem (same nodes, limits and starts)
 solved by scipy.optimize.minimize(method="SLSQP") with finite-difference gradients, as time and
-λ_min ratios.
+λ_min ratios. Every time is the fastest of --repeats runs of the same solve.
 
-    python benchmarks/design.py [--starts 5] [--baseline-starts 2] [SPEC ...]
+    python benchmarks/design.py [--starts 8] [--baseline-starts 8] [SPEC ...]
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import dataclasses
 import time
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 from scipy.optimize import minimize
 
@@ -25,8 +26,9 @@ from oed.spec import load_spec
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def slsqp(problem: DesignProblem, x0: np.ndarray, max_iter: int) -> tuple[float, float, bool]:
-    """max λ_min(G(x)) under the node limits with SLSQP and finite differences: (λ_min, s, feasible)."""
+def slsqp(problem: DesignProblem, x0: np.ndarray, max_iter: int) -> tuple[float, float, bool, str]:
+    """max λ_min(G(x)) under the node limits with SLSQP and finite differences:
+    (λ_min, seconds, feasible, SLSQP's exit message)."""
     lower, upper = problem.limit_lower, problem.limit_upper
     finite_low, finite_up = np.isfinite(lower), np.isfinite(upper)
     scale = np.trace(problem.gramian(x0)) / problem.phase.n_parameters
@@ -47,16 +49,92 @@ def slsqp(problem: DesignProblem, x0: np.ndarray, max_iter: int) -> tuple[float,
     elapsed = time.perf_counter() - started
     x = np.clip(result.x, problem._x_lower, problem._x_upper)
     return float(np.linalg.eigvalsh(problem.gramian(x))[0]), elapsed, (
-        problem.node_violation(x) <= FEASIBILITY_TOLERANCE)
+        problem.node_violation(x) <= FEASIBILITY_TOLERANCE), str(result.message)
 
 
-def run(spec_path: Path, starts: int, baseline_starts: int, max_iter: int) -> None:
+class _Iterates(ca.Callback):
+    """Ipopt iteration callback that keeps every iterate's decision vector."""
+
+    def __init__(self, sizes: dict[str, int]) -> None:
+        ca.Callback.__init__(self)
+        self.sizes, self.iterates = sizes, []
+        self.construct("iterates", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.sizes[ca.nlpsol_out(i)], 1)
+
+    def eval(self, arg):
+        self.iterates.append(np.asarray(arg[0]).reshape(-1).copy())
+        return [0]
+
+
+def time_to_reach(problem: DesignProblem, x0: np.ndarray, scale: float, target: float,
+                  repeats: int) -> float | None:
+    """Wall time s Ipopt needs, from x0, to its first iterate inside the node limits with
+    λ_min ≥ target (None if no iterate of the first solve gets there).
+
+    Ipopt is deterministic: one run records the iterates, and the time is that of a run
+    stopped by max_iter at that iterate (fastest of ``repeats``), without the callback.
+    """
+    solver = problem.solver
+    n_w, n_g = solver.size_in("x0")[0], solver.size_in("lbg")[0]
+    sizes = {"x": n_w, "f": 1, "g": n_g, "lam_x": n_w, "lam_g": n_g, "lam_p": solver.size_in("p")[0]}
+    recorder = _Iterates(sizes)
+    try:
+        problem.solver = ca.nlpsol("recorded", "ipopt", problem._nlp,
+                                   {**problem._options, "iteration_callback": recorder})
+        problem._run_ipopt(x0, scale, {})
+        reached = None
+        for k, w in enumerate(recorder.iterates):
+            x = np.clip(w[: problem.n_x], problem._x_lower, problem._x_upper)
+            if (problem.node_violation(x) <= FEASIBILITY_TOLERANCE
+                    and np.linalg.eigvalsh(problem.gramian(x))[0] >= target):
+                reached = k
+                break
+        if reached is None:
+            return None
+        problem.solver = ca.nlpsol("stopped", "ipopt", problem._nlp,
+                                   {**problem._options, "ipopt.max_iter": max(reached, 1)})
+
+        def stopped_run():
+            x, _, _, seconds = problem._run_ipopt(x0, scale, {})
+            return x, seconds
+
+        x, seconds = best_of(repeats, stopped_run)
+        assert np.allclose(x, np.clip(recorder.iterates[reached][: problem.n_x], problem._x_lower,
+                                      problem._x_upper)), "the stopped run left the recorded path"
+        return seconds
+    finally:
+        problem.solver = solver
+
+
+def best_of(repeats: int, run_once):
+    """The result of ``run_once()`` with the least time (its [1] item) over ``repeats`` runs."""
+    return min((run_once() for _ in range(repeats)), key=lambda result: result[1])
+
+
+def run(spec_path: Path, starts: int, baseline_starts: int, max_iter: int, repeats: int) -> None:
     spec = load_spec(spec_path)
     spec = dataclasses.replace(spec, multistart=dataclasses.replace(spec.multistart, starts=starts))
     problem = DesignProblem(spec)
     initial = random_starts(problem, starts, spec.multistart.seed)
     scale = problem.gramian_scale(initial)
-    results = [problem.solve(x0, scale, k) for k, x0 in enumerate(initial)]
+    # Each start is solved `repeats` times and timed by its fastest run (the runs give the
+    # same result; this VM's timings vary by up to 2× from run to run). SLSQP likewise.
+    results = [best_of(repeats, lambda x0=x0, k=k: (r := problem.solve(x0, scale, k), r.solve_time_s))[0]
+               for k, x0 in enumerate(initial)]
     random_lambda = np.array([r.criteria_initial["lambda_min"] for r in results])
     optimal_lambda = np.array([r.criteria["lambda_min"] for r in results])
     solve_times = np.array([r.solve_time_s for r in results])
@@ -72,13 +150,32 @@ def run(spec_path: Path, starts: int, baseline_starts: int, max_iter: int) -> No
           f"feasible {sum(feasible)}/{starts}, "
           f"statuses {sorted({r.status for r in results})}")
     print(f"-- SLSQP baseline (finite differences), first {baseline_starts} starts --")
-    for k in range(baseline_starts):
-        lam, seconds, ok = slsqp(problem, initial[k], max_iter)
+    # Two comparisons. Whole solves: where SLSQP converged inside the limits to a λ_min ≤
+    # Ipopt's, both times are times to an optimum and Ipopt's is at least as good. Time to
+    # the same λ_min: wherever SLSQP ended inside the limits, the time Ipopt needs to an
+    # iterate inside the limits at SLSQP's final λ_min, against SLSQP's time to get there.
+    whole, same_level = [], []
+    for k in range(min(baseline_starts, starts)):
+        lam, seconds, ok, message = best_of(repeats, lambda k=k: slsqp(problem, initial[k], max_iter))
         ours = results[k]
-        print(f"start {k}: Ipopt {ours.solve_time_s:7.2f} s λ_min {ours.criteria['lambda_min']:10.4g} | "
-              f"SLSQP {seconds:7.2f} s λ_min {lam:10.4g} feasible {ok} | "
-              f"time ratio SLSQP/Ipopt {seconds / ours.solve_time_s:6.1f}×, "
-              f"λ_min ratio Ipopt/SLSQP {ours.criteria['lambda_min'] / lam:6.2f}")
+        ours_lambda = ours.criteria["lambda_min"]
+        if ok and message.startswith("Optimization terminated successfully") and ours_lambda >= lam:
+            whole.append(seconds / ours.solve_time_s)
+        reach = time_to_reach(problem, initial[k], scale, lam, repeats) if ok else None
+        if reach is not None:
+            same_level.append(seconds / reach)
+        print(f"start {k}: Ipopt {ours.solve_time_s:6.3f} s λ_min {ours_lambda:10.4g} | "
+              f"SLSQP {seconds:6.2f} s λ_min {lam:10.4g} {'inside' if ok else 'OUTSIDE'} the limits "
+              f"({message}) | time SLSQP/Ipopt {seconds / ours.solve_time_s:5.1f}×, "
+              f"λ_min Ipopt/SLSQP {ours_lambda / lam:5.2f}"
+              + (f" | Ipopt at SLSQP's λ_min after {reach:6.3f} s: {seconds / reach:5.1f}×" if reach else ""))
+    for label, ratios in (("whole solves, SLSQP converged to a λ_min ≤ Ipopt's", whole),
+                          ("time to SLSQP's final λ_min inside the limits", same_level)):
+        if ratios:
+            print(f"Ipopt vs SLSQP, {label} ({len(ratios)} of {baseline_starts} starts): "
+                  f"median {np.median(ratios):.1f}×, min {min(ratios):.1f}×, max {max(ratios):.1f}×")
+        else:
+            print(f"Ipopt vs SLSQP, {label}: no start to compare")
 
 
 def main() -> None:
@@ -86,12 +183,14 @@ def main() -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("specs", nargs="*", type=Path,
                         default=[ROOT / "problems" / "panda_com.yaml", ROOT / "problems" / "paper_com.yaml"])
-    parser.add_argument("--starts", type=int, default=5)
-    parser.add_argument("--baseline-starts", type=int, default=2)
+    parser.add_argument("--starts", type=int, default=8)
+    parser.add_argument("--baseline-starts", type=int, default=8)
     parser.add_argument("--slsqp-max-iter", type=int, default=200)
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="time each solve (both methods) as the fastest of this many runs")
     args = parser.parse_args()
     for spec in args.specs:
-        run(spec, args.starts, args.baseline_starts, args.slsqp_max_iter)
+        run(spec, args.starts, args.baseline_starts, args.slsqp_max_iter, args.repeats)
 
 
 if __name__ == "__main__":
