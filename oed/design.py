@@ -577,16 +577,23 @@ class DesignProblem:
         Joint space: the limits hold at the nodes only, so the solution is then checked on
         the trajectory at the output rate; where a limit is exceeded between nodes, that
         limit's node bounds are moved inwards by 1.25 × the excess (per joint) and Ipopt
-        is warm-started from the solution (primal and dual), up to ``limits.refinements`` times.
+        is warm-started from the solution (primal and dual), up to ``limits.refinements`` times,
+        while each round lowers the worst excess by at least 1 %.
         """
         tightening: dict[str, np.ndarray] = {}
         x, solution, stats, elapsed = self._run_ipopt(x0, scale, tightening)
-        iterations, rounds, worst = int(stats.get("iter_count", -1)), 0, 0.0
+        iterations, rounds, worst, previous = int(stats.get("iter_count", -1)), 0, 0.0, np.inf
+        kept = (x, stats, worst)
         while not self.spec.task_space:
             excess = dense_excess(self, sample(self, x, self.spec.output_rate))
             worst = max((float(e.max()) for e in excess.values()), default=0.0)
-            if worst <= 0 or rounds >= self.spec.limits.refinements:
+            # Stop when inside, out of rounds, or when tightening no longer helps: a peak
+            # between nodes whose neighbouring nodes are not at their bound does not move.
+            if worst <= 0 or rounds >= self.spec.limits.refinements or worst >= 0.99 * previous:
+                if worst > previous:  # the last round made it worse: keep the round before
+                    x, stats, worst = kept
                 break
+            previous, kept = worst, (x, stats, worst)
             for name, amount in excess.items():
                 tightening[name] = tightening.get(name, 0.0) + 1.25 * amount
             x, solution, stats, seconds = self._run_ipopt(x, scale, tightening, solution)
