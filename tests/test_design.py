@@ -199,3 +199,24 @@ def test_node_by_node_jacobian_equals_casadi_jacobian(space, criterion, phase):
     np.testing.assert_allclose(np.asarray(values), expected_values, rtol=1e-12, atol=1e-12)
     mine = np.asarray(ca.densify(mine))
     np.testing.assert_allclose(mine, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
+def test_refinement_removes_excess_between_nodes():
+    """With 13 nodes the optimum exceeds its velocity limits between nodes; refinement
+    re-solves with tightened node bounds until the dense trajectory keeps every limit."""
+    from oed.sampling import dense_excess
+
+    outcomes = {}
+    for refinements in (0, 3):
+        spec = _spec(JOINT_SPACE, quadrature={"rule": "trapezoid", "nodes": 13},
+                     limits={"margin": 0.1, "table_height": 0.2, "refinements": refinements})
+        problem = DesignProblem(spec)
+        x0 = random_starts(problem, 1, 0)[0]
+        result = problem.solve(x0, problem.gramian_scale([x0]))
+        excess = dense_excess(problem, sample(problem, result.x, spec.output_rate))
+        worst = max(float(e.max()) for e in excess.values())
+        assert result.dense_violation == pytest.approx(max(worst, 0.0), abs=1e-12)
+        assert result.node_violation <= FEASIBILITY_TOLERANCE
+        outcomes[refinements] = result
+    assert outcomes[0].refinements == 0 and outcomes[0].dense_violation > 1e-3
+    assert 1 <= outcomes[3].refinements <= 3 and outcomes[3].dense_violation == 0.0
