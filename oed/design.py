@@ -25,7 +25,7 @@ import numpy as np
 
 from . import node_maps, wrench
 from .errors import InfeasibleDesignError, SolverFailureError
-from .excitation import AngularVelocitySegments, FourierJoints, quaternion_to_rotation
+from .excitation import AngularVelocitySegments, BSplineJoints, FourierJoints, quaternion_to_rotation
 from .gramian import Criterion, InformationTerm, Phase, criteria, noise_whitening, quadrature, vech
 from .robot import PANDA_HOME, RobotModel, load_model
 from .sampling import dense_excess, sample
@@ -138,13 +138,16 @@ class DesignProblem:
             rs = spec.robot
             self.robot = RobotModel(load_model(rs.model, rs.locked_joints), rs.sensor_frame,
                                     self.object_parameters, spec.gravity)
-            self.excitation = FourierJoints(self.robot.nq, spec.excitation.harmonics, spec.duration)
+            if spec.excitation.kind == "bspline":
+                self.excitation = BSplineJoints(self.robot.nq, spec.excitation.control_points, spec.duration)
+            else:
+                self.excitation = FourierJoints(self.robot.nq, spec.excitation.harmonics, spec.duration)
             self.home = np.array(rs.home) if rs.home is not None else PANDA_HOME[: self.robot.nq].copy()
         ex = self.excitation
         self.n_x = ex.n_basis * ex.n_channels
         x = ca.MX.sym("x", self.n_x)
         C = ca.reshape(x, ex.n_basis, ex.n_channels)
-        basis = [ca.DM(ex.basis(self.nodes, d)) for d in range(4 if not spec.task_space else 2)]
+        basis = [ca.sparsify(ca.DM(ex.basis(self.nodes, d))) for d in range(4 if not spec.task_space else 2)]
         limit_rows: list[ca.MX] = []
         self.limit_blocks: list[LimitBlock] = []
 
@@ -174,8 +177,8 @@ class DesignProblem:
             nq = self.robot.nq
             exact = [(basis[d] @ C).T for d in range(3)]  # (nq, N) each
             # z is node-major: z_k = [q_k, dq_k, ddq_k], so the Hessian is block diagonal.
-            self.lift = ca.DM(ca.Function("lift", [x], [ca.jacobian(
-                ca.vec(ca.vertcat(*exact)), x)])(np.zeros(self.n_x)))
+            self.lift = ca.sparsify(ca.DM(ca.Function("lift", [x], [ca.jacobian(
+                ca.vec(ca.vertcat(*exact)), x)])(np.zeros(self.n_x))))
             z = ca.MX.sym("z", 3 * nq * n_nodes)
             nodes_z = ca.reshape(z, 3 * nq, n_nodes)
             joints = [nodes_z[d * nq:(d + 1) * nq, :] for d in range(3)] + [(basis[3] @ C).T]
@@ -240,7 +243,7 @@ class DesignProblem:
         def linear(order: int):
             if times is None:
                 return joints[order], (block(order) if order < 3 else None)
-            return (ca.DM(self.excitation.basis(times, order)) @ coefficients).T, None
+            return (ca.sparsify(ca.DM(self.excitation.basis(times, order))) @ coefficients).T, None
 
         if spec_limits.position:
             half_margin = spec_limits.margin / 2 * (limits.upper - limits.lower)
@@ -270,7 +273,7 @@ class DesignProblem:
         z = self._z
         self._n_z = int(z.numel())
         nlp = {"x": ca.vertcat(x, z, slack.variables), "p": scale, "f": slack.objective,
-               "g": ca.vertcat(residual_vech, slack.rows, z - self.lift @ x, g_limits)}
+               "g": ca.densify(ca.vertcat(residual_vech, slack.rows, z - self.lift @ x, g_limits))}
         s = self.spec.solver
         options = {
             "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",

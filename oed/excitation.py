@@ -78,6 +78,86 @@ class FourierJoints:
         return coefficients
 
 
+def _bspline_basis(knots: np.ndarray, t: np.ndarray, degree: int, order: int) -> np.ndarray:
+    """d^order/dt^order of every B-spline basis function of ``degree`` on ``knots``: (N, n).
+
+    Cox–de Boor for the values; each derivative lowers the degree by one
+    (``N'_{i,p} = p (N_{i,p-1} / (u_{i+p} - u_i) - N_{i+1,p-1} / (u_{i+p+1} - u_{i+1}))``).
+    The last interval is closed, so t = knots[-1] belongs to it.
+    """
+    n = len(knots) - degree - 1
+    if order > 0:
+        lower = _bspline_basis(knots, t, degree - 1, order - 1)  # (N, n + 1)
+        result = np.zeros((t.size, n))
+        for i in range(n):
+            for column, (a, b), sign in ((i, (i, i + degree), 1.0), (i + 1, (i + 1, i + degree + 1), -1.0)):
+                span = knots[b] - knots[a]
+                if span > 0:
+                    result[:, i] += sign * degree / span * lower[:, column]
+        return result
+    last = np.flatnonzero(knots < knots[-1])[-1]  # the last non-empty interval
+    values = np.zeros((t.size, len(knots) - 1))
+    for i in range(len(knots) - 1):
+        inside = (knots[i] <= t) & (t < knots[i + 1])
+        if i == last:
+            inside |= t == knots[-1]
+        values[inside, i] = 1.0
+    for p in range(1, degree + 1):
+        new = np.zeros((t.size, len(knots) - p - 1))
+        for i in range(len(knots) - p - 1):
+            left, right = knots[i + p] - knots[i], knots[i + p + 1] - knots[i + 1]
+            if left > 0:
+                new[:, i] += (t - knots[i]) / left * values[:, i]
+            if right > 0:
+                new[:, i] += (knots[i + p + 1] - t) / right * values[:, i + 1]
+        values = new
+    return values
+
+
+@dataclass(frozen=True)
+class BSplineJoints:
+    """Rest-to-rest quintic B-splines of joint angles, with local support.
+
+    Each joint follows ``q(t) = Σ_i c_i N_i(t)`` on a clamped uniform knot vector over
+    ``[0, T]`` (degree 5: jerk continuous). The first and last four control points equal
+    the centre ``q_c``, so ``q(0) = q(T) = q_c`` and velocity, acceleration and jerk vanish
+    at both ends; the ``control_points`` interior ones are ``q_c + d_i``. Since the basis
+    sums to one, per joint the basis is ``[1, N_4 … N_{n-5}]`` with coefficients
+    ``[q_c, d_1 … d_m]``, the same layout as :class:`FourierJoints`. At any time only six
+    basis functions are nonzero, so each quadrature node depends on few coefficients and
+    the NLP's derivatives are sparse. Units: q in rad, t in s.
+    """
+
+    n_channels: int
+    control_points: int
+    duration: float
+    degree: int = 5
+
+    @property
+    def n_basis(self) -> int:
+        return 1 + self.control_points
+
+    @property
+    def knots(self) -> np.ndarray:
+        """Clamped uniform knot vector (n + degree + 1,) s, n = control_points + 8."""
+        n = self.control_points + 8
+        interior = np.linspace(0.0, self.duration, n - self.degree + 1)[1:-1]
+        return np.r_[np.zeros(self.degree + 1), interior, np.full(self.degree + 1, self.duration)]
+
+    def basis(self, t: np.ndarray, order: int = 0) -> np.ndarray:
+        """Basis matrix (N, n_basis) of the ``order``-th time derivative at times t (N,) s."""
+        t = np.clip(np.asarray(t, dtype=float).reshape(-1), 0.0, self.duration)
+        full = _bspline_basis(self.knots, t, self.degree, order)
+        constant = np.ones((t.size, 1)) if order == 0 else np.zeros((t.size, 1))
+        return np.hstack([constant, full[:, 4:-4]])
+
+    def random_direction(self, rng: np.random.Generator) -> np.ndarray:
+        """Random interior deviations (n_basis, n_channels), zero offset, uniform in ±1 rad."""
+        coefficients = np.zeros((self.n_basis, self.n_channels))
+        coefficients[1:] = rng.uniform(-1, 1, (self.control_points, self.n_channels))
+        return coefficients
+
+
 @dataclass(frozen=True)
 class AngularVelocitySegments:
     """The seed paper's body angular velocity: sinusoidal blends between control points.

@@ -45,13 +45,15 @@ class ExcitationSpec:
     """The trajectory parameterisation.
 
     ``fourier``: rest-to-rest joint Fourier series (joint space, needs ``robot``);
+    ``bspline``: rest-to-rest quintic joint B-splines (joint space, local support);
     ``segments``: the seed paper's sinusoidal ω segments (task space, no robot).
     """
 
     kind: str = "fourier"
     harmonics: int = 5  # fourier: number of harmonics L (≥ 2)
-    center: str = "free"  # fourier: "free" (optimised) or "home" (q(0) = q(T) = home)
-    center_range: float = 0.5  # fourier: random starts draw q_c within home ± this, rad
+    control_points: int = 8  # bspline: free interior control points per joint (≥ 1)
+    center: str = "free"  # joint space: "free" (optimised) or "home" (q(0) = q(T) = home)
+    center_range: float = 0.5  # joint space: random starts draw q_c within home ± this, rad
     segments: int = 20  # segments: number of segments K
     omega_max: float = 1.0  # segments: box bound on control points, rad/s
     rest_to_rest: bool = False  # segments: first and last control point 0
@@ -252,9 +254,14 @@ def _object(sec: _Section) -> ObjectSpec:
 
 def _excitation(sec: _Section) -> ExcitationSpec:
     d = ExcitationSpec()
-    kind = sec.choice("kind", d.kind, ["fourier", "segments"])
+    kind = sec.choice("kind", d.kind, ["fourier", "bspline", "segments"])
     if kind == "fourier":
         spec = ExcitationSpec(kind=kind, harmonics=sec.number("harmonics", d.harmonics, low=2, integer=True),
+                              center=sec.choice("center", d.center, ["free", "home"]),
+                              center_range=sec.number("center_range", d.center_range, low=0))
+    elif kind == "bspline":
+        spec = ExcitationSpec(kind=kind, control_points=sec.number("control_points", d.control_points,
+                                                                   low=1, integer=True),
                               center=sec.choice("center", d.center, ["free", "home"]),
                               center_range=sec.number("center_range", d.center_range, low=0))
     else:
@@ -297,7 +304,7 @@ def parse_spec(data: Any, source: str = "<spec>") -> Spec:
     task_space = excitation.kind == "segments"
     if task_space and top.has("robot"):
         raise top.error("robot", "a task-space problem (excitation.kind: segments) uses no robot; "
-                        "remove this key or use excitation.kind: fourier")
+                        "remove this key or use excitation.kind: fourier or bspline")
     robot = None if task_space else _robot(top.section("robot"))
     num = _Section.number
     quad = top.section("quadrature")

@@ -74,7 +74,7 @@ def test_same_seed_same_result(tmp_path):
 @pytest.mark.parametrize("change, pattern", [
     ({"duration": -1}, r"duration: expected a number > 0"),
     ({"limits": {"marginn": 0.1}}, r"limits\.marginn: unknown key"),
-    ({"excitation": {"kind": "spline"}}, r"excitation\.kind: expected one of fourier, segments"),
+    ({"excitation": {"kind": "spline"}}, r"excitation\.kind: expected one of fourier, bspline, segments"),
 ])
 def test_bad_spec_is_one_clear_error_and_writes_nothing(tmp_path, capsys, change, pattern):
     spec = _write(tmp_path, {**TINY_PAPER, **change})

@@ -43,6 +43,17 @@ def task_result():
     return problem, design(spec, problem=problem)
 
 
+BSPLINE_SPACE = {**JOINT_SPACE, "name": "tiny_panda_bspline",
+                 "excitation": {"kind": "bspline", "control_points": 4, "center": "free", "center_range": 0.3}}
+
+
+@pytest.fixture(scope="module")
+def bspline_result():
+    spec = _spec(BSPLINE_SPACE)
+    problem = DesignProblem(spec)
+    return problem, design(spec, problem=problem)
+
+
 @pytest.fixture(scope="module")
 def joint_result():
     spec = _spec(JOINT_SPACE)
@@ -50,7 +61,7 @@ def joint_result():
     return problem, design(spec, problem=problem)
 
 
-@pytest.mark.parametrize("fixture", ["task_result", "joint_result"])
+@pytest.mark.parametrize("fixture", ["task_result", "joint_result", "bspline_result"])
 def test_optimum_beats_every_random_start_and_keeps_limits(fixture, request):
     problem, result = request.getfixturevalue(fixture)
     best = result.best.criteria["lambda_min"]
@@ -138,13 +149,13 @@ def test_full_phase_task_space_runs_and_improves():
     assert result.best.criteria["lambda_min"] > max(s.criteria_initial["lambda_min"] for s in result.starts)
 
 
-ASSEMBLED = [("joint", "E", "com"), ("joint", "D", "full"), ("joint", "A", "com"),
+ASSEMBLED = [("joint", "E", "com"), ("joint", "D", "full"), ("joint", "A", "com"), ("bspline", "E", "inertia"),
              ("task", "E", "com"), ("task", "D", "inertia"), ("task", "A", "com")]
 
 
 def _assembled_problem(space: str, criterion: str, phase: str) -> DesignProblem:
-    return DesignProblem(_spec(JOINT_SPACE if space == "joint" else TASK_SPACE,
-                               criterion=criterion, phase=phase))
+    base = {"joint": JOINT_SPACE, "bspline": BSPLINE_SPACE, "task": TASK_SPACE}[space]
+    return DesignProblem(_spec(base, criterion=criterion, phase=phase))
 
 
 @pytest.mark.parametrize(("space", "criterion", "phase"), ASSEMBLED)

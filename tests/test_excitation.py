@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from oed.excitation import AngularVelocitySegments, FourierJoints, exp_so3, integrate_orientation
+from oed.excitation import (
+    AngularVelocitySegments,
+    BSplineJoints,
+    FourierJoints,
+    exp_so3,
+    integrate_orientation,
+)
 
 STEP = 1e-5  # s, central finite-difference step
 
@@ -360,3 +366,65 @@ def test_integrated_rotations_stay_orthonormal():
     derivative = (rotations[2:] - rotations[:-2]) / (2 * dt)
     expected = np.einsum("nij,njk->nik", rotations[1:-1], np.array([_skew(w) for w in omega[1:-1]]))
     np.testing.assert_allclose(derivative, expected, atol=1e-3)
+
+
+# --- quintic B-splines -------------------------------------------------------------------------
+
+BSPLINES = [(7, 8, 10.0), (2, 1, 3.0), (3, 13, 4.5)]
+
+
+def _de_boor(knots: np.ndarray, coefficients: np.ndarray, degree: int, t: float) -> float:
+    """The textbook de Boor evaluation of one spline at t, an independent reference."""
+    k = min(np.searchsorted(knots, t, side="right") - 1, len(knots) - degree - 2)
+    d = [coefficients[j + k - degree] for j in range(degree + 1)]
+    for r in range(1, degree + 1):
+        for j in range(degree, r - 1, -1):
+            i = j + k - degree
+            alpha = (t - knots[i]) / (knots[i + degree + 1 - r] - knots[i])
+            d[j] = (1 - alpha) * d[j - 1] + alpha * d[j]
+    return d[degree]
+
+
+@pytest.mark.parametrize(("joints", "points", "duration"), BSPLINES)
+def test_bspline_values_match_de_boor(joints, points, duration):
+    spline = BSplineJoints(joints, points, duration)
+    rng = np.random.default_rng(points)
+    center, interior = rng.normal(), rng.normal(size=points)
+    # Full control polygon: four copies of the centre at each end, centre + d inside.
+    polygon = np.r_[np.full(4, center), center + interior, np.full(4, center)]
+    t = np.r_[0.0, rng.uniform(0, duration, 20), duration]
+    values = spline.basis(t) @ np.r_[center, interior]
+    expected = [_de_boor(spline.knots, polygon, 5, ti) for ti in t]
+    np.testing.assert_allclose(values, expected, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize(("joints", "points", "duration"), BSPLINES)
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_bspline_derivatives_match_finite_differences(joints, points, duration, order):
+    spline = BSplineJoints(joints, points, duration)
+    t = np.linspace(0.05 * duration, 0.95 * duration, 37)
+    h = 1e-5 * duration
+    central = (spline.basis(t + h, order - 1) - spline.basis(t - h, order - 1)) / (2 * h)
+    np.testing.assert_allclose(spline.basis(t, order), central, rtol=1e-6,
+                               atol=1e-6 * np.abs(central).max())
+
+
+@pytest.mark.parametrize(("joints", "points", "duration"), BSPLINES)
+def test_bspline_is_rest_to_rest_up_to_jerk_and_local(joints, points, duration):
+    spline = BSplineJoints(joints, points, duration)
+    ends = np.array([0.0, duration])
+    assert spline.basis(ends).shape == (2, points + 1)
+    np.testing.assert_array_equal(spline.basis(ends)[:, 1:], 0.0)  # q(0) = q(T) = q_c
+    for order in (1, 2, 3):
+        np.testing.assert_allclose(spline.basis(ends, order), 0.0, atol=1e-9)
+    t = np.linspace(0, duration, 501)
+    np.testing.assert_array_equal(spline.basis(t)[:, 0], 1.0)
+    assert (spline.basis(t)[:, 1:] != 0).sum(axis=1).max() <= 6  # local support
+
+
+def test_bspline_random_direction():
+    spline = BSplineJoints(7, 8, 10.0)
+    direction = spline.random_direction(np.random.default_rng(0))
+    assert direction.shape == (9, 7)
+    np.testing.assert_array_equal(direction[0], 0.0)
+    assert np.abs(direction).max() <= 1.0 and np.abs(direction[1:]).min() > 0

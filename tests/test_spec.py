@@ -192,7 +192,7 @@ def test_bounds_are_inclusive_where_documented():
     ("phase", "mass", "expected one of com, inertia, full, got 'mass'"),
     ("criterion", "Z", "expected one of E, D, A, got 'Z'"),
     ("quadrature.rule", "midpoint", "expected one of trapezoid, simpson, gauss-legendre, got 'midpoint'"),
-    ("excitation.kind", "spline", "expected one of fourier, segments, got 'spline'"),
+    ("excitation.kind", "spline", "expected one of fourier, bspline, segments, got 'spline'"),
     ("excitation.center", "middle", "expected one of free, home, got 'middle'"),
     ("solver.hessian", "bfgs", "expected one of exact, limited-memory, got 'bfgs'"),
     ("solver.barrier", "probing", "expected one of auto, monotone, adaptive, got 'probing'"),
@@ -404,3 +404,19 @@ def test_non_utf8_file_is_a_spec_error(tmp_path):
     path.write_bytes(b"name: caf\xe9\nexcitation: {kind: segments}\n")
     with pytest.raises(SpecError, match=re.escape(f"{path}: ")):
         load_spec(path)
+
+
+def test_bspline_excitation(tmp_path):
+    data = _with(JOINT_SPACE, "excitation", {"kind": "bspline", "control_points": 6, "center": "home"})
+    spec = load_spec(_write(tmp_path, data))
+    assert spec.excitation.kind == "bspline" and spec.excitation.control_points == 6
+    assert spec.excitation.center == "home" and not spec.task_space
+    bad = _with(JOINT_SPACE, "excitation", {"kind": "bspline", "control_points": 0})
+    path = _write(tmp_path, bad)
+    with pytest.raises(SpecError, match=_where(path, "excitation.control_points")
+                       + re.escape("expected an integer ≥ 1, got 0")):
+        load_spec(path)
+    # harmonics belongs to the Fourier series: an unknown key for a B-spline.
+    wrong = _with(JOINT_SPACE, "excitation", {"kind": "bspline", "harmonics": 5})
+    with pytest.raises(SpecError, match="excitation.harmonics"):
+        load_spec(_write(tmp_path, wrong))
