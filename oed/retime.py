@@ -5,7 +5,9 @@ fastest timing of the same path under the joint velocity and acceleration limits
 and the torque limits of the arm carrying the nominal object (inverse dynamics by
 Pinocchio's ``rnea``), rest to rest; the spline parameterisation keeps the
 acceleration continuous. ``stretch`` then slows that timing uniformly to the
-designed duration, which keeps every velocity and acceleration limit.
+designed duration. TOPPRA holds its limits at its grid points and has no jerk limit,
+so either timing is then checked on every output sample and slowed uniformly, when
+needed, until velocity, acceleration, jerk and torque keep their margined limits.
 """
 
 from __future__ import annotations
@@ -113,11 +115,57 @@ def retime(problem, x: np.ndarray, mode: RetimeMode, rate: float) -> Retimed:
             applied = RetimeMode.TIME_OPTIMAL
         else:
             duration = problem.spec.duration
+    trajectory = _resample(toppra_trajectory, fastest, duration, rate)
+    trajectory, duration = _slow_into_limits(problem, toppra_trajectory, fastest, duration, trajectory, rate)
+    return Retimed(trajectory, applied, duration, fastest)
+
+
+def _resample(toppra_trajectory, fastest: float, duration: float, rate: float) -> SampledTrajectory:
+    """TOPPRA's timing (``fastest`` s) slowed uniformly to ``duration`` s, at ``rate`` Hz."""
     factor = fastest / duration  # time-optimal time per retimed second
     t = np.arange(int(round(duration * rate)) + 1) / rate
     t[-1] = min(t[-1], duration)
     tau = np.minimum(t * factor, fastest)
     q, dq, ddq = (np.asarray(toppra_trajectory(tau, order)) * factor**order for order in range(3))
     # toppra's trajectory has no third derivative: the jerk is differentiated at the output rate.
-    trajectory = SampledTrajectory(t=t, q=q, dq=dq, ddq=ddq, dddq=np.gradient(ddq, t, axis=0))
-    return Retimed(trajectory, applied, duration, fastest)
+    return SampledTrajectory(t=t, q=q, dq=dq, ddq=ddq, dddq=np.gradient(ddq, t, axis=0))
+
+
+def _slow_into_limits(problem, toppra_trajectory, fastest: float, duration: float,
+                      trajectory: SampledTrajectory, rate: float,
+                      attempts: int = 30) -> tuple[SampledTrajectory, float]:
+    """A uniform slowing of TOPPRA's timing (``trajectory``, ``duration`` s long), slowed
+    further until it keeps the margined limits on every sample: (trajectory, duration s).
+
+    TOPPRA bounds velocity, acceleration and torque at its grid points only, and not the
+    jerk; its spline can exceed them in between. Slowing by k divides velocity by k,
+    acceleration by k² and jerk by k³, so each step slows by the largest of those ratios
+    (0.1 % more, as the samples move); torque, whose gravity part does not scale, by 2 %.
+    """
+    limits, spec_limits, keep = problem.robot.limits, problem.spec.limits, 1.0 - problem.spec.limits.margin
+    start = duration
+    for _ in range(attempts):
+        needed = [np.max(np.abs(trajectory.dq) / (keep * limits.velocity)),
+                  np.sqrt(np.max(np.abs(trajectory.ddq) / (keep * limits.acceleration)))]
+        if spec_limits.jerk:
+            needed.append(np.cbrt(np.max(np.abs(trajectory.dddq) / (keep * limits.jerk))))
+        slowing = float(max(needed))
+        if slowing > 1.0:
+            slowing *= 1.001
+        elif spec_limits.torque and _torque_ratio(problem, trajectory) > keep:
+            slowing = 1.02
+        else:
+            break
+        duration *= slowing
+        trajectory = _resample(toppra_trajectory, fastest, duration, rate)
+    if duration > start:
+        log.info("the %.2f s timing exceeds a limit between TOPPRA's grid points; slowed to %.2f s",
+                 start, duration)
+    return trajectory, duration
+
+
+def _torque_ratio(problem, trajectory: SampledTrajectory) -> float:
+    """Largest |τ| / effort limit on the samples (inverse dynamics with the nominal object)."""
+    n = len(trajectory.t)
+    tau = np.asarray(problem.robot.node_function.map(n)(trajectory.q.T, trajectory.dq.T, trajectory.ddq.T)[4])
+    return float(np.max(np.abs(tau).T / problem.robot.limits.effort))

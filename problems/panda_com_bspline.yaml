@@ -1,5 +1,6 @@
 # panda_com with quintic B-splines instead of the Fourier series: each node depends on six
-# control points per joint, so the linear solves in each Ipopt iteration take about half as long.
+# control points per joint, so Ipopt's linear solves per iteration take about half as long,
+# but it needs more iterations here; a whole solve is about as fast (see the README).
 name: panda_com_bspline
 phase: com
 criterion: E

@@ -58,7 +58,7 @@ def test_stretch_restores_the_designed_duration_and_slows_down(designed, fastest
     stretched = retime(problem, x, RetimeMode.STRETCH, 250.0)
     assert stretched.mode is RetimeMode.STRETCH
     assert stretched.trajectory.t[-1] == pytest.approx(problem.spec.duration)
-    factor = fastest.time_optimal_duration_s / problem.spec.duration
+    factor = fastest.duration_s / problem.spec.duration
     np.testing.assert_allclose(np.abs(stretched.trajectory.dq).max(axis=0),
                                np.abs(fastest.trajectory.dq).max(axis=0) * factor, rtol=0.05)
 
@@ -72,3 +72,23 @@ def test_auto_keeps_a_feasible_design(designed):
         np.testing.assert_array_equal(kept.trajectory.q, sample(problem, x, 250.0).q)
     else:
         assert kept.mode is RetimeMode.STRETCH
+
+
+def test_time_optimal_keeps_every_margined_timing_limit_densely(designed, fastest):
+    """TOPPRA bounds velocity, acceleration and torque at its grid points and not the jerk;
+    the output is slowed just enough to keep all four on every sample."""
+    problem, _ = designed
+    limits, keep = problem.robot.limits, 1.0 - problem.spec.limits.margin
+    traj = fastest.trajectory
+    assert fastest.duration_s >= fastest.time_optimal_duration_s
+    assert traj.t[-1] == pytest.approx(fastest.duration_s)
+    jerk = np.gradient(traj.ddq, traj.t, axis=0)
+    model, data = problem.robot.model, problem.robot.model.createData()
+    tau = np.array([pin.rnea(model, data, q, dq, ddq) for q, dq, ddq in zip(traj.q, traj.dq, traj.ddq, strict=True)])
+    ratios = {"velocity": np.max(np.abs(traj.dq) / (keep * limits.velocity)),
+              "acceleration": np.max(np.abs(traj.ddq) / (keep * limits.acceleration)),
+              "jerk": np.max(np.abs(jerk) / (keep * limits.jerk)),
+              "torque": np.max(np.abs(tau) / (keep * limits.effort))}
+    assert max(ratios.values()) <= 1.0 + 1e-9, ratios
+    if fastest.duration_s > fastest.time_optimal_duration_s * 1.001:  # slowed: no slower than needed
+        assert max(ratios.values()) > 0.9, ratios
