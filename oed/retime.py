@@ -158,6 +158,9 @@ def _slow_into_limits(problem, toppra_trajectory, fastest: float, duration: floa
             break
         duration *= slowing
         trajectory = _resample(toppra_trajectory, fastest, duration, rate)
+    else:
+        log.warning("slowing the timing to %.2f s did not bring every timing limit inside its "
+                    "margin; result.json's max_violation gives what remains", duration)
     if duration > start:
         log.info("the %.2f s timing exceeds a limit between TOPPRA's grid points; slowed to %.2f s",
                  start, duration)
