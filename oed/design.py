@@ -303,7 +303,7 @@ class DesignProblem:
             bound = self.spec.excitation.omega_max
             self._x_lower, self._x_upper = np.full(self.n_x, -bound), np.full(self.n_x, bound)
         else:
-            self._x_lower, self._x_upper = self._fourier_bounds()
+            self._x_lower, self._x_upper = self._coefficient_bounds()
 
     def _task_space_derivatives(self, x: ca.MX, slack: _CriterionSlack, scale: ca.MX,
                                 g: ca.MX) -> tuple[ca.Function, ca.Function]:
@@ -445,8 +445,8 @@ class DesignProblem:
         w = ca.vertcat(x, z, v)
         return ca.Function("nlp_jac_g", [w, scale], [g, jacobian], ["x", "p"], ["g", "jac_g_x"])
 
-    def _fourier_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Offsets within the joint range (or fixed at home); oscillation coefficients free."""
+    def _coefficient_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint space: centres within the joint range (or fixed at home); the other coefficients free."""
         ex, limits = self.excitation, self.robot.limits
         lower = np.full((ex.n_basis, ex.n_channels), -np.inf)
         upper = np.full((ex.n_basis, ex.n_channels), np.inf)
