@@ -28,7 +28,7 @@ from .errors import InfeasibleDesignError, SolverFailureError
 from .excitation import AngularVelocitySegments, BSplineJoints, FourierJoints, quaternion_to_rotation
 from .gramian import Criterion, InformationTerm, Phase, criteria, noise_whitening, quadrature, vech
 from .robot import PANDA_HOME, RobotModel, load_model
-from .sampling import dense_excess, sample
+from .sampling import limit_samples, sample
 from .spec import Spec
 
 log = logging.getLogger("oed")
@@ -48,13 +48,17 @@ class LimitBlock:
     upper: np.ndarray
     lifted: np.ndarray | None = None  # indices of z it bounds directly, if it is z itself
     channels: int = 1  # joints (or 1): entry i belongs to channel i % channels
+    times: np.ndarray | None = None  # s, the time of each column (entry i is at times[i // channels])
 
-    def tightened(self, amount: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """(lower, upper) moved inwards by ``amount`` (channels,) ≥ 0, or as they are."""
-        if amount is None:
+    def tightened(self, shifts: tuple[np.ndarray, np.ndarray] | None) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) moved inwards entry by entry by ``shifts = (up, down)`` ≥ 0, never
+        crossing (where they would, both sit at the middle), or as they are."""
+        if shifts is None:
             return self.lower, self.upper
-        shift = np.asarray(amount, dtype=float)[np.arange(self.lower.size) % self.channels]
-        return self.lower + shift, self.upper - shift
+        lower, upper = self.lower + shifts[0], self.upper - shifts[1]
+        middle = 0.5 * (lower + upper)
+        crossed = lower > upper
+        return np.where(crossed, middle, lower), np.where(crossed, middle, upper)
 
 
 @dataclass(frozen=True)
@@ -152,7 +156,7 @@ class DesignProblem:
         self.limit_blocks: list[LimitBlock] = []
 
         def add_limit(name: str, expression: ca.MX, lower: np.ndarray, upper: np.ndarray,
-                      lifted: np.ndarray | None = None) -> None:
+                      lifted: np.ndarray | None = None, times: np.ndarray | None = None) -> None:
             start = sum(int(r.numel()) for r in limit_rows)
             flat = ca.vec(expression)
             limit_rows.append(flat)
@@ -161,7 +165,7 @@ class DesignProblem:
                 name, slice(start, start + count),
                 np.broadcast_to(lower, expression.shape).reshape(-1, order="F").copy(),
                 np.broadcast_to(upper, expression.shape).reshape(-1, order="F").copy(), lifted,
-                int(expression.shape[0])))
+                int(expression.shape[0]), self.nodes if times is None else times))
 
         if spec.task_space:
             omega = (basis[0] @ C).T
@@ -249,13 +253,14 @@ class DesignProblem:
             half_margin = spec_limits.margin / 2 * (limits.upper - limits.lower)
             expression, lifted = linear(0)
             add_limit("position", expression, column(limits.lower + half_margin),
-                      column(limits.upper - half_margin), lifted=lifted)
+                      column(limits.upper - half_margin), lifted=lifted, times=times)
         for name, values, order in (("velocity", limits.velocity, 1),
                                     ("acceleration", limits.acceleration, 2),
                                     ("jerk", limits.jerk, 3)):
             if getattr(spec_limits, name):
                 expression, lifted = linear(order)
-                add_limit(name, expression, -keep * column(values), keep * column(values), lifted=lifted)
+                add_limit(name, expression, -keep * column(values), keep * column(values), lifted=lifted,
+                          times=times)
         if spec_limits.torque:
             add_limit("torque", tau, -keep * column(limits.effort), keep * column(limits.effort))
         if spec_limits.table_height is not None:
@@ -525,9 +530,10 @@ class DesignProblem:
         traces = [np.trace(self.gramian(x)) / n for x in starts]
         return float(max(np.median(traces), 1e-12))
 
-    def node_bounds(self, tightening: dict[str, np.ndarray] | None = None):
+    def node_bounds(self, tightening: dict[str, tuple[np.ndarray, np.ndarray]] | None = None):
         """Bounds of the lifted states z and of the constraint rows, each limit block moved
-        inwards by ``tightening[name]`` (channels,): (z_lower, z_upper, row_lower, row_upper)."""
+        inwards by ``tightening[name]`` (see :meth:`LimitBlock.tightened`):
+        (z_lower, z_upper, row_lower, row_upper)."""
         tightening = tightening or {}
         z_lower, z_upper = np.full(self._n_z, -np.inf), np.full(self._n_z, np.inf)
         row_lower, row_upper = [np.zeros(0)], [np.zeros(0)]
@@ -549,7 +555,7 @@ class DesignProblem:
             self._warm_solver = ca.nlpsol("oed_design_warm", "ipopt", self._nlp, options)
         return self._warm_solver
 
-    def _run_ipopt(self, x0: np.ndarray, scale: float, tightening: dict[str, np.ndarray],
+    def _run_ipopt(self, x0: np.ndarray, scale: float, tightening: dict[str, tuple[np.ndarray, np.ndarray]],
                    previous: dict | None = None):
         """One Ipopt run from x0, or warm-started from a previous solution's primal and dual
         values: (x (n_x,), the solution, Ipopt's stats, wall time s)."""
@@ -574,31 +580,69 @@ class DesignProblem:
         x = np.clip(np.asarray(solution["x"]).reshape(-1)[: self.n_x], self._x_lower, self._x_upper)
         return x, solution, solver.stats(), elapsed
 
+    def _tightening(self, x: np.ndarray, t: np.ndarray, samples: dict, tightening: dict) -> dict:
+        """Node bounds moved inwards where the dense trajectory of x exceeds a limit.
+
+        Each sample at t that exceeds a limit by e gives the two nodes (or grid times) around
+        it a bound 1.25 e inside their current value, so the trajectory is pulled in there
+        whether or not those nodes were at their bound; elsewhere bounds stay.
+
+        Args:
+            x: the solution (n_x,).
+            t: sample times (S,) s; samples: :func:`oed.sampling.limit_samples` at t.
+            tightening: the shifts so far, name → (up, down), each like ``LimitBlock.lower``.
+        """
+        values = self.limit_values(x)
+        out = dict(tightening)
+        for block in self.limit_blocks:
+            if block.name not in samples:
+                continue
+            dense, lower, upper = samples[block.name]  # (S, channels), (channels,), (channels,)
+            shape = (block.channels, len(block.times))
+
+            def grid(flat: np.ndarray, shape=shape) -> np.ndarray:
+                return flat.reshape(shape, order="F").copy()
+
+            node_values = grid(values[block.rows])
+            up, down = (grid(a) for a in out.get(block.name, (np.zeros(block.lower.size),) * 2))
+            after = np.clip(np.searchsorted(block.times, t), 1, shape[1] - 1)
+            for excess, shift, bound, sign in ((dense - upper, down, grid(block.upper), 1.0),
+                                               (lower - dense, up, grid(block.lower), -1.0)):
+                sample_index, channel = np.nonzero(excess > 0)
+                amount = 1.25 * excess[sample_index, channel]
+                for node in (after[sample_index] - 1, after[sample_index]):
+                    # The bound that puts this node 1.25 e inside its current value.
+                    wanted = sign * (bound[channel, node] - node_values[channel, node]) + amount
+                    np.maximum.at(shift, (channel, node), wanted)
+            out[block.name] = (up.reshape(-1, order="F"), down.reshape(-1, order="F"))
+        return out
+
     def solve(self, x0: np.ndarray, scale: float, index: int = 0) -> StartResult:
         """Run Ipopt from x0 (n_x,) with Gramian scale ``scale``.
 
         Joint space: the limits hold at the nodes only, so the solution is then checked on
-        the trajectory at the output rate; where a limit is exceeded between nodes, that
-        limit's node bounds are moved inwards by 1.25 × the excess (per joint) and Ipopt
+        the trajectory at the output rate; where a limit is exceeded between nodes, the
+        bounds of the nodes around the excess move inwards (:meth:`_tightening`) and Ipopt
         is warm-started from the solution (primal and dual), up to ``limits.refinements`` times,
         while each round lowers the worst excess by at least 1 %.
         """
-        tightening: dict[str, np.ndarray] = {}
+        tightening: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         x, solution, stats, elapsed = self._run_ipopt(x0, scale, tightening)
         iterations, rounds, worst, previous = int(stats.get("iter_count", -1)), 0, 0.0, np.inf
         kept = (x, stats, worst)
         while not self.spec.task_space:
-            excess = dense_excess(self, sample(self, x, self.spec.output_rate))
-            worst = max((float(e.max()) for e in excess.values()), default=0.0)
-            # Stop when inside, out of rounds, or when tightening no longer helps: a peak
-            # between nodes whose neighbouring nodes are not at their bound does not move.
+            trajectory = sample(self, x, self.spec.output_rate)
+            samples = limit_samples(self, trajectory)
+            worst = max((float(np.max(np.maximum(v - hi, lo - v))) for v, lo, hi in samples.values()),
+                        default=0.0)
+            worst = max(worst, 0.0)
+            # Stop when inside, out of rounds, or when tightening no longer helps.
             if worst <= 0 or rounds >= self.spec.limits.refinements or worst >= 0.99 * previous:
                 if worst > previous:  # the last round made it worse: keep the round before
                     x, stats, worst = kept
                 break
             previous, kept = worst, (x, stats, worst)
-            for name, amount in excess.items():
-                tightening[name] = tightening.get(name, 0.0) + 1.25 * amount
+            tightening = self._tightening(x, trajectory.t, samples, tightening)
             x, solution, stats, seconds = self._run_ipopt(x, scale, tightening, solution)
             elapsed += seconds
             iterations += int(stats.get("iter_count", 0))

@@ -83,36 +83,47 @@ def task_space_gravity(problem, trajectory: SampledTrajectory, rotations: np.nda
     return np.einsum("kji,j->ki", rotations, np.asarray(problem.spec.gravity))
 
 
-def dense_excess(problem, trajectory: SampledTrajectory) -> dict[str, np.ndarray]:
-    """Largest excess over each limit (not the margined one) on the samples, per channel.
+def limit_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.ndarray, ...]]:
+    """Each enforced limit on the samples: name → (values (N, channels), lower, upper (channels,)).
 
-    Joint space: ``position``, ``velocity``, ``acceleration``, ``jerk``, ``torque`` (nq,) as
-    enabled in the spec, and ``table`` (1,) for the workspace bound; task space: ``velocity``
-    (3,) for the |ω| box. Values are ≥ 0 (0 where the limit holds everywhere).
+    Joint space: ``position``, ``velocity``, ``acceleration``, ``jerk``, ``torque`` (nq
+    channels) as enabled in the spec, and ``table`` (1 channel, the sensor height, no upper
+    bound); the bounds are the limits themselves, not the margined ones. Task space:
+    ``velocity``, the ω box (3 channels).
     """
     spec_limits = problem.spec.limits
     if not trajectory.joint_space:
-        excess = np.abs(trajectory.omega) - problem.spec.excitation.omega_max
-        return {"velocity": np.maximum(excess.max(axis=0), 0.0)}
+        bound = np.full(3, problem.spec.excitation.omega_max)
+        return {"velocity": (trajectory.omega, -bound, bound)}
     limits = problem.robot.limits
-    series = {"velocity": (trajectory.dq, limits.velocity),
-              "acceleration": (trajectory.ddq, limits.acceleration), "jerk": (trajectory.dddq, limits.jerk)}
-    out: dict[str, np.ndarray] = {}
+    out: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     if spec_limits.position:
-        out["position"] = np.maximum(trajectory.q - limits.upper, limits.lower - trajectory.q).max(axis=0)
-    for name in ("velocity", "acceleration", "jerk"):
+        out["position"] = (trajectory.q, limits.lower, limits.upper)
+    for name, values, bound in (("velocity", trajectory.dq, limits.velocity),
+                                ("acceleration", trajectory.ddq, limits.acceleration),
+                                ("jerk", trajectory.dddq, limits.jerk)):
         if getattr(spec_limits, name):
-            values, bound = series[name]
-            out[name] = (np.abs(values) - bound).max(axis=0)
+            out[name] = (values, -bound, bound)
     if spec_limits.torque or spec_limits.table_height is not None:
         n = len(trajectory.t)
         position, _, _, _, tau = problem.robot.node_function.map(n)(
             trajectory.q.T, trajectory.dq.T, trajectory.ddq.T)
         if spec_limits.torque:
-            out["torque"] = (np.abs(np.asarray(tau)).T - limits.effort).max(axis=0)
+            out["torque"] = (np.asarray(tau).T, -limits.effort, limits.effort)
         if spec_limits.table_height is not None:
-            out["table"] = np.array([spec_limits.table_height - float(np.asarray(position)[2].min())])
-    return {name: np.maximum(values, 0.0) for name, values in out.items()}
+            out["table"] = (np.asarray(position)[2].reshape(-1, 1), np.array([spec_limits.table_height]),
+                            np.array([np.inf]))
+    return out
+
+
+def dense_excess(problem, trajectory: SampledTrajectory) -> dict[str, np.ndarray]:
+    """Largest excess over each limit (not the margined one) on the samples, per channel.
+
+    The keys of :func:`limit_samples`; values (channels,) ≥ 0, 0 where the limit holds
+    everywhere.
+    """
+    return {name: np.maximum(np.maximum(values - upper, lower - values).max(axis=0), 0.0)
+            for name, (values, lower, upper) in limit_samples(problem, trajectory).items()}
 
 
 def dense_violations(problem, trajectory: SampledTrajectory) -> dict[str, float]:

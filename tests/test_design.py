@@ -231,3 +231,29 @@ def test_refinement_removes_excess_between_nodes():
         outcomes[refinements] = result
     assert outcomes[0].refinements == 0 and outcomes[0].dense_violation > 1e-3
     assert 1 <= outcomes[3].refinements <= 3 and outcomes[3].dense_violation == 0.0
+
+
+def test_tightening_moves_only_the_two_nodes_around_an_excess():
+    """A torque sample 0.3 N·m over its limit between nodes j and j+1, on joint 2: exactly
+    those two node bounds move to 1.25 × 0.3 inside the nodes' current torques."""
+    from oed.sampling import limit_samples
+
+    problem = DesignProblem(_spec(JOINT_SPACE))
+    x = random_starts(problem, 1, 0)[0]
+    trajectory = sample(problem, x, problem.spec.output_rate)
+    samples = limit_samples(problem, trajectory)
+    dense, lower, upper = samples["torque"]
+    j, joint = 7, 2
+    i = int(np.searchsorted(trajectory.t, 0.5 * (problem.nodes[j] + problem.nodes[j + 1])))
+    faked = dense.copy()
+    faked[i, joint] = upper[joint] + 0.3
+    shifts = problem._tightening(x, trajectory.t, {**samples, "torque": (faked, lower, upper)}, {})
+    block = next(b for b in problem.limit_blocks if b.name == "torque")
+    new_lower, new_upper = block.tightened(shifts["torque"])
+    node_torque = problem.limit_values(x)[block.rows]
+    nq = problem.robot.nq
+    moved = [k * nq + joint for k in (j, j + 1)]
+    np.testing.assert_allclose(new_upper[moved], node_torque[moved] - 0.375, rtol=0, atol=1e-12)
+    others = np.setdiff1d(np.arange(block.upper.size), moved)
+    np.testing.assert_array_equal(new_upper[others], block.upper[others])
+    np.testing.assert_array_equal(new_lower, block.lower)
