@@ -633,15 +633,16 @@ class DesignProblem:
         while not self.spec.task_space:
             trajectory = sample(self, x, self.spec.output_rate)
             samples = limit_samples(self, trajectory)
-            worst = max((float(np.max(np.maximum(v - hi, lo - v))) for v, lo, hi in samples.values()),
-                        default=0.0)
-            worst = max(worst, 0.0)
-            # Stop when inside, out of rounds, or when tightening no longer helps.
-            if worst <= 0 or rounds >= self.spec.limits.refinements or worst >= 0.99 * previous:
-                if worst > previous:  # the last round made it worse: keep the round before
+            worst = max(max((float(np.max(np.maximum(v - hi, lo - v))) for v, lo, hi in samples.values()),
+                            default=0.0), 0.0)
+            relative = _relative_excess(samples)
+            # Stop when inside, out of rounds, or when tightening no longer helps (progress is
+            # judged on excess relative to each limit's range: the limits have different units).
+            if worst <= 0 or rounds >= self.spec.limits.refinements or relative >= 0.99 * previous:
+                if relative > previous:  # the last round made it worse: keep the round before
                     x, stats, worst = kept
                 break
-            previous, kept = worst, (x, stats, worst)
+            previous, kept = relative, (x, stats, worst)
             tightening = self._tightening(x, trajectory.t, samples, tightening)
             x, solution, stats, seconds = self._run_ipopt(x, scale, tightening, solution)
             elapsed += seconds
@@ -653,6 +654,18 @@ class DesignProblem:
             status=str(stats.get("return_status", "unknown")), success=bool(stats.get("success", False)),
             iterations=iterations, solve_time_s=elapsed, node_violation=self.node_violation(x),
             refinements=rounds, dense_violation=worst)
+
+
+def _relative_excess(samples: dict) -> float:
+    """Largest excess over a limit on the samples, relative to that limit's range (or to its
+    one finite bound): a unit-free measure across limits. 0 when every limit holds."""
+    worst = 0.0
+    for values, lower, upper in samples.values():
+        finite = np.isfinite(lower) & np.isfinite(upper)
+        one_sided = np.where(np.isfinite(lower), np.abs(lower), np.abs(upper))
+        scale = np.maximum(np.where(finite, upper - lower, one_sided), 1e-9)
+        worst = max(worst, float(np.max(np.maximum(values - upper, lower - values) / scale)))
+    return worst
 
 
 def _lower_from_vech(vector: ca.MX, n: int) -> ca.MX:

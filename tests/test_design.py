@@ -257,3 +257,16 @@ def test_tightening_moves_only_the_two_nodes_around_an_excess():
     others = np.setdiff1d(np.arange(block.upper.size), moved)
     np.testing.assert_array_equal(new_upper[others], block.upper[others])
     np.testing.assert_array_equal(new_lower, block.lower)
+
+
+def test_relative_excess_is_unit_free():
+    """Excess over each limit divided by its range (or its one finite bound)."""
+    from oed.design import _relative_excess
+
+    samples = {
+        "velocity": (np.array([[2.1, 0.0], [-1.0, -3.3]]), np.array([-2.0, -3.0]), np.array([2.0, 3.0])),
+        "table": (np.array([[0.135], [0.2]]), np.array([0.15]), np.array([np.inf])),
+    }
+    assert _relative_excess(samples) == pytest.approx(max(0.1 / 4.0, 0.3 / 6.0, 0.015 / 0.15))
+    inside = {"velocity": (np.array([[1.0, 0.0]]), np.array([-2.0, -3.0]), np.array([2.0, 3.0]))}
+    assert _relative_excess(inside) == 0.0
