@@ -270,3 +270,15 @@ def test_relative_excess_is_unit_free():
     assert _relative_excess(samples) == pytest.approx(max(0.1 / 4.0, 0.3 / 6.0, 0.015 / 0.15))
     inside = {"velocity": (np.array([[1.0, 0.0]]), np.array([-2.0, -3.0]), np.array([2.0, 3.0]))}
     assert _relative_excess(inside) == 0.0
+
+
+def test_tightened_bounds_never_cross():
+    """Shifts that would cross a lower and an upper bound leave both at their middle."""
+    from oed.design import LimitBlock
+
+    block = LimitBlock("velocity", slice(0, 3), np.array([-1.0, -2.0, -3.0]), np.array([1.0, 2.0, 3.0]),
+                       channels=3, times=np.array([0.0]))
+    lower, upper = block.tightened((np.array([0.5, 2.5, 0.0]), np.array([0.2, 2.5, 1.0])))
+    np.testing.assert_allclose(lower, [-0.5, 0.0, -3.0])  # entry 1: 0.5 and -0.5 cross
+    np.testing.assert_allclose(upper, [0.8, 0.0, 2.0])
+    assert block.tightened(None) == (block.lower, block.upper)
