@@ -28,7 +28,7 @@ from .errors import InfeasibleDesignError, SolverFailureError
 from .excitation import AngularVelocitySegments, BSplineJoints, FourierJoints, quaternion_to_rotation
 from .gramian import Criterion, InformationTerm, Phase, criteria, noise_whitening, quadrature, vech
 from .robot import PANDA_HOME, RobotModel, load_model
-from .sampling import limit_samples, sample
+from .sampling import channel_excess, limit_samples, sample
 from .spec import Spec
 
 log = logging.getLogger("oed")
@@ -633,8 +633,7 @@ class DesignProblem:
         while not self.spec.task_space:
             trajectory = sample(self, x, self.spec.output_rate)
             samples = limit_samples(self, trajectory)
-            worst = max(max((float(np.max(np.maximum(v - hi, lo - v))) for v, lo, hi in samples.values()),
-                            default=0.0), 0.0)
+            worst = max((float(e.max()) for e in channel_excess(samples).values()), default=0.0)
             relative = _relative_excess(samples)
             # Stop when inside, out of rounds, or when tightening no longer helps (progress is
             # judged on excess relative to each limit's range: the limits have different units).

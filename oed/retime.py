@@ -20,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import InfeasibleDesignError
-from .sampling import SampledTrajectory, dense_violations, sample
+from .sampling import SampledTrajectory, dense_violations, limit_samples, sample
 
 log = logging.getLogger("oed")
 
@@ -169,6 +169,5 @@ def _slow_into_limits(problem, toppra_trajectory, fastest: float, duration: floa
 
 def _torque_ratio(problem, trajectory: SampledTrajectory) -> float:
     """Largest |τ| / effort limit on the samples (inverse dynamics with the nominal object)."""
-    n = len(trajectory.t)
-    tau = np.asarray(problem.robot.node_function.map(n)(trajectory.q.T, trajectory.dq.T, trajectory.ddq.T)[4])
-    return float(np.max(np.abs(tau).T / problem.robot.limits.effort))
+    tau, _, effort = limit_samples(problem, trajectory)["torque"]
+    return float(np.max(np.abs(tau) / effort))

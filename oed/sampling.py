@@ -116,14 +116,19 @@ def limit_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.
     return out
 
 
+def channel_excess(samples: dict[str, tuple[np.ndarray, ...]]) -> dict[str, np.ndarray]:
+    """Largest excess over each limit of :func:`limit_samples` output, per channel (≥ 0)."""
+    return {name: np.maximum(np.maximum(values - upper, lower - values).max(axis=0), 0.0)
+            for name, (values, lower, upper) in samples.items()}
+
+
 def dense_excess(problem, trajectory: SampledTrajectory) -> dict[str, np.ndarray]:
     """Largest excess over each limit (not the margined one) on the samples, per channel.
 
     The keys of :func:`limit_samples`; values (channels,) ≥ 0, 0 where the limit holds
     everywhere.
     """
-    return {name: np.maximum(np.maximum(values - upper, lower - values).max(axis=0), 0.0)
-            for name, (values, lower, upper) in limit_samples(problem, trajectory).items()}
+    return channel_excess(limit_samples(problem, trajectory))
 
 
 def dense_violations(problem, trajectory: SampledTrajectory) -> dict[str, float]:
