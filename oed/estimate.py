@@ -1,0 +1,358 @@
+"""Estimating the object (and the effects) from a log: weighted least squares with covariance.
+
+The logged wrench is ``Ỹ(θ) π + b + ḃ (t − t₀)`` (:mod:`oed.effects`): linear in the
+object's π and in the additive effects, nonlinear in the transforms' θ. :func:`fit`
+solves it by Gauss–Newton on θ with π, b, ḃ re-solved by weighted least squares at
+every step (variable projection), the sensitivities to θ by central differences of
+the effect chain. Weights are 1/σ² per channel, σ the residual's own RMS (feasible
+generalised least squares), so an axis with a large model error does not dominate.
+
+The covariance is ``κ (Jᵀ W J)⁻¹``, J the Jacobian of all parameters, inflated by the
+residual's integrated autocorrelation time κ (samples): real sensors low-pass filter
+their output, so N correlated samples carry the information of about N/κ independent
+ones.
+
+:func:`physically_consistent` projects an estimate whose pseudo-inertia is not positive
+semidefinite (negative mass, violated triangle inequalities) onto the consistent set,
+in the metric of the information matrix, through a log-Cholesky parameterisation of
+the pseudo-inertia (Rucker & Wensing 2022) solved with CasADi and Ipopt.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context, apply_transforms
+from .residuals import integrated_autocorrelation_time
+from .wrench import N_PARAMETERS, physical_from_parameters
+
+#: Gauss–Newton stops when the relative decrease of the weighted loss falls below this.
+LOSS_TOLERANCE = 1e-10
+MAX_ITERATIONS = 40
+#: Eigenvalues of the normalised normal matrix below this × the largest count as zero.
+RANK_TOLERANCE = 1e-12
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The data of one estimation: regressor Y (M, 6, 10), wrench (M, 6), rows used (M,) bool.
+
+    ``mass``: a known mass (kg) held fixed, or None to estimate it.
+    """
+
+    Y: np.ndarray
+    wrench: np.ndarray
+    rows: np.ndarray
+    ctx: Context
+    mass: float | None = None
+
+
+@dataclass(frozen=True)
+class Fit:
+    """An estimate: π (10,), the effects' parameters, the prediction on every grid time, statistics.
+
+    ``linear``/``transforms``: effect name → θ; ``sigma`` (6,) the channel weights' σ (N, N·m);
+    ``covariance`` of ``[π (or π without m), additive θ, transform θ]`` in that order;
+    ``pi_covariance`` (10, 10) (zero row/column for a known mass); ``kappa`` the
+    autocorrelation inflation; ``loss`` Σ r²/σ² over the rows used.
+    """
+
+    effects: tuple[str, ...]
+    pi: np.ndarray
+    linear: dict
+    transforms: dict
+    prediction: np.ndarray
+    sigma: np.ndarray
+    covariance: np.ndarray
+    pi_covariance: np.ndarray
+    kappa: float
+    loss: float
+    iterations: int
+    layout: dict = field(default_factory=dict)  # name ("pi" or an effect) → slice of ``covariance``
+
+    def parameter_std(self, name: str) -> np.ndarray:
+        """Standard deviations of the parameters θ of an effect (or of π without a known mass)."""
+        return np.sqrt(np.maximum(np.diag(self.covariance)[self.layout[name]], 0.0))
+
+    def residual(self, problem: Problem) -> np.ndarray:
+        """Measured minus predicted wrench (M, 6) on every grid time."""
+        return problem.wrench - self.prediction
+
+
+def design_columns(problem: Problem, effects: tuple[str, ...], transforms: dict):
+    """Columns (M, 6, p) of the linear parameters at θ, the target (M, 6) and the fixed part."""
+    Yt = apply_transforms(problem.Y, transforms, problem.ctx)
+    target = problem.wrench
+    if problem.mass is not None:
+        target = target - problem.mass * Yt[:, :, 0]
+        Yt = Yt[:, :, 1:]
+    blocks = [Yt] + [EFFECTS[n].columns(problem.ctx) for n in ADDITIVE_ORDER if n in effects]
+    return np.concatenate(blocks, axis=2), target
+
+
+def _weighted(problem: Problem, X: np.ndarray, y: np.ndarray, sigma: np.ndarray):
+    """Rows used, whitened by σ per channel and flattened: (A (n, p), b (n,))."""
+    w = 1.0 / sigma
+    A = (X[problem.rows] * w[None, :, None]).reshape(-1, X.shape[2])
+    b = (y[problem.rows] * w[None, :]).reshape(-1)
+    return A, b
+
+
+def solve_normal(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least squares ``min ‖A x − b‖`` by column-normalised normal equations: (x, (AᵀA)⁺).
+
+    Directions that the data do not determine (a rank deficiency, such as a gain common
+    to all axes and the object's scale) get the minimum-norm solution in normalised
+    columns.
+    """
+    norms = np.sqrt(np.einsum("ij,ij->j", A, A))
+    norms[norms == 0] = 1.0
+    An = A / norms
+    N = An.T @ An
+    values, vectors = np.linalg.eigh(N)
+    keep = values > RANK_TOLERANCE * values.max()
+    inverse = (vectors[:, keep] / values[keep]) @ vectors[:, keep].T
+    x = inverse @ (An.T @ b)
+    return x / norms, inverse / np.outer(norms, norms)
+
+
+def _full_pi(problem: Problem, beta: np.ndarray) -> np.ndarray:
+    return beta[:N_PARAMETERS] if problem.mass is None else np.r_[problem.mass, beta[:N_PARAMETERS - 1]]
+
+
+def _n_pi(problem: Problem) -> int:
+    return N_PARAMETERS if problem.mass is None else N_PARAMETERS - 1
+
+
+def pack_transforms(effects, transforms) -> tuple[list[str], np.ndarray]:
+    names = [n for n in TRANSFORM_ORDER if n in effects]
+    return names, (np.concatenate([transforms[n] for n in names]) if names else np.zeros(0))
+
+
+def unpack_transforms(names, z) -> dict:
+    out, i = {}, 0
+    for n in names:
+        out[n] = z[i:i + EFFECTS[n].size]
+        i += EFFECTS[n].size
+    return out
+
+
+def _evaluate(problem, effects, transforms, sigma):
+    X, y = design_columns(problem, effects, transforms)
+    A, b = _weighted(problem, X, y, sigma)
+    beta, _ = solve_normal(A, b)
+    r = b - A @ beta
+    return X, y, beta, float(r @ r)
+
+
+def rigid_prediction(problem: Problem, pi: np.ndarray) -> np.ndarray:
+    return problem.Y @ pi
+
+
+def _additive_prediction(problem: Problem, effects, beta) -> np.ndarray:
+    out = np.zeros_like(problem.wrench)
+    i = _n_pi(problem)
+    for n in ADDITIVE_ORDER:
+        if n in effects:
+            size = EFFECTS[n].size
+            out += EFFECTS[n].columns(problem.ctx) @ beta[i:i + size]
+            i += size
+    return out
+
+
+def sensitivities(problem: Problem, names, z, rigid: np.ndarray) -> np.ndarray:
+    """∂(logged prediction)/∂z (M, 6, len z) by central differences of the transform chain."""
+    columns = np.empty(rigid.shape + (len(z),))
+    steps = np.concatenate([EFFECTS[n].perturbation(problem.ctx) for n in names]) if names else []
+    for j, h in enumerate(steps):
+        up, down = z.copy(), z.copy()
+        up[j] += h
+        down[j] -= h
+        columns[:, :, j] = (apply_transforms(rigid, unpack_transforms(names, up), problem.ctx)
+                            - apply_transforms(rigid, unpack_transforms(names, down), problem.ctx)) / (2 * h)
+    return columns
+
+
+def _fix_gauge(problem: Problem, names: list[str], z: np.ndarray) -> np.ndarray:
+    """Without a known mass, a gain common to all six axes is the object's scale: keep the gains' mean at 1.
+
+    ``S/k`` with ``k π`` logs the same wrench, so this moves along a direction the data cannot
+    see (the least-squares π follows by itself) and keeps Gauss–Newton from wandering along it.
+    """
+    if problem.mass is not None or "scale" not in names:
+        return z
+    transforms = unpack_transforms(names, z.copy())
+    gains = 1.0 + transforms["scale"]
+    transforms["scale"] = gains / gains.mean() - 1.0
+    return pack_transforms(names, transforms)[1]
+
+
+def fit(problem: Problem, effects: tuple[str, ...], sigma: np.ndarray,
+        transforms: dict | None = None) -> Fit:
+    """Fit π and the ``effects`` jointly (Gauss–Newton on the transforms); see the module doc.
+
+    ``transforms``: starting θ of each transform effect (name → θ); every transform in
+    ``effects`` needs one. ``sigma`` (6,): channel σ for the weights.
+    """
+    transforms = {n: np.asarray(v, dtype=float) for n, v in (transforms or {}).items() if n in effects}
+    names, z = pack_transforms(effects, transforms)
+    z = _fix_gauge(problem, names, z)
+    X, y, beta, loss = _evaluate(problem, effects, unpack_transforms(names, z), sigma)
+    iterations = 0
+    for iterations in range(1, MAX_ITERATIONS + 1):  # noqa: B007 (the count is reported)
+        if not names:
+            break
+        rigid = rigid_prediction(problem, _full_pi(problem, beta))
+        S = sensitivities(problem, names, z, rigid)
+        A, b = _weighted(problem, np.concatenate([X, S], axis=2), y, sigma)
+        step = solve_normal(A, b)[0][X.shape[2]:]
+        improved = False
+        for alpha in (1.0, 0.5, 0.25, 0.125, 0.0625):
+            trial = _fix_gauge(problem, names, z + alpha * step)
+            X_t, y_t, beta_t, loss_t = _evaluate(problem, effects, unpack_transforms(names, trial), sigma)
+            if loss_t < loss:
+                improved = True
+                break
+        if not improved:
+            break
+        decrease = (loss - loss_t) / max(loss, 1e-300)
+        z, X, y, beta, loss = trial, X_t, y_t, beta_t, loss_t
+        if decrease < LOSS_TOLERANCE:
+            break
+    transforms = unpack_transforms(names, z)
+    return _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, iterations)
+
+
+def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, iterations) -> Fit:
+    pi = _full_pi(problem, beta)
+    rigid = rigid_prediction(problem, pi)
+    prediction = (apply_transforms(rigid, transforms, problem.ctx)
+                  + _additive_prediction(problem, effects, beta))
+    S = sensitivities(problem, names, z, rigid) if names else np.zeros(X.shape[:2] + (0,))
+    A, _ = _weighted(problem, np.concatenate([X, S], axis=2), y, sigma)
+    whitened = ((problem.wrench - prediction)[problem.rows] / sigma)
+    kappa = integrated_autocorrelation_time(whitened)
+    _, inverse = solve_normal(A, np.zeros(len(A)))
+    covariance = kappa * inverse
+    n_pi = _n_pi(problem)
+    pi_cov = np.zeros((N_PARAMETERS, N_PARAMETERS))
+    index = np.arange(N_PARAMETERS) if problem.mass is None else np.arange(1, N_PARAMETERS)
+    pi_cov[np.ix_(index, index)] = covariance[:n_pi, :n_pi]
+    linear, layout, i = {}, {"pi": slice(0, n_pi)}, n_pi
+    for n in [n for n in ADDITIVE_ORDER if n in effects] + names:
+        layout[n] = slice(i, i + EFFECTS[n].size)
+        if n in ADDITIVE_ORDER:
+            linear[n] = beta[layout[n]]
+        i += EFFECTS[n].size
+    return Fit(effects=tuple(effects), pi=pi, linear=linear, transforms=transforms, prediction=prediction,
+               sigma=np.asarray(sigma, dtype=float), covariance=covariance, pi_covariance=pi_cov,
+               kappa=kappa, loss=loss, iterations=iterations, layout=layout)
+
+
+def channel_rms(residual: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """RMS (6,) of each channel of a residual (M, 6) over the rows used."""
+    return np.sqrt(np.mean(residual[rows] ** 2, axis=0))
+
+
+def noise_sigma(fit_: Fit, problem: Problem) -> np.ndarray:
+    """Channel σ (6,) for the next weights: the residual RMS, floored at 1e-9 of the wrench's scale."""
+    rms = channel_rms(fit_.residual(problem), problem.rows)
+    scale = np.sqrt(np.mean(problem.wrench[problem.rows] ** 2, axis=0))
+    return np.maximum(rms, 1e-9 * np.maximum(scale, 1e-12))
+
+
+# --- physical consistency --------------------------------------------------------------------
+
+def pseudo_inertia(pi) -> np.ndarray:
+    """4×4 pseudo-inertia J = [[½ tr(I_o) 1 − I_o, m c], [m cᵀ, m]] of π; J ⪰ 0 ⟺ physically consistent."""
+    pi = np.asarray(pi, dtype=float)
+    ixx, ixy, iyy, ixz, iyz, izz = pi[4:10]
+    inertia_o = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    J = np.zeros((4, 4))
+    J[:3, :3] = 0.5 * np.trace(inertia_o) * np.eye(3) - inertia_o
+    J[:3, 3] = J[3, :3] = pi[1:4]
+    J[3, 3] = pi[0]
+    return J
+
+
+def is_physical(pi) -> bool:
+    """Mass > 0 and the pseudo-inertia positive semidefinite (the triangle inequalities included)."""
+    J = pseudo_inertia(pi)
+    return bool(pi[0] > 0 and np.linalg.eigvalsh(J / max(abs(pi[0]), 1e-12)).min() >= -1e-12)
+
+
+def _pi_from_cholesky(u):
+    """π (10,) CasADi from the 10 log-Cholesky numbers of J = U Uᵀ (U upper triangular, exp diagonal)."""
+    U = ca.SX.zeros(4, 4) if isinstance(u, ca.SX) else ca.MX.zeros(4, 4)
+    for i in range(4):
+        U[i, i] = ca.exp(u[i])
+    for k, (i, j) in enumerate([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]):
+        U[i, j] = u[4 + k]
+    J = U @ U.T
+    sigma = J[:3, :3]
+    inertia_o = ca.trace(sigma) * ca.DM.eye(3) - sigma
+    return ca.vertcat(J[3, 3], J[0, 3], J[1, 3], J[2, 3], inertia_o[0, 0], inertia_o[0, 1],
+                      inertia_o[1, 1], inertia_o[0, 2], inertia_o[1, 2], inertia_o[2, 2])
+
+
+def _cholesky_start(pi: np.ndarray, mass_floor: float) -> np.ndarray:
+    J = pseudo_inertia(pi)
+    values, vectors = np.linalg.eigh(J)
+    scale = max(values.max(), mass_floor)
+    J = (vectors * np.maximum(values, 1e-6 * scale)) @ vectors.T
+    if J[3, 3] < mass_floor:
+        J[3, 3] = mass_floor + J[3, :3] @ np.linalg.solve(J[:3, :3], J[:3, 3])
+    flip = np.eye(4)[::-1]
+    L = np.linalg.cholesky(flip @ J @ flip)
+    U = flip @ L @ flip
+    return np.r_[np.log(np.diag(U)), U[0, 1], U[0, 2], U[0, 3], U[1, 2], U[1, 3], U[2, 3]]
+
+
+def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
+                          mass: float | None = None) -> np.ndarray:
+    """The consistent π closest to π̂ in the metric of ``information`` (10, 10).
+
+    Minimises ``(π − π̂)ᵀ F (π − π̂)`` over π = π(J), J = U Uᵀ ⪰ 0 (log-Cholesky), with Ipopt.
+    A known ``mass`` is held fixed.
+    """
+    pi_hat = np.asarray(pi_hat, dtype=float)
+    F = 0.5 * (information + information.T)
+    scale = np.sqrt(np.maximum(np.diag(F), 1e-300))
+    u = ca.SX.sym("u", 10)
+    pi = _pi_from_cholesky(u)
+    d = (pi - ca.DM(pi_hat)) * ca.DM(scale)
+    Fn = F / np.outer(scale, scale)
+    objective = 0.5 * ca.dot(d, ca.DM(Fn) @ d)
+    constraints = ca.vertcat() if mass is None else ca.vertcat(pi[0] - mass)
+    solver = ca.nlpsol("consistent", "ipopt", {"x": u, "f": objective, "g": constraints},
+                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                        "ipopt.max_iter": 500, "ipopt.tol": 1e-12})
+    mass_floor = 1e-6 * max(abs(pi_hat[0]), 1e-3)
+    start = _cholesky_start(pi_hat if mass is None else np.r_[mass, pi_hat[1:]], mass_floor)
+    bounds = {"lbg": 0.0, "ubg": 0.0} if mass is not None else {}
+    solution = solver(x0=start, lbx=np.r_[np.full(4, -30.0), np.full(6, -np.inf)],
+                      ubx=np.r_[np.full(4, 30.0), np.full(6, np.inf)], **bounds)
+    return np.asarray(ca.Function("pi", [u], [pi])(solution["x"])).reshape(-1)
+
+
+# --- physical quantities with their uncertainty ---------------------------------------------
+
+def physical_covariance(pi: np.ndarray, pi_covariance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(values (10,), covariance (10, 10)) of [m, c (3), I_c: xx, xy, yy, xz, yz, zz] by the delta method."""
+    def physical(p):
+        m, c, inertia = physical_from_parameters(p)
+        return np.r_[m, c, inertia[0, 0], inertia[0, 1], inertia[1, 1], inertia[0, 2], inertia[1, 2],
+                     inertia[2, 2]]
+
+    values = physical(pi)
+    J = np.empty((10, 10))
+    for j in range(10):
+        h = 1e-6 * max(abs(pi[j]), 1e-6)
+        up, down = pi.copy(), pi.copy()
+        up[j] += h
+        down[j] -= h
+        J[:, j] = (physical(up) - physical(down)) / (2 * h)
+    return values, J @ pi_covariance @ J.T

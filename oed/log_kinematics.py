@@ -1,0 +1,219 @@
+"""The motion of the held object at every sample of a measured log: ω, ω̇ and a − g, sensor frame.
+
+A log (``../shared/docs/measured-log.md``) gives either joint positions of a robot
+(``kinematics: joints``) or the pose of the sensor frame (``kinematics: pose``),
+with or without derivatives. This module puts every stream on one uniform grid and
+returns what the wrench regressor needs (:mod:`oed.wrench`):
+
+* **Sample-and-hold repeats** (a row that repeats the previous value of a stream, as
+  loggers reading a key-value store write) are dropped per stream before anything
+  else: each stream is interpolated from its own fresh samples only, so a stale value
+  is never used at a later time (that would be a delay of up to one update period).
+* **Uneven sampling and dropped rows**: the grid is uniform at the median row
+  interval; each stream is linearly interpolated onto it (symmetric, no delay).
+  Grid times farther than 1.5 update intervals from any fresh wrench or kinematic
+  sample (inside a gap of dropped rows) are marked invalid and left out of fits.
+* **Derivatives** that the log lacks come from a smoothing differentiator: a 4th-order
+  Butterworth low-pass applied forwards and backwards (zero phase, so no delay),
+  then second-order central differences. Its cutoff is the stream's own bandwidth:
+  the highest frequency at which its spectrum stands 20 dB above its noise floor
+  (:func:`oed.signals.signal_bandwidth`), so derivatives keep the motion and drop
+  the noise that differentiation would amplify.
+* **Errors in variables**: measured kinematics (gyroscope, accelerometer, velocity
+  streams) are noisy too, and noise in the regressor biases least squares towards a
+  smaller mass. Every kinematic stream is smoothed with the same zero-phase low-pass
+  at its own bandwidth, which removes the out-of-band noise (most of it at 1 kHz)
+  without touching the motion; where the log has two sources of the same signal (a
+  gyroscope and the pose for ω; an accelerometer and the position for a − g), the one
+  whose noise inside the motion band is smaller is used, judged from each source's
+  own noise floor. The wrench itself is not filtered: its noise is not in the
+  regressor, and least squares is unbiased for it.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import LogError, ModelError
+from .excitation import quaternion_to_rotation
+from .logs import MeasuredLog
+from .signals import (
+    derivative,
+    fresh_rows,
+    lowpass,
+    noise_floor,
+    signal_bandwidth,
+    stream_on_grid,
+    uniform_grid,
+)
+
+#: A grid time inside a gap wider than this many median update intervals of a stream is invalid.
+GAP_INTERVALS = 1.5
+
+
+@dataclass(frozen=True)
+class LogMotion:
+    """A log on a uniform grid: what the regressor needs and the measured wrench.
+
+    ``t`` (M,) s, uniform at ``rate`` Hz; ``omega`` rad/s, ``domega`` rad/s² and
+    ``specific_force`` a − g m/s², each (M, 3) in the sensor frame; ``wrench`` (M, 6)
+    [f N; τ N·m] as measured (not filtered); ``valid`` (M,) bool, False inside gaps of
+    dropped rows; ``bandwidth_hz`` the motion's bandwidth (the kinematic smoothing
+    cutoff); ``sources`` says where each signal came from.
+    """
+
+    t: np.ndarray
+    rate: float
+    omega: np.ndarray
+    domega: np.ndarray
+    specific_force: np.ndarray
+    wrench: np.ndarray
+    valid: np.ndarray
+    bandwidth_hz: float
+    sources: dict = field(default_factory=dict)
+
+
+def robot_for_log(log: MeasuredLog):
+    """The RobotModel a ``kinematics: joints`` log names (fingers locked), gravity from its metadata."""
+    from .robot import RobotModel, load_model
+
+    meta = log.metadata
+    yaml_path = log.source.rsplit(".", 1)[0] + ".yaml"
+    try:
+        model = load_model(meta.robot)
+    except ModelError as exc:
+        raise LogError(f"{yaml_path}: robot: {exc}") from None
+    if not model.existFrame(meta.sensor_frame):
+        names = [f.name for f in model.frames]
+        close = difflib.get_close_matches(meta.sensor_frame, names, n=3)
+        hint = f"; closest: {', '.join(close)}" if close else ""
+        raise LogError(f"{yaml_path}: sensor_frame: the {meta.robot} model has no frame named "
+                       f"{meta.sensor_frame!r}{hint}")
+    if log.q.shape[1] != model.nq:
+        raise LogError(f"{log.source}: {log.q.shape[1]} joint columns q1 … q{log.q.shape[1]}, "
+                       f"expected {model.nq} for the {meta.robot} model")
+    return RobotModel(model, meta.sensor_frame, gravity=meta.gravity)
+
+
+class _Grid:
+    """Puts streams of one log on the common grid and tracks where any stream is silent."""
+
+    def __init__(self, log: MeasuredLog) -> None:
+        self.t_log = log.t
+        self.t = uniform_grid(log.t)
+        self.rate = 1.0 / float(self.t[1] - self.t[0]) if len(self.t) > 1 else 1.0
+        self.valid = np.ones(len(self.t), dtype=bool)
+
+    def stream(self, values: np.ndarray) -> np.ndarray:
+        on_grid, gap = stream_on_grid(self.t_log, values, self.t)
+        fresh_times = self.t_log[fresh_rows(values)]
+        if len(fresh_times) > 2:
+            interval = float(np.median(np.diff(fresh_times)))
+            self.valid &= gap <= GAP_INTERVALS * interval
+        return on_grid
+
+    def smooth(self, values: np.ndarray) -> tuple[np.ndarray, float]:
+        """Zero-phase low-pass at the stream's own bandwidth: (smoothed, bandwidth Hz)."""
+        cutoff = signal_bandwidth(values, self.rate)
+        return lowpass(values, self.rate, cutoff), cutoff
+
+
+def _continuous_quaternions(quaternions: np.ndarray) -> np.ndarray:
+    """Flip signs so that consecutive quaternions lie in the same hemisphere (q and −q are one rotation)."""
+    q = quaternions.copy()
+    flips = np.r_[1.0, np.sign(np.einsum("ij,ij->i", q[1:], q[:-1]))]
+    flips[flips == 0] = 1.0
+    return q * np.cumprod(flips)[:, None]
+
+
+def _body_rate_from_quaternions(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """ω = 2 vec(q̄ ⊗ q̇) (N, 3) rad/s in the body frame, for unit quaternions [w, x, y, z]."""
+    w, v = q[:, 0], q[:, 1:]
+    dw, dv = dq[:, 0], dq[:, 1:]
+    return 2.0 * (w[:, None] * dv - dw[:, None] * v - np.cross(v, dv))
+
+
+def _in_band_noise(values: np.ndarray, rate: float, bandwidth: float, order: int) -> float:
+    """Noise power inside (0, bandwidth] of the ``order``-th derivative of a stream, from its floor."""
+    floor = noise_floor(values, rate)
+    return floor * (2 * np.pi) ** (2 * order) * bandwidth ** (2 * order + 1) / (2 * order + 1)
+
+
+def log_motion(log: MeasuredLog, robot=None) -> LogMotion:
+    """ω, ω̇, a − g (sensor frame) and the wrench of ``log`` on a uniform grid (see the module doc).
+
+    ``robot``: a :class:`~oed.robot.RobotModel` for joint logs (default: the one the
+    metadata names).
+    """
+    if len(log.t) < 8:
+        raise LogError(f"{log.source}: {len(log.t)} samples; at least 8 are needed to estimate anything")
+    grid = _Grid(log)
+    wrench = grid.stream(log.wrench)
+    sources: dict[str, str] = {}
+    if log.metadata.kinematics == "joints":
+        omega, domega, specific_force, bandwidth = _joint_motion(log, grid, robot, sources)
+    else:
+        omega, domega, specific_force, bandwidth = _pose_motion(log, grid, sources)
+    return LogMotion(t=grid.t, rate=grid.rate, omega=omega, domega=domega, specific_force=specific_force,
+                     wrench=wrench, valid=grid.valid, bandwidth_hz=bandwidth, sources=sources)
+
+
+def _joint_motion(log: MeasuredLog, grid: _Grid, robot, sources: dict):
+    robot = robot_for_log(log) if robot is None else robot
+    q, bandwidth = grid.smooth(grid.stream(log.q))
+    if log.dq is not None:
+        dq, _ = grid.smooth(grid.stream(log.dq))
+        sources["dq"] = "logged, smoothed"
+    else:
+        dq = derivative(q, grid.rate)
+        sources["dq"] = "differentiated q"
+    if log.ddq is not None:
+        ddq, _ = grid.smooth(grid.stream(log.ddq))
+        sources["ddq"] = "logged, smoothed"
+    else:
+        ddq = lowpass(derivative(dq, grid.rate), grid.rate, bandwidth)
+        sources["ddq"] = "differentiated dq"
+    n = len(grid.t)
+    _, omega, domega, specific_force, _ = robot.node_function.map(n)(q.T, dq.T, ddq.T)
+    sources["kinematics"] = f"forward kinematics of {log.metadata.robot} to {log.metadata.sensor_frame}"
+    return np.asarray(omega).T, np.asarray(domega).T, np.asarray(specific_force).T, bandwidth
+
+
+def _pose_motion(log: MeasuredLog, grid: _Grid, sources: dict):
+    rate = grid.rate
+    quaternion = grid.stream(_continuous_quaternions(log.quaternion))
+    quaternion_smooth, q_band = grid.smooth(quaternion)
+    quaternion_smooth /= np.linalg.norm(quaternion_smooth, axis=1, keepdims=True)
+    rotations = np.array([quaternion_to_rotation(q) for q in quaternion_smooth])
+    omega_pose = _body_rate_from_quaternions(quaternion_smooth, derivative(quaternion_smooth, rate))
+    omega, bandwidth = omega_pose, q_band
+    sources["omega"] = "differentiated pose"
+    if log.omega is not None:
+        gyro = grid.stream(log.omega)
+        gyro_smooth, gyro_band = grid.smooth(gyro)
+        if (_in_band_noise(gyro, rate, gyro_band, 0)
+                <= _in_band_noise(quaternion, rate, q_band, 1) * 4):  # |dq/dt| → |ω| is ×2 in amplitude
+            omega, bandwidth = gyro_smooth, gyro_band
+            sources["omega"] = "gyroscope, smoothed"
+    if log.domega is not None:
+        domega, _ = grid.smooth(grid.stream(log.domega))
+        sources["domega"] = "logged, smoothed"
+    else:
+        domega = lowpass(derivative(omega, rate), rate, bandwidth)
+        sources["domega"] = "differentiated ω"
+    gravity_world = np.asarray(log.metadata.gravity)
+    position = grid.stream(log.position)
+    position_smooth, p_band = grid.smooth(position)
+    acceleration_world = lowpass(derivative(derivative(position_smooth, rate), rate), rate, p_band)
+    specific_force = np.einsum("kji,kj->ki", rotations, acceleration_world - gravity_world)
+    sources["specific_force"] = "differentiated position and pose"
+    if log.acc is not None:
+        accelerometer = grid.stream(log.acc)
+        accelerometer_smooth, a_band = grid.smooth(accelerometer)
+        if _in_band_noise(accelerometer, rate, a_band, 0) < _in_band_noise(position, rate, p_band, 2):
+            specific_force = accelerometer_smooth
+            sources["specific_force"] = "accelerometer, smoothed"
+    return omega, domega, specific_force, bandwidth
