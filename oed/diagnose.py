@@ -1,0 +1,414 @@
+"""The measured-data loop: estimate, find what the model lacks, add it, report before and after.
+
+1. The log is split in time: the last ``holdout`` fraction is held out and never used to
+   choose an effect or fit a parameter; it only scores the models (contract).
+2. The rigid body is fitted to the first part (:mod:`oed.estimate`).
+3. Every candidate effect is tested by **blocked cross-validation** on the first part:
+   it is cut into ``folds`` contiguous blocks; for each block the current model, with and
+   without the candidate, is fitted to the other blocks and predicts the block. The
+   candidate's columns are its first-order change of the logged wrench about "no effect"
+   (:mod:`oed.effects`); the current model's transforms enter with their sensitivities,
+   so every fold re-estimates everything jointly. Blocks, not samples, are the unit:
+   the residual is autocorrelated, so a random split or a likelihood ratio over all
+   samples would overstate the evidence. The evidence of a candidate is a one-sided
+   t-test on the per-block reductions of the held-out loss; a candidate counts only if
+   its p-value is below ALPHA divided by the number of candidates (Bonferroni).
+4. The candidate with the largest held-out loss reduction among those that count is
+   added; everything is refitted jointly (Gauss–Newton from the screening estimate).
+5. Repeat until no candidate counts. The final residual's whiteness (the motion-band F
+   test of :mod:`oed.residuals`) says whether something remains ``unexplained``.
+
+Nothing here prints or plots; :func:`diagnose` returns a :class:`Diagnosis`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import stats
+
+from .effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context
+from .estimate import (
+    Fit,
+    Problem,
+    design_columns,
+    fit,
+    is_physical,
+    noise_sigma,
+    pack_transforms,
+    physical_covariance,
+    physically_consistent,
+    rigid_prediction,
+    sensitivities,
+)
+from .log_kinematics import LogMotion, log_motion
+from .logs import MeasuredLog
+from .residuals import (
+    ALPHA,
+    Whiteness,
+    autocorrelation,
+    cross_correlation,
+    motion_band,
+    spectral_peaks,
+    whiteness,
+)
+from .wrench import regressor_samples
+
+#: Contiguous blocks of the fitting part for cross-validation (fewer on short logs, see :func:`folds_for`).
+FOLDS = 20
+#: Fewest samples in one cross-validation block.
+MIN_BLOCK_SAMPLES = 50
+#: Scale floors for identifiability: a 1 cm object (physical, not tuned to any data).
+LENGTH_FLOOR_M = 0.01
+#: A quantity is identifiable when its standard error is below this fraction of its scale (z ≥ 3).
+IDENTIFIABLE_RELATIVE_STD = 1.0 / 3.0
+
+
+@dataclass(frozen=True)
+class DiagnoseOptions:
+    """``holdout``: fraction at the end held out; ``candidates``: effects that may be added;
+    ``mass``: a known mass (kg) or None; ``folds``: cross-validation blocks."""
+
+    holdout: float = 0.2
+    candidates: tuple[str, ...] = tuple(EFFECTS)
+    mass: float | None = None
+    folds: int = FOLDS
+
+
+def folds_for(samples: int, folds: int) -> int:
+    """Blocks for ``samples`` fit rows: ``folds``, fewer if a block would hold < MIN_BLOCK_SAMPLES (≥ 3)."""
+    return int(max(min(folds, samples // MIN_BLOCK_SAMPLES), 3))
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """The cross-validated evidence for one candidate in one round."""
+
+    name: str
+    loss_reduction: float  # held-out loss reduction over all blocks, relative to the current model's
+    t_statistic: float
+    p_value: float
+    threshold: float
+    coefficients: np.ndarray
+
+    @property
+    def supported(self) -> bool:
+        return self.loss_reduction > 0 and self.p_value < self.threshold
+
+    def evidence(self) -> dict:
+        return {"test": "blocked cross-validation, one-sided t-test on per-block log held-out loss ratios",
+                "heldout_loss_reduction": self.loss_reduction, "t_statistic": self.t_statistic,
+                "p_value": self.p_value, "p_threshold": self.threshold}
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """What the loop found: the fits before and after, the rounds, the residual statistics."""
+
+    motion: LogMotion
+    problem: Problem
+    fit_rows: np.ndarray
+    holdout_rows: np.ndarray
+    before: Fit
+    after: Fit
+    added: list[tuple[str, Candidate]]
+    rounds: list[list[Candidate]]
+    whiteness_before: Whiteness
+    whiteness_after: Whiteness
+    after_pi: np.ndarray  # the reported π: physically consistent
+    before_pi: np.ndarray
+    options: DiagnoseOptions
+    analysis: dict = field(default_factory=dict)
+
+    @property
+    def unexplained(self) -> bool:
+        return not self.whiteness_after.passed
+
+
+def _initial_sigma(log: MeasuredLog) -> np.ndarray:
+    force = log.metadata.noise_force or 1.0
+    torque = log.metadata.noise_torque or 0.1
+    return np.r_[np.full(3, force), np.full(3, torque)]
+
+
+def split_rows(motion: LogMotion, holdout: float) -> tuple[np.ndarray, np.ndarray]:
+    """(fit rows, held-out rows) (M,) bool: the last ``holdout`` of the duration is held out."""
+    t = motion.t
+    boundary = t[0] + (1.0 - holdout) * (t[-1] - t[0])
+    fit_rows = motion.valid & (t < boundary)
+    return fit_rows, motion.valid & ~fit_rows
+
+
+def _base_columns(problem: Problem, current: Fit) -> tuple[np.ndarray, np.ndarray]:
+    """Columns (M, 6, p) of the current model, linearised in its transforms, and the target."""
+    X, y = design_columns(problem, current.effects, current.transforms)
+    names, z = pack_transforms(current.effects, current.transforms)
+    if names:
+        rigid = rigid_prediction(problem, current.pi)
+        X = np.concatenate([X, sensitivities(problem, names, z, rigid)], axis=2)
+    return X, y
+
+
+def _candidate_columns(problem: Problem, current: Fit, name: str) -> np.ndarray:
+    effect = EFFECTS[name]
+    if effect.linear:
+        return np.asarray(effect.columns(problem.ctx))
+    return effect.screening_columns(current.prediction, problem.ctx)
+
+
+def _block_statistics(problem: Problem, X: np.ndarray, y: np.ndarray, sigma: np.ndarray, folds: int):
+    """Per block of the fit rows: normal matrix (K, p, p), right side (K, p), ‖y‖² (K,), whitened."""
+    rows = np.nonzero(problem.rows)[0]
+    blocks = np.array_split(rows, folds)
+    w = 1.0 / sigma
+    N, v, s = [], [], []
+    for block in blocks:
+        A = (X[block] * w[None, :, None]).reshape(-1, X.shape[2])
+        b = (y[block] * w[None, :]).reshape(-1)
+        N.append(A.T @ A)
+        v.append(A.T @ b)
+        s.append(b @ b)
+    return np.array(N), np.array(v), np.array(s)
+
+
+def _solve(N: np.ndarray, v: np.ndarray) -> np.ndarray:
+    d = np.sqrt(np.maximum(np.diag(N), 1e-300))
+    Nn = N / np.outer(d, d)
+    values, vectors = np.linalg.eigh(Nn)
+    keep = values > 1e-12 * values.max()
+    return ((vectors[:, keep] / values[keep]) @ (vectors[:, keep].T @ (v / d))) / d
+
+
+def _heldout_losses(N, v, s, columns: np.ndarray) -> np.ndarray:
+    """Held-out loss (K,) of each block for the model made of ``columns`` (indices)."""
+    N, v = N[:, columns][:, :, columns], v[:, columns]
+    total_N, total_v = N.sum(axis=0), v.sum(axis=0)
+    losses = np.empty(len(s))
+    for k in range(len(s)):
+        beta = _solve(total_N - N[k], total_v - v[k])
+        losses[k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta
+    return losses
+
+
+def screen(problem: Problem, current: Fit, candidates: list[str], folds: int) -> list[Candidate]:
+    """Cross-validated evidence for each candidate against the current model (module doc, step 3)."""
+    sigma = current.sigma
+    base, y = _base_columns(problem, current)
+    extra = [_candidate_columns(problem, current, name) for name in candidates]
+    X = np.concatenate([base] + extra, axis=2)
+    N, v, s = _block_statistics(problem, X, y, sigma, folds)
+    p_base = base.shape[2]
+    base_index = np.arange(p_base)
+    base_losses = _heldout_losses(N, v, s, base_index)
+    threshold = ALPHA / max(len(candidates), 1)
+    out, start = [], p_base
+    for name, columns in zip(candidates, extra, strict=True):
+        index = np.r_[base_index, np.arange(start, start + columns.shape[2])]
+        start += columns.shape[2]
+        candidate_losses = _heldout_losses(N, v, s, index)
+        reductions = base_losses - candidate_losses
+        # the test is on log loss ratios: blocks differ in how much the motion excites an
+        # effect, and ratios are far more alike across blocks than differences
+        ratios = np.log(np.maximum(base_losses, 1e-300) / np.maximum(candidate_losses, 1e-300))
+        mean, spread = ratios.mean(), ratios.std(ddof=1)
+        t_stat = mean / (spread / np.sqrt(len(ratios))) if spread > 0 else (np.inf if mean > 0 else 0.0)
+        p_value = float(stats.t.sf(t_stat, len(ratios) - 1))
+        coefficients = _solve(N.sum(axis=0)[np.ix_(index, index)], v.sum(axis=0)[index])[p_base:]
+        relative = float(reductions.sum() / max(base_losses.sum(), 1e-300))
+        out.append(Candidate(name=name, loss_reduction=relative,
+                             t_statistic=float(t_stat), p_value=p_value, threshold=threshold,
+                             coefficients=coefficients))
+    return out
+
+
+def _ordered(effects) -> tuple[str, ...]:
+    return tuple(n for n in TRANSFORM_ORDER + ADDITIVE_ORDER if n in effects)
+
+
+def _refit(problem: Problem, current: Fit, candidate: Candidate) -> Fit:
+    effects = _ordered(current.effects + (candidate.name,))
+    transforms = dict(current.transforms)
+    if not EFFECTS[candidate.name].linear:
+        transforms[candidate.name] = EFFECTS[candidate.name].from_screening(candidate.coefficients)
+    return fit(problem, effects, current.sigma, transforms)
+
+
+def _rigid_fit(problem: Problem, sigma: np.ndarray) -> Fit:
+    first = fit(problem, (), sigma)
+    return fit(problem, (), noise_sigma(first, problem))
+
+
+def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), robot=None,
+             progress: Callable[[str], None] | None = None) -> Diagnosis:
+    """Run the loop of the module doc on ``log``; ``progress(message)`` is told of each stage."""
+    report = progress or (lambda message: None)
+    report("kinematics")
+    motion = log_motion(log, robot)
+    Y = regressor_samples(motion.omega, motion.domega, motion.specific_force, np.zeros_like(motion.omega))
+    fit_rows, holdout_rows = split_rows(motion, options.holdout)
+    ctx = Context(t=motion.t, rate=motion.rate, t0=float(motion.t[0]))
+    problem = Problem(Y=Y, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass)
+    report("rigid-body fit")
+    before = _rigid_fit(problem, _initial_sigma(log))
+    current, added, rounds = before, [], []
+    remaining = [n for n in EFFECTS if n in options.candidates]
+    while remaining:
+        report(f"testing {', '.join(remaining)}")
+        current = fit(problem, current.effects, noise_sigma(current, problem), current.transforms)
+        results = screen(problem, current, remaining, folds_for(int(fit_rows.sum()), options.folds))
+        rounds.append(results)
+        supported = [c for c in results if c.supported]
+        if not supported:
+            break
+        best = max(supported, key=lambda c: c.loss_reduction)
+        report(f"adding {best.name}")
+        refitted = _refit(problem, current, best)
+        if refitted.loss >= current.loss:
+            break
+        current = refitted
+        added.append((best.name, best))
+        remaining.remove(best.name)
+    after = fit(problem, current.effects, noise_sigma(current, problem), current.transforms)
+    band = motion_band(after.prediction[fit_rows], motion.rate)
+    white_before = whiteness(before.residual(problem)[fit_rows], before.sigma, motion.rate, band)
+    white_after = whiteness(after.residual(problem)[fit_rows], after.sigma, motion.rate, band)
+    diagnosis = Diagnosis(motion=motion, problem=problem, fit_rows=fit_rows, holdout_rows=holdout_rows,
+                          before=before, after=after, added=added, rounds=rounds,
+                          whiteness_before=white_before, whiteness_after=white_after,
+                          after_pi=_consistent(after, options.mass),
+                          before_pi=_consistent(before, options.mass),
+                          options=options)
+    diagnosis.analysis.update(_analysis(diagnosis))
+    return diagnosis
+
+
+def _consistent(result: Fit, mass: float | None) -> np.ndarray:
+    if is_physical(result.pi):
+        return result.pi
+    information = np.linalg.pinv(result.pi_covariance)
+    if mass is not None:
+        information[0, 0] = 1.0
+    return physically_consistent(result.pi, information, mass)
+
+
+def _analysis(d: Diagnosis) -> dict:
+    out = {}
+    for label, result in (("before", d.before), ("after", d.after)):
+        residual = result.residual(d.problem)[d.fit_rows]
+        out[label] = {
+            "spectral_peaks": spectral_peaks(residual, result.sigma, d.motion.rate),
+            "cross_correlation": cross_correlation(residual, result.prediction[d.fit_rows], d.motion.rate),
+        }
+    return out
+
+
+# --- the report's numbers -------------------------------------------------------------------
+
+def _rms(residual: np.ndarray, rows: np.ndarray) -> dict:
+    if not rows.any():
+        return {"force": 0.0, "torque": 0.0}
+    r = residual[rows]
+    return {"force": float(np.sqrt(np.mean(r[:, :3] ** 2))), "torque": float(np.sqrt(np.mean(r[:, 3:] ** 2)))}
+
+
+def identifiability(pi: np.ndarray, pi_covariance: np.ndarray, mass_known: bool) -> dict:
+    """Which of mass, COM and inertia the log determines (z ≥ 3 against their scale), with the figures.
+
+    Scales: |m| for the mass; max(‖c‖, 1 cm) for the COM; max(λ_max(I_c), m (1 cm)²) for
+    the inertia about the COM. The relative standard error of each group is its largest
+    standard deviation over its scale.
+    """
+    values, covariance = physical_covariance(pi, pi_covariance)
+    std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+    mass = abs(values[0])
+    ixx, ixy, iyy, ixz, iyz, izz = values[4:]
+    inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    scales = {"mass": max(mass, 1e-12), "com": max(np.linalg.norm(values[1:4]), LENGTH_FLOOR_M),
+              "inertia": max(np.abs(np.linalg.eigvalsh(inertia)).max(), mass * LENGTH_FLOOR_M**2, 1e-12)}
+    relative = {"mass": 0.0 if mass_known else float(std[0] / scales["mass"]),
+                "com": float(std[1:4].max() / scales["com"]),
+                "inertia": float(std[4:].max() / scales["inertia"])}
+    return {name: bool(value < IDENTIFIABLE_RELATIVE_STD) for name, value in relative.items()} | {
+        "relative_std": relative, "rule": "standard error below 1/3 of the quantity's scale",
+    }
+
+
+def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray) -> dict:
+    values, covariance = physical_covariance(pi, result.pi_covariance)
+    std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+    ixx, ixy, iyy, ixz, iyz, izz = values[4:]
+    sxx, sxy, syy, sxz, syz, szz = std[4:]
+    residual = d.problem.wrench - _prediction_with(d, result, pi)
+    return {
+        "mass": float(values[0]), "com": values[1:4].tolist(),
+        "inertia": [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]],
+        "std": {"mass": float(std[0]), "com": std[1:4].tolist(),
+                "inertia": [[sxx, sxy, sxz], [sxy, syy, syz], [sxz, syz, szz]]},
+        "physically_consistent_projection": bool(not np.allclose(pi, result.pi)),
+        "residual_rms": _rms(residual, d.fit_rows),
+        "residual_rms_holdout": _rms(residual, d.holdout_rows),
+        "noise_sigma": result.sigma.tolist(),
+    }
+
+
+def _prediction_with(d: Diagnosis, result: Fit, pi: np.ndarray) -> np.ndarray:
+    """Prediction of a fit with π replaced (the consistent projection keeps the effects' values)."""
+    if np.allclose(pi, result.pi):
+        return result.prediction
+    from .effects import apply_transforms
+
+    delta = apply_transforms(rigid_prediction(d.problem, pi - result.pi), result.transforms, d.problem.ctx)
+    return result.prediction + delta
+
+
+def effect_parameters(result: Fit, name: str) -> tuple[dict, dict]:
+    """(parameters, their standard deviations) of an effect of a fit, in the contract's names."""
+    effect = EFFECTS[name]
+    theta = result.linear[name] if effect.linear else result.transforms[name]
+    std_theta = result.parameter_std(name)
+    parameters = effect.parameters(theta)
+    if name == "flexible":  # θ = [ln f, ln ζ]: σ_f = f σ_ln f
+        f, z = np.exp(theta)
+        return parameters, {"frequency_hz": [float(f * std_theta[0])],
+                            "damping_ratio": [float(z * std_theta[1])]}
+    spread = effect.parameters(theta + std_theta)
+    return parameters, {k: np.abs(np.asarray(spread[k]) - np.asarray(v)).tolist()
+                        for k, v in parameters.items()}
+
+
+def report_payload(d: Diagnosis) -> dict:
+    """``report.json`` as ``../shared/docs/cli-contract.md`` says, with more keys for people."""
+    effects = []
+    for name, candidate in d.added:
+        parameters, stds = effect_parameters(d.after, name)
+        effects.append({"name": name, "parameters": parameters, "std": stds,
+                        "evidence": candidate.evidence()})
+    rounds = [[{"name": c.name, **c.evidence(), "supported": c.supported} for c in round_]
+              for round_ in d.rounds]
+    return {
+        "effects": effects,
+        "unexplained": d.unexplained,
+        "before": _estimate(d, d.before, d.before_pi),
+        "after": _estimate(d, d.after, d.after_pi),
+        "identifiable": identifiability(d.after_pi, d.after.pi_covariance, d.options.mass is not None),
+        "whiteness": {"before": d.whiteness_before.as_dict(), "after": d.whiteness_after.as_dict()},
+        "rounds": rounds,
+        "residual_analysis": d.analysis,
+        "log": {"samples": int(len(d.motion.t)), "rate_hz": d.motion.rate,
+                "duration_s": float(d.motion.t[-1] - d.motion.t[0]),
+                "fit_samples": int(d.fit_rows.sum()), "holdout_samples": int(d.holdout_rows.sum()),
+                "holdout_fraction": d.options.holdout, "motion_bandwidth_hz": d.motion.bandwidth_hz,
+                "sources": d.motion.sources},
+        "mass_known": d.options.mass,
+        "candidates": list(d.options.candidates),
+    }
+
+
+def residual_autocorrelation(d: Diagnosis, result: Fit,
+                             max_lag_s: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """(lags (L,) s, autocorrelation (L, 6)) of a fit's residual on the fit rows."""
+    lags = int(min(max_lag_s * d.motion.rate, d.fit_rows.sum() // 4))
+    r = (result.residual(d.problem)[d.fit_rows]) / result.sigma
+    return np.arange(lags + 1) / d.motion.rate, autocorrelation(r, lags)
