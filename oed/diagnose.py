@@ -34,6 +34,7 @@ from .estimate import (
     Fit,
     Problem,
     design_columns,
+    evaluate_loss,
     fit,
     is_physical,
     noise_sigma,
@@ -228,11 +229,17 @@ def _ordered(effects) -> tuple[str, ...]:
 
 
 def _refit(problem: Problem, current: Fit, candidate: Candidate) -> Fit:
+    """Everything refitted jointly with the candidate added, from the best of its starts."""
     effects = _ordered(current.effects + (candidate.name,))
-    transforms = dict(current.transforms)
-    if not EFFECTS[candidate.name].linear:
-        transforms[candidate.name] = EFFECTS[candidate.name].from_screening(candidate.coefficients)
-    return fit(problem, effects, current.sigma, transforms)
+    sigma = noise_sigma(current, problem)
+    effect = EFFECTS[candidate.name]
+    if effect.linear:
+        return fit(problem, effects, sigma, current.transforms)
+    starts = effect.starts(candidate.coefficients, problem.ctx)
+    losses = [evaluate_loss(problem, effects, dict(current.transforms, **{candidate.name: theta}), sigma)
+              for theta in starts]
+    best = starts[int(np.argmin(losses))]
+    return fit(problem, effects, sigma, dict(current.transforms, **{candidate.name: best}))
 
 
 def _rigid_fit(problem: Problem, sigma: np.ndarray) -> Fit:
@@ -256,20 +263,19 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     remaining = [n for n in EFFECTS if n in options.candidates]
     while remaining:
         report(f"testing {', '.join(remaining)}")
-        current = fit(problem, current.effects, noise_sigma(current, problem), current.transforms)
         results = screen(problem, current, remaining, folds_for(int(fit_rows.sum()), options.folds))
         rounds.append(results)
-        supported = [c for c in results if c.supported]
-        if not supported:
+        supported = sorted((c for c in results if c.supported), key=lambda c: -c.loss_reduction)
+        for best in supported:  # the best supported candidate whose joint fit does lower the loss
+            report(f"adding {best.name}")
+            refitted = _refit(problem, current, best)
+            if refitted.loss < evaluate_loss(problem, current.effects, current.transforms, refitted.sigma):
+                current = refitted
+                added.append((best.name, best))
+                remaining.remove(best.name)
+                break
+        else:
             break
-        best = max(supported, key=lambda c: c.loss_reduction)
-        report(f"adding {best.name}")
-        refitted = _refit(problem, current, best)
-        if refitted.loss >= current.loss:
-            break
-        current = refitted
-        added.append((best.name, best))
-        remaining.remove(best.name)
     after = fit(problem, current.effects, noise_sigma(current, problem), current.transforms)
     band = motion_band(after.prediction[fit_rows], motion.rate)
     white_before = whiteness(before.residual(problem)[fit_rows], before.sigma, motion.rate, band)
@@ -369,10 +375,10 @@ def effect_parameters(result: Fit, name: str) -> tuple[dict, dict]:
     theta = result.linear[name] if effect.linear else result.transforms[name]
     std_theta = result.parameter_std(name)
     parameters = effect.parameters(theta)
-    if name == "flexible":  # θ = [ln f, ln ζ]: σ_f = f σ_ln f
-        f, z = np.exp(theta)
+    if name == "flexible":  # θ = [ln f, logit ζ]: σ_f = f σ_ln f, σ_ζ = ζ (1 − ζ) σ_logit ζ
+        f, z = parameters["frequency_hz"][0], parameters["damping_ratio"][0]
         return parameters, {"frequency_hz": [float(f * std_theta[0])],
-                            "damping_ratio": [float(z * std_theta[1])]}
+                            "damping_ratio": [float(z * (1 - z) * std_theta[1])]}
     spread = effect.parameters(theta + std_theta)
     return parameters, {k: np.abs(np.asarray(spread[k]) - np.asarray(v)).tolist()
                         for k, v in parameters.items()}

@@ -73,6 +73,10 @@ class Effect:
         """Transforms: step (size,) of the central differences that give the sensitivities."""
         raise NotImplementedError
 
+    def starts(self, coefficients: np.ndarray, ctx: Context) -> list[np.ndarray]:
+        """Transforms: starting θ for the joint fit; the best of them (lowest loss) is refined."""
+        return [self.from_screening(coefficients)]
+
 
 class Bias(Effect):
     """Constant offset of the sensor: ``logged = w + [b_f; b_τ]``.
@@ -203,8 +207,12 @@ class Scale(Effect):
         return np.full(6, 1e-4)
 
 
+def _logistic(x: float) -> float:
+    return float(1.0 / (1.0 + np.exp(-x)))
+
+
 class Flexible(Effect):
-    """A lightly damped mode between sensor and object (θ = [ln f_n, ln ζ]).
+    """A lightly damped mode between sensor and object (θ = [ln f_n, logit ζ], so 0 < ζ < 1).
 
     ``logged = H ∗ w`` with ``H(s) = (2ζω s + ω²)/(s² + 2ζω s + ω²)``, ω = 2π f_n: the
     wrench that a spring and a damper in parallel pass on to the object
@@ -217,13 +225,13 @@ class Flexible(Effect):
     name, size = "flexible", 2
 
     def parameters(self, theta):
-        return {"frequency_hz": [float(np.exp(theta[0]))], "damping_ratio": [float(np.exp(theta[1]))]}
+        return {"frequency_hz": [float(np.exp(theta[0]))], "damping_ratio": [float(_logistic(theta[1]))]}
 
     def neutral(self):
         raise ValueError("a flexible mode has no neutral parameters; it is started from screening")
 
     def transform(self, theta, x, ctx):
-        return flexible_filter(x, ctx.rate, float(np.exp(theta[0])), float(np.exp(theta[1])))
+        return flexible_filter(x, ctx.rate, float(np.exp(theta[0])), float(_logistic(theta[1])))
 
     def screening_columns(self, prediction, ctx):
         band = 0.25 * ctx.rate
@@ -235,10 +243,18 @@ class Flexible(Effect):
         c2, c3 = float(coefficients[0]), float(coefficients[1])
         omega = 1.0 / np.sqrt(c2) if c2 > 0 else 2 * np.pi * 10.0
         damping = float(np.clip(0.5 * c3 * omega**3, 0.01, 0.9))
-        return np.array([np.log(omega / (2 * np.pi)), np.log(damping)])
+        return np.array([np.log(omega / (2 * np.pi)), np.log(damping / (1.0 - damping))])
 
     def perturbation(self, ctx):
         return np.array([1e-3, 1e-3])
+
+    def starts(self, coefficients, ctx):
+        """The screening estimate, and a grid of modes from 0.5 Hz to 0.4 × the rate (ζ 0.05, 0.2, 0.6):
+        the low-frequency signature cannot tell a mode far above the motion, so the fit is started
+        from the best of them."""
+        grid = [np.array([np.log(f), np.log(z / (1 - z))])
+                for f in np.geomspace(0.5, 0.4 * ctx.rate, 12) for z in (0.05, 0.2, 0.6)]
+        return [self.from_screening(coefficients)] + grid
 
 
 EFFECTS: dict[str, Effect] = {e.name: e for e in (Bias(), Drift(), Delay(), Misalignment(), Scale(),

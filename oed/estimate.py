@@ -30,8 +30,8 @@ from .residuals import integrated_autocorrelation_time
 from .wrench import N_PARAMETERS, physical_from_parameters
 
 #: Gauss–Newton stops when the relative decrease of the weighted loss falls below this.
-LOSS_TOLERANCE = 1e-10
-MAX_ITERATIONS = 40
+LOSS_TOLERANCE = 1e-8
+MAX_ITERATIONS = 25
 #: Eigenvalues of the normalised normal matrix below this × the largest count as zero.
 RANK_TOLERANCE = 1e-12
 
@@ -148,6 +148,11 @@ def _evaluate(problem, effects, transforms, sigma):
     return X, y, beta, float(r @ r)
 
 
+def evaluate_loss(problem: Problem, effects: tuple[str, ...], transforms: dict, sigma: np.ndarray) -> float:
+    """Weighted loss Σ r²/σ² at fixed transforms θ, the linear parameters solved."""
+    return _evaluate(problem, effects, transforms, sigma)[3]
+
+
 def rigid_prediction(problem: Problem, pi: np.ndarray) -> np.ndarray:
     return problem.Y @ pi
 
@@ -164,15 +169,26 @@ def _additive_prediction(problem: Problem, effects, beta) -> np.ndarray:
 
 
 def sensitivities(problem: Problem, names, z, rigid: np.ndarray) -> np.ndarray:
-    """∂(logged prediction)/∂z (M, 6, len z) by central differences of the transform chain."""
+    """∂(logged prediction)/∂z (M, 6, len z) by central differences of the transform chain.
+
+    The chain's output before each effect is computed once; a perturbed effect then runs
+    only itself and the effects after it (the flexible mode, the costly one, comes first).
+    """
     columns = np.empty(rigid.shape + (len(z),))
-    steps = np.concatenate([EFFECTS[n].perturbation(problem.ctx) for n in names]) if names else []
-    for j, h in enumerate(steps):
-        up, down = z.copy(), z.copy()
-        up[j] += h
-        down[j] -= h
-        columns[:, :, j] = (apply_transforms(rigid, unpack_transforms(names, up), problem.ctx)
-                            - apply_transforms(rigid, unpack_transforms(names, down), problem.ctx)) / (2 * h)
+    transforms = unpack_transforms(names, z)
+    prefix, j = rigid, 0
+    for position, name in enumerate(names):
+        effect = EFFECTS[name]
+        suffix = {n: transforms[n] for n in names[position + 1:]}
+        for k, h in enumerate(effect.perturbation(problem.ctx)):
+            up, down = transforms[name].copy(), transforms[name].copy()
+            up[k] += h
+            down[k] -= h
+            ahead = apply_transforms(effect.transform(up, prefix, problem.ctx), suffix, problem.ctx)
+            behind = apply_transforms(effect.transform(down, prefix, problem.ctx), suffix, problem.ctx)
+            columns[:, :, j] = (ahead - behind) / (2 * h)
+            j += 1
+        prefix = effect.transform(transforms[name], prefix, problem.ctx)
     return columns
 
 

@@ -158,9 +158,15 @@ def flexible_filter(x: np.ndarray, rate: float, frequency_hz: float, damping_rat
     x = np.asarray(x, dtype=float)
     frequency = min(frequency_hz, 0.49 * rate)
     omega = 2.0 * rate * np.tan(np.pi * frequency / rate)  # prewarped rad/s
-    b, a = sps.bilinear([2.0 * damping_ratio * omega, omega**2], [1.0, 2.0 * damping_ratio * omega, omega**2],
-                        fs=rate)
-    zi = sps.lfilter_zi(b, a).reshape((-1,) + (1,) * (x.ndim - 1)) * x[:1]
+    # bilinear transform s = K (1 − z⁻¹)/(1 + z⁻¹), K = 2·rate, of (b1 s + b0)/(s² + a1 s + a0)
+    K = 2.0 * rate
+    b1 = a1 = 2.0 * damping_ratio * omega
+    b0 = a0 = omega**2
+    b = np.array([b1 * K + b0, 2.0 * b0, b0 - b1 * K])
+    a = np.array([K * K + a1 * K + a0, 2.0 * (a0 - K * K), K * K - a1 * K + a0])
+    b, a = b / a[0], a / a[0]
+    # steady state for a constant input x₀ (DC gain 1): direct form II transposed states
+    zi = np.array([1.0 - b[0], b[2] - a[2]]).reshape((-1,) + (1,) * (x.ndim - 1)) * x[:1]
     y, _ = sps.lfilter(b, a, x, axis=0, zi=zi)
     return y
 
