@@ -118,3 +118,64 @@ def campaign_figure(paths: list[Path], random, optimal, threshold: float, unit: 
     for path in paths:
         fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def diagnosis_residuals(path: Path, t: np.ndarray, before: np.ndarray, after: np.ndarray,
+                        holdout_start: float) -> None:
+    """Residual wrench (M, 6) over time, rigid body alone vs with the effects found; hold-out shaded."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(12, 6), sharex=True, sharey="row")
+    labels = (("fx", "fy", "fz"), ("τx", "τy", "τz"))
+    panels = ((before, "rigid body alone"), (after, "with the effects found"))
+    for column, (residual, title) in enumerate(panels):
+        for row, (block, unit) in enumerate(((slice(0, 3), "N"), (slice(3, 6), "N·m"))):
+            ax = axes[row, column]
+            for k, name in enumerate(labels[row]):
+                ax.plot(t, residual[:, block][:, k], lw=0.6, label=name)
+            ax.axvspan(holdout_start, t[-1], color="0.85", zorder=0, label="held out")
+            ax.set_ylabel(f"residual [{unit}]")
+            if row == 0:
+                ax.set_title(f"residual, {title}")
+            if row == 1:
+                ax.set_xlabel("t [s]")
+            ax.legend(loc="upper right", fontsize=7, ncol=4)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def diagnosis_spectrum(path: Path, freqs: np.ndarray, before: np.ndarray, after: np.ndarray,
+                       motion_band_hz: float) -> None:
+    """PSD of the whitened residual (summed over the six axes), before vs after; the motion band marked."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.loglog(freqs[1:], before[1:], lw=0.7, label="rigid body alone")
+    ax.loglog(freqs[1:], after[1:], lw=0.7, label="with the effects found")
+    ax.axvline(motion_band_hz, color="0.4", ls="--", label=f"motion band {motion_band_hz:.2g} Hz")
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("PSD of residual / σ [1/Hz]")
+    ax.set_title("Residual spectrum (white noise is flat)")
+    ax.legend(loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def diagnosis_autocorrelation(path: Path, lags: np.ndarray, before: np.ndarray, after: np.ndarray,
+                              samples: int) -> None:
+    """Autocorrelation (L, 6) of the whitened residual per axis, before vs after, with the ±2/√N band."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 3.8), sharey=True)
+    names = ("fx", "fy", "fz", "τx", "τy", "τz")
+    for ax, acf, title in ((axes[0], before, "rigid body alone"), (axes[1], after, "with the effects found")):
+        for k, name in enumerate(names):
+            ax.plot(lags, acf[:, k], lw=0.8, label=name)
+        band = 2.0 / np.sqrt(max(samples, 1))
+        ax.axhspan(-band, band, color="0.85", zorder=0, label="±2/√N (white)")
+        ax.set_xlabel("lag [s]")
+        ax.set_title(f"residual autocorrelation, {title}")
+        ax.legend(fontsize=7, ncol=4, loc="upper right")
+    axes[0].set_ylabel("autocorrelation")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
