@@ -13,8 +13,8 @@ declares: injected effects (:class:`Bias`, :class:`Drift`, :class:`Delay`,
 :class:`Misalignment`, :class:`Scale`, :class:`Flexible`; names and parameters as in
 ``../shared/docs/cli-contract.md``), kinematic noise, a sample-and-hold wrench
 stream and dropped rows, all drawn from one seeded generator. It evaluates the
-true motion at any time (:class:`Motion`: the excitation basis of a design, or a
-Hermite curve through a ``trajectory.csv``), so a delay is simulated exactly,
+true motion at any time (:class:`Motion`: the excitation basis of a design, or
+cubic splines through a ``trajectory.csv``), so a delay is simulated exactly,
 independently of any interpolation of the estimator. Numeric only; scipy (installed
 with toppra) is imported where it is used, so importing this module stays cheap.
 """
@@ -418,13 +418,12 @@ def motion_from_trajectory(trajectory: SampledTrajectory, robot: RobotModel | No
                            initial_rotation: np.ndarray | None = None) -> Motion:
     """The motion through the samples of a trajectory (e.g. a ``trajectory.csv``).
 
-    Between samples: the piecewise polynomial that matches every sample's values and
-    derivatives (scipy: quintic Hermite ``BPoly.from_derivatives`` of q from q, dq, ddq; cubic
-    Hermite ``CubicHermiteSpline`` of ω from ω, ω̇), so the file's own samples come back
-    exactly and dq, ddq (ω̇) are the derivatives of the same curve. Joint space needs
-    ``robot``.
+    Between samples: a scipy ``CubicSpline`` of each stream through its own samples (q, dq
+    and ddq; or ω and ω̇), so the file's samples come back exactly. A spline's derivatives
+    would amplify the file's rounding (10 digits) by 1/h²: at 200 Hz, ddq off by ~1e-4 rad/s²
+    where the spline of ddq is off by the rounding alone. Joint space needs ``robot``.
     """
-    from scipy.interpolate import BPoly, CubicHermiteSpline
+    from scipy.interpolate import CubicSpline
 
     t = np.asarray(trajectory.t, dtype=float)
     if trajectory.joint_space:
@@ -432,15 +431,15 @@ def motion_from_trajectory(trajectory: SampledTrajectory, robot: RobotModel | No
             raise SimulationError("a joint-space trajectory needs the robot model to reach the sensor frame")
         if trajectory.q.shape[1] != robot.nq:
             raise SimulationError(f"the trajectory has {trajectory.q.shape[1]} joints, the robot {robot.nq}")
-        curve = BPoly.from_derivatives(t, np.stack([trajectory.q, trajectory.dq, trajectory.ddq], axis=1))
+        q, dq, ddq = (CubicSpline(t, v, axis=0) for v in (trajectory.q, trajectory.dq, trajectory.ddq))
 
         def evaluate(times: np.ndarray) -> SampledTrajectory:
-            return SampledTrajectory(t=times, q=curve(times), dq=curve(times, 1), ddq=curve(times, 2))
+            return SampledTrajectory(t=times, q=q(times), dq=dq(times), ddq=ddq(times))
     else:
-        spline = CubicHermiteSpline(t, trajectory.omega, trajectory.domega, axis=0)
+        omega, domega = (CubicSpline(t, v, axis=0) for v in (trajectory.omega, trajectory.domega))
 
         def evaluate(times: np.ndarray) -> SampledTrajectory:
-            return SampledTrajectory(t=times, omega=spline(times), domega=spline(times, 1))
+            return SampledTrajectory(t=times, omega=omega(times), domega=domega(times))
     rotation = np.eye(3) if initial_rotation is None else np.asarray(initial_rotation, dtype=float)
     return Motion(evaluate=evaluate, start=float(t[0]), end=float(t[-1]), times=t,
                   joint_space=trajectory.joint_space, robot=robot, robot_name=robot_name,
@@ -544,20 +543,39 @@ def flexible_response(wrench: np.ndarray, t: np.ndarray, mode: Flexible) -> np.n
     """The wrench (N, 6) after the mode ``H(s)`` of :class:`Flexible`, per channel.
 
     Continuous-time simulation (``scipy.signal.lsim``, input linear between samples) from
-    the steady state of the first sample; ``t`` (N,) s must be evenly spaced.
+    the steady state of the first sample, at the times ``t`` (N,) s, increasing. lsim needs
+    even steps, so each run of equal steps is one call, carrying the state to the next
+    (a retimed trajectory's last step is often shorter).
     """
     from scipy.signal import lsim
 
     t = np.asarray(t, dtype=float)
-    steps = np.diff(t)
-    if len(t) > 1 and not np.allclose(steps, steps[0], rtol=1e-6, atol=0):
-        raise SimulationError("flexible: needs evenly spaced sample times (resample the trajectory)")
+    wrench = np.asarray(wrench, dtype=float)
     A1, B1, C1, D1 = mode.state_space()
     eye = np.eye(wrench.shape[1])
     A, B, C, D = (np.kron(eye, M) for M in (A1, B1, C1, D1))
-    x0 = -np.linalg.solve(A, B @ wrench[0])  # steady state: A x + B u = 0
-    _, response, _ = lsim((A, B, C, D), wrench, t - t[0], X0=x0)
-    return np.asarray(response).reshape(wrench.shape)
+    state = -np.linalg.solve(A, B @ wrench[0])  # steady state: A x + B u = 0
+    out = np.empty_like(wrench)
+    out[0] = C @ state + D @ wrench[0]
+    for first, last in _even_runs(t):
+        _, response, states = lsim((A, B, C, D), wrench[first:last + 1], t[first:last + 1] - t[first],
+                                   X0=state)
+        out[first + 1:last + 1] = np.asarray(response).reshape(-1, wrench.shape[1])[1:]
+        state = np.asarray(states).reshape(-1, A.shape[0])[-1]
+    return out
+
+
+def _even_runs(t: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) sample indices of the runs of equal steps of ``t`` (to 1e-6 of the step)."""
+    runs, first = [], 0
+    steps = np.diff(t)
+    for k in range(1, len(steps)):
+        if abs(steps[k] - steps[first]) > 1e-6 * steps[first]:
+            runs.append((first, k))
+            first = k
+    if len(steps):
+        runs.append((first, len(steps)))
+    return runs
 
 
 def apply_effects(wrench: np.ndarray, t: np.ndarray, effects: Effects) -> np.ndarray:
