@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
+import math
 import sys
 from pathlib import Path
 
@@ -133,6 +134,198 @@ def _default_threshold(spec) -> float:
     return 0.1 * float(abs(theta).max())
 
 
+SIMULATE_HELP = """\
+Simulate a measured log (NAME.csv + NAME.yaml, ../shared/docs/measured-log.md) of a
+known object moved along a trajectory, with sensor effects hidden in the data.
+
+SOURCE is a trajectory.csv written by `oed design` (t, q1..q7, dq1..dq7, ddq1..ddq7
+or t, wx..wz, dwx..dwz) or a problem spec YAML; from a spec, the motion is its random
+start number --start K (the initial guess of `oed design`'s start K), sampled at the
+spec's output_rate. The true object is --mass/--com/--inertia, by default the spec's
+nominal object (for a csv source: 1 kg, COM 0,0,0.05 m, inertia 0.002 kg·m² each).
+The wrench is the one the sensor applies to the object, sensor frame, as the log
+format says; the metadata gives kinematics, robot and sensor frame, gravity and the
+nominal noise, and never names the injected effects: finding them is `oed diagnose`'s
+job, so a simulated log is a test with a known answer.
+
+Effects (--effect NAME=V1,V2,..., repeatable; SI units, sensor frame), applied from
+the object to the logged number in this order:
+  flexible=F,ZETA      a compliant grasp or tool: spring and damper in parallel between
+                       sensor and object, H(s) = (2ζω s + ω²)/(s² + 2ζω s + ω²),
+                       ω = 2π F (Hz), damping ratio ZETA; DC gain 1, it shows when the
+                       motion has energy near F
+  delay=D              the wrench stream lags the kinematics by D s (latency of the
+                       sensor's filter and bus): the row at t holds the wrench of t − D
+  misalignment=RX,RY,RZ
+                       sensor mounted rotated by the rotation vector R (rad) from the
+                       declared axes: logged force = Rᵀ f, torque = Rᵀ τ
+  scale=GX,GY,GZ,GTX,GTY,GTZ
+                       per-axis calibration gains (1 = none): logged_i = G_i · wrench_i
+  bias=FX,FY,FZ,TX,TY,TZ
+                       constant offset, N and N·m (sensor tared without the object)
+  drift=FX,FY,FZ,TX,TY,TZ
+                       offset growing linearly, N/s and N·m/s from the first row
+                       (a sensor warming up)
+Then white Gaussian noise per axis (--noise-force, --noise-torque), then the logger:
+--hold N repeats each wrench sample over N rows (a slower sensor stream), --drop
+removes a fraction of rows at random (never the first or last). --kinematic-noise
+adds noise to q (rad) in a joints log, or to the gyroscope (rad/s) and accelerometer
+(m/s²) columns of a pose log. Everything random comes from --seed: the same seed
+gives the same files.
+
+Forms: joints (q1..q7, and dq, ddq) or pose (px..pz, qw..qz of the sensor frame by
+forward kinematics, and gyroscope wx..wz, accelerometer ax..az = a − g, angular
+acceleration dwx..dwz); --no-derivatives writes q (or the pose) alone. A task-space
+trajectory (ω) has no joints and gives the pose form only.
+
+example:
+  oed simulate out/panda_com/trajectory.csv --out logs/run1 \\
+      --mass 0.8 --com 0.01,0,0.06 --inertia 0.003,0.004,0.002 \\
+      --effect bias=0.4,-0.2,0.1,0.01,0,0 --effect delay=0.004 --seed 3
+  oed simulate problems/panda_com.yaml --start 2 --out logs/flex \\
+      --effect flexible=8,0.05 --hold 4 --drop 0.01 --form pose
+"""
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .logs import write_log
+    from .simulate import Acquisition, parse_effects, simulate_measurements, uniform_times
+
+    try:
+        effects = parse_effects(args.effect or [])
+    except OedError as exc:
+        raise OedError(f"--effect: {exc}") from None
+    force_std, torque_std, kinematic_std = (
+        None if text is None else _option_number(option, text, low=0.0)
+        for option, text in (("--noise-force", args.noise_force), ("--noise-torque", args.noise_torque),
+                             ("--kinematic-noise", args.kinematic_noise)))
+    hold = _option_integer("--hold", args.hold, low=1)
+    drop = _option_number("--drop", args.drop, low=0.0)
+    if drop >= 1:
+        raise OedError(f"--drop: expected a fraction in [0, 1), got {args.drop!r}")
+    rate = None if args.rate is None else _option_number("--rate", args.rate, low=0.0, strict=True)
+    seed = _option_integer("--seed", args.seed, low=0)
+    if args.form not in (None, "joints", "pose"):
+        raise OedError(f"--form: expected joints or pose, got {args.form!r}")
+    motion, nominal, noise = _simulation_source(args)
+    form = args.form or ("joints" if motion.joint_space else "pose")
+    if form == "joints" and not motion.joint_space:
+        raise OedError(f"--form joints: {args.source} is a task-space trajectory (ω), which has no joints; "
+                       "use --form pose")
+    acquisition = Acquisition(
+        form=form, derivatives=not args.no_derivatives, hold=hold, drop=drop,
+        force_std=noise[0] if force_std is None else force_std,
+        torque_std=noise[1] if torque_std is None else torque_std,
+        kinematic_std=kinematic_std or 0.0)
+    truth = _simulation_truth(args, nominal)
+    times = None if rate is None else uniform_times(motion.start, motion.end, rate)
+    log = simulate_measurements(motion, truth, np.random.default_rng(seed), effects, acquisition, times)
+    csv_path, yaml_path = write_log(args.out, log)
+    print(f"wrote {csv_path} and {yaml_path}: {len(log.t)} rows, kinematics {form}; injected effects: "
+          f"{', '.join(effects.names) or 'none'}", file=sys.stderr)
+    return 0
+
+
+def _simulation_source(args: argparse.Namespace):
+    """(motion, nominal object, (force, torque) noise defaults) of SOURCE."""
+    from .simulate import motion_from_trajectory, read_trajectory_csv
+    from .spec import NoiseSpec, ObjectSpec
+
+    source = Path(args.source)
+    if source.suffix in (".yaml", ".yml"):
+        for option, value in (("--robot", args.robot), ("--sensor-frame", args.sensor_frame)):
+            if value is not None:
+                raise OedError(f"{option}: applies to a trajectory.csv source; "
+                               f"the spec {source} names its robot")
+        from .design import DesignProblem, random_starts
+        from .simulate import motion_from_problem
+        from .spec import load_spec
+
+        spec = load_spec(source)
+        start = 0 if args.start is None else _option_integer("--start", args.start, low=0)
+        problem = DesignProblem(spec)
+        x = random_starts(problem, start + 1, spec.multistart.seed)[start]
+        return motion_from_problem(problem, x), spec.object, (spec.noise.force, spec.noise.torque)
+    if source.suffix != ".csv":
+        raise OedError(f"{source}: expected a trajectory.csv written by oed design or a problem spec .yaml")
+    if args.start is not None:
+        raise OedError(f"--start: applies to a spec source; {source} is a trajectory")
+    trajectory = read_trajectory_csv(source)
+    robot = None
+    if trajectory.joint_space:
+        from .robot import RobotModel, load_model
+
+        name, frame = args.robot or "panda", args.sensor_frame or "panda_hand_tcp"
+        try:
+            model = load_model(name)
+        except OedError as exc:
+            raise OedError(f"--robot: {exc}") from None
+        try:
+            robot = RobotModel(model, frame)
+        except OedError as exc:
+            raise OedError(f"--sensor-frame: {exc}") from None
+        motion = motion_from_trajectory(trajectory, robot, robot_name=name)
+    else:
+        motion = motion_from_trajectory(trajectory)
+    return motion, ObjectSpec(), (NoiseSpec.force, NoiseSpec.torque)
+
+
+def _simulation_truth(args: argparse.Namespace, nominal):
+    """The true object: the options over the nominal object."""
+    from .simulate import GroundTruth
+
+    mass = nominal.mass if args.mass is None else _option_number("--mass", args.mass, low=0.0, strict=True)
+    com = nominal.com if args.com is None else _option_numbers("--com", args.com, (3,))
+    inertia = nominal.inertia
+    if args.inertia is not None:
+        values = _option_numbers("--inertia", args.inertia, (3, 6))
+        if len(values) == 3:
+            inertia = values
+        else:
+            ixx, iyy, izz, ixy, ixz, iyz = values
+            inertia = ((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz))
+    try:
+        return GroundTruth(mass, com, inertia)
+    except OedError as exc:
+        raise OedError(f"--inertia: {exc}") from None
+
+
+def _option_number(option: str, text: str, low: float | None = None, strict: bool = False) -> float:
+    """A finite number of an option, or an OedError naming the option and the range."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    bound = "" if low is None else f" {'>' if strict else '≥'} {low:g}"
+    if not math.isfinite(value) or (low is not None and (value <= low if strict else value < low)):
+        raise OedError(f"{option}: expected a number{bound}, got {text!r}")
+    return value
+
+
+def _option_integer(option: str, text: str, low: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = low - 1
+    if value < low:
+        raise OedError(f"{option}: expected an integer ≥ {low}, got {text!r}")
+    return value
+
+
+def _option_numbers(option: str, text: str, counts: tuple[int, ...]) -> tuple[float, ...]:
+    """Comma-separated numbers of an option, as many as one of ``counts``."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) not in counts or not all(math.isfinite(v) for v in values):
+        expected = " or ".join(str(c) for c in counts)
+        raise OedError(f"{option}: expected {expected} comma-separated numbers, got {text!r}")
+    return values
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="oed",
@@ -171,7 +364,50 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--seed", type=_non_negative_int, metavar="S", help="overrides multistart.seed")
     compare.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     compare.set_defaults(run=_compare)
+    _add_simulate(commands)
     return parser
+
+
+def _add_simulate(commands) -> None:
+    """The ``simulate`` subcommand. Values are parsed in :func:`_simulate`, so that a bad one
+    is one line naming the option (exit 2) rather than argparse's usage text."""
+    simulate = commands.add_parser("simulate", help="simulate a measured log with injected sensor effects",
+                                   description=SIMULATE_HELP,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    simulate.add_argument("source", metavar="SOURCE",
+                          help="trajectory.csv of oed design, or a problem spec YAML")
+    simulate.add_argument("--out", metavar="NAME", required=True,
+                          help="writes NAME.csv and NAME.yaml (folders created)")
+    simulate.add_argument("--start", metavar="K", help="spec source: its random start K (default 0)")
+    simulate.add_argument("--mass", metavar="M", help="true mass, kg (default: the nominal object)")
+    simulate.add_argument("--com", metavar="X,Y,Z", help="true centre of mass, m, sensor axes")
+    simulate.add_argument("--inertia", metavar="IXX,IYY,IZZ[,IXY,IXZ,IYZ]",
+                          help="true inertia about the COM, kg·m², sensor axes (3 or 6 values)")
+    simulate.add_argument("--effect", action="append", metavar="NAME=V1,V2,...",
+                          help="inject an effect (repeatable): bias=6 values, drift=6, delay=1, "
+                               "misalignment=3, scale=6, flexible=F,ZETA; see above")
+    simulate.add_argument("--noise-force", metavar="STD",
+                          help="force noise per axis, N (default: the spec's, else 0.05)")
+    simulate.add_argument("--noise-torque", metavar="STD",
+                          help="torque noise per axis, N·m (default: the spec's, else 0.005)")
+    simulate.add_argument("--kinematic-noise", metavar="STD", default="0",
+                          help="noise on q (rad), or on the gyroscope (rad/s) and accelerometer (m/s²) "
+                               "(default 0)")
+    simulate.add_argument("--hold", metavar="N", default="1",
+                          help="the wrench updates every N rows, held in between (default 1)")
+    simulate.add_argument("--drop", metavar="FRACTION", default="0",
+                          help="fraction of rows dropped at random, in [0, 1) (default 0)")
+    simulate.add_argument("--form", metavar="joints|pose",
+                          help="log columns (default: joints for joint trajectories, else pose)")
+    simulate.add_argument("--no-derivatives", action="store_true",
+                          help="write q (or the pose) without dq, ddq (or gyroscope, accelerometer, dw)")
+    simulate.add_argument("--rate", metavar="HZ",
+                          help="resample the trajectory at HZ (default: its own rate)")
+    simulate.add_argument("--seed", metavar="S", default="0", help="seed of every random draw (default 0)")
+    simulate.add_argument("--robot", metavar="NAME", help="csv source: robot model (default panda)")
+    simulate.add_argument("--sensor-frame", metavar="FRAME",
+                          help="csv source: frame holding the object (default panda_hand_tcp)")
+    simulate.set_defaults(run=_simulate)
 
 
 def _positive_int(text: str) -> int:
