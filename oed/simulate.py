@@ -297,8 +297,8 @@ class GroundTruth:
     """
 
     mass: float
-    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    inertia: tuple[tuple[float, ...], ...] = ((0.0, 0, 0), (0, 0.0, 0), (0, 0, 0.0))
+    com: tuple[float, float, float]
+    inertia: tuple[tuple[float, ...], ...]
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mass", _finite_number("mass", self.mass, 0.0, strict=True))
