@@ -365,7 +365,119 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     compare.set_defaults(run=_compare)
     _add_simulate(commands)
+    _add_diagnose(commands)
     return parser
+
+
+DIAGNOSE_HELP = """\
+Estimate the held object from a measured log, find what the model lacks, add it, and
+report the error before and after.
+
+Reads LOG.csv and LOG.yaml (the measured-log format: kinematics joints or pose).
+The last --holdout fraction of the log is held out: it never chooses an effect or
+fits a parameter, it only scores the models. On the rest:
+
+  1. the rigid body is fitted (weighted least squares over m, m c, I);
+  2. every candidate effect is tested by blocked cross-validation: the fitting part
+     is cut into contiguous blocks, and the model with and without the effect,
+     fitted to the other blocks, predicts each block; an effect counts when its
+     held-out improvement is significant (one-sided t-test, p < 0.01 / candidates);
+  3. the best effect that counts is added and everything is refitted jointly;
+  4. repeat until no candidate counts. If the residual still fails the whiteness
+     test, the report says something remains unexplained.
+
+Candidate effects (what each stands for physically):
+  bias          the sensor's zero differs from its tare            force, torque [3]
+  drift         the zero walks linearly in time (warm-up)           force_rate, torque_rate [3]
+  delay         the wrench stream lags the kinematics (clocks, filters)  delay_s
+  misalignment  the sensor axes are rotated from the model's        rotation_vector [3] rad
+  scale         per-axis gains are off (calibration)                force, torque [3] gains
+  flexible      a lightly damped mode between sensor and object
+                (compliant grasp, ringing tool)                     frequency_hz, damping_ratio
+
+Writes into DIR:
+  report.json        effects found, before/after estimates, residual RMS in-sample
+                     and on the hold-out, identifiable, unexplained (see cli-contract.md)
+  report.md          the same for a person, with the evidence round by round
+  residual.png       residual wrench over time, before and after
+  spectrum.png       residual spectrum, before and after
+  autocorrelation.png  residual autocorrelation, before and after
+
+example:
+  oed diagnose run1.csv --out out/run1
+  oed diagnose run1.csv --out out/run1 --effects bias,delay --mass 1.2
+  oed diagnose run1.csv --out out/plain --effects none
+"""
+
+
+def _diagnose(args: argparse.Namespace) -> int:
+    import time
+
+    from .diagnose import DiagnoseOptions, diagnose
+    from .diagnose_report import write_diagnosis
+    from .logs import read_log
+
+    start = time.perf_counter()
+    log = read_log(args.log)
+    options = DiagnoseOptions(holdout=args.holdout, candidates=args.effects, mass=args.mass)
+
+    def progress(message: str) -> None:
+        if not args.quiet:
+            print(f"[{time.perf_counter() - start:6.1f} s] {message}", file=sys.stderr)
+
+    progress(f"read {log.source}: {len(log.t)} rows, kinematics {log.metadata.kinematics}")
+    diagnosis = diagnose(log, options, progress=progress)
+    progress("writing the report")
+    payload = write_diagnosis(Path(args.out), diagnosis, plots=not args.no_plots,
+                              log_name=Path(log.source).name)
+    found = ", ".join(e["name"] for e in payload["effects"]) or "none"
+    before, after = payload["before"], payload["after"]
+    print(f"effects found: {found}" + ("; something remains unexplained" if payload["unexplained"] else ""))
+    print(f"mass {before['mass']:.4g} → {after['mass']:.4g} kg; residual RMS held out: force "
+          f"{before['residual_rms_holdout']['force']:.3g} → {after['residual_rms_holdout']['force']:.3g} N, "
+          f"torque {before['residual_rms_holdout']['torque']:.3g} → "
+          f"{after['residual_rms_holdout']['torque']:.3g} N·m")
+    print(f"wrote {args.out}/", file=sys.stderr)
+    return 0
+
+
+def _holdout_fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 1), got {text!r}") from None
+    if not 0.0 <= value < 0.9:
+        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 0.9) (the part held out), got {text!r}")
+    return value
+
+
+def _effect_list(text: str) -> tuple[str, ...]:
+    from .effects import parse_effect_names
+
+    try:
+        return parse_effect_names(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _add_diagnose(commands) -> None:
+    from .effects import EFFECTS
+
+    diagnose = commands.add_parser("diagnose", help="estimate the object from a measured log and find "
+                                   "the effects the model lacks", description=DIAGNOSE_HELP,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    diagnose.add_argument("log", metavar="LOG", help="measured log: LOG.csv with LOG.yaml beside it")
+    diagnose.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    diagnose.add_argument("--holdout", type=_holdout_fraction, default=0.2, metavar="F",
+                          help="fraction of the duration at the end held out for scoring (default 0.2)")
+    diagnose.add_argument("--effects", type=_effect_list, default=tuple(EFFECTS), metavar="LIST",
+                          help="candidate effects, comma separated (default: all of "
+                          f"{','.join(EFFECTS)}); 'none' for the plain rigid-body estimate")
+    diagnose.add_argument("--mass", type=_positive_float, metavar="KG",
+                          help="the object's mass when known (held fixed; makes a common gain identifiable)")
+    diagnose.add_argument("--no-plots", action="store_true", help="write no figures")
+    diagnose.add_argument("-q", "--quiet", action="store_true", help="no progress messages")
+    diagnose.set_defaults(run=_diagnose)
 
 
 def _add_simulate(commands) -> None:

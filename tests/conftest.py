@@ -64,3 +64,28 @@ def random_states(model, n: int = 25, seed: int = 0):
 def states(bare_model):
     """25 random (q, dq, ddq) of the Panda (seeded)."""
     return random_states(bare_model, n=25, seed=7)
+
+
+def sinusoid_motion(robot, seed: int = 0, duration: float = 10.0, rate: float = 250.0, amplitude: float = 0.6):
+    """A Panda motion that rotates the hand briskly: q = home + A sin(2π f t + φ) per joint, exact at any t.
+
+    A (0.5–1) × ``amplitude`` rad and f 0.15–0.6 Hz per joint, drawn from ``seed``; sampled at
+    ``rate`` Hz over ``duration`` s. (The designs' random starts move too slowly to show a
+    delay or a compliant mount within a short test log.)
+    """
+    from oed.robot import PANDA_HOME
+    from oed.sampling import SampledTrajectory
+    from oed.simulate import Motion, uniform_times
+
+    rng = np.random.default_rng(seed)
+    w = 2 * np.pi * rng.uniform(0.15, 0.6, 7)
+    phase = rng.uniform(0, 2 * np.pi, 7)
+    A = amplitude * rng.uniform(0.5, 1.0, 7)
+
+    def evaluate(t):
+        arg = w * t[:, None] + phase
+        return SampledTrajectory(t=t, q=PANDA_HOME + A * np.sin(arg), dq=A * w * np.cos(arg),
+                                 ddq=-A * w**2 * np.sin(arg))
+
+    return Motion(evaluate=evaluate, start=0.0, end=duration, times=uniform_times(0.0, duration, rate),
+                  joint_space=True, robot=robot)
