@@ -1,0 +1,340 @@
+"""Benchmark of `oed diagnose`: injected effects found, object errors before/after, run time.
+
+For each injected effect (none, bias, drift, delay, misalignment, scale, flexible, bias + delay)
+it simulates a 20 s log at 1 kHz (joint form, `oed.simulate.simulate_measurements`) of a known
+object on the Panda, runs `oed.diagnose.diagnose` on it and prints, in one run: the effects
+found, their estimated sizes against the injected ones, the mass, COM and inertia errors and
+the hold-out residual RMS before (rigid body alone) and after (with the effects found), and
+the run time. Baselines beside the figures, as ratios: the COM error after against that of
+the same log without the effect (same motion, same noise draw; target: within 2×), and the
+run time against the target (< 30 s, aim 10 s, on 2 cores). Then the real logs of
+../shared/data/real (when present): what the loop finds there.
+
+    python benchmarks/diagnose.py [--quick] [--real DIR]
+"""
+
+from __future__ import annotations
+
+import os
+
+# As oed/__init__.py does (set here too, before numpy loads): BLAS threads cost more than
+# they save on the loop's small dense blocks on this 2-core machine.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import datetime  # noqa: E402
+import platform  # noqa: E402
+import subprocess  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+from oed.design import DesignProblem  # noqa: E402
+from oed.diagnose import diagnose, report_payload  # noqa: E402
+from oed.errors import OedError  # noqa: E402
+from oed.logs import read_log  # noqa: E402
+from oed.sampling import SampledTrajectory  # noqa: E402
+from oed.simulate import (  # noqa: E402
+    Acquisition,
+    Effects,
+    GroundTruth,
+    Motion,
+    parse_effects,
+    simulate_measurements,
+    uniform_times,
+)
+from oed.spec import load_spec  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+DURATION_S = 20.0
+SEED = 7
+
+# The true object: off-axis principal axes, so every inertia entry matters.
+TRUE_INERTIA = (Rotation.from_rotvec([0.3, -0.2, 0.4]).as_matrix() @ np.diag([4e-3, 7e-3, 9e-3])
+                @ Rotation.from_rotvec([0.3, -0.2, 0.4]).as_matrix().T)
+TRUTH = GroundTruth(mass=1.2, com=(0.03, -0.02, 0.07), inertia=TRUE_INERTIA)
+NOISE = Acquisition(form="joints", force_std=0.05, torque_std=0.005)
+
+# name → the effects injected, in `oed simulate --effect` syntax (SI units).
+EFFECT_TEXT = {
+    "bias": "bias=0.5,-0.3,0.2,0.02,-0.01,0.015",
+    "drift": "drift=0.02,-0.01,0.015,1e-3,5e-4,-1e-3",
+    "delay": "delay=0.008",
+    "misalignment": "misalignment=0.02,-0.015,0.03",
+    "scale": "scale=1.03,0.98,1.02,1.0,1.04,0.97",
+    "flexible": "flexible=4,0.05",
+}
+ROWS = {"none": (), **{name: (name,) for name in EFFECT_TEXT}, "bias + delay": ("bias", "delay")}
+
+
+def excitation_motion(problem: DesignProblem, duration: float, seed: int) -> tuple[Motion, str]:
+    """Seeded sinusoids per joint about home: q = home + A sin(2π f t + φ).
+
+    Why not the DesignProblem's own trajectory: its ``random_start`` barely moves (the largest
+    amplitude of a random Fourier direction that keeps every limit: joints swing by 0.06–0.2 rad
+    at < 0.05 rad/s over 20 s, too little to show a delay, a mode or a misalignment), and the
+    COM-optimal design of the 20 s spec takes ~17 s per Ipopt start on this machine, moves only
+    the force-relevant directions and has no energy above its 5th harmonic (0.25 Hz). Seven
+    sinusoids of 0.3–0.6 rad at 0.15–0.6 Hz excite forces and torques about every axis, reach
+    nearer the 4 Hz mode, and cost nothing. Each joint's amplitude is lowered where needed so
+    that position, velocity and acceleration keep the spec's margined limits (the simulator
+    does not check limits; this keeps the motion one the arm could make).
+    """
+    spec, robot = problem.spec, problem.robot
+    limits, margin = robot.limits, spec.limits.margin
+    rng = np.random.default_rng(seed)
+    n = robot.nq
+    home = np.asarray(problem.home, dtype=float)
+    amplitude = rng.uniform(0.3, 0.6, n)
+    frequency = rng.uniform(0.15, 0.6, n)
+    phase = rng.uniform(0.0, 2 * np.pi, n)
+    w = 2 * np.pi * frequency
+    span = limits.upper - limits.lower
+    room = np.minimum(limits.upper - margin / 2 * span - home, home - (limits.lower + margin / 2 * span))
+    amplitude = np.minimum.reduce([amplitude, room, (1 - margin) * limits.velocity / w,
+                                   (1 - margin) * limits.acceleration / w**2])
+
+    def evaluate(t: np.ndarray) -> SampledTrajectory:
+        arg = np.outer(t, w) + phase
+        return SampledTrajectory(t=t, q=home + amplitude * np.sin(arg), dq=amplitude * w * np.cos(arg),
+                                 ddq=-amplitude * w**2 * np.sin(arg))
+
+    motion = Motion(evaluate=evaluate, start=0.0, end=duration,
+                    times=uniform_times(0.0, duration, spec.output_rate), joint_space=True, robot=robot,
+                    robot_name=spec.robot.model, gravity=tuple(spec.gravity))
+    text = (f"q = home + A sin(2π f t + φ), seed {seed}: A = {np.round(amplitude, 2).tolist()} rad, "
+            f"f = {np.round(frequency, 2).tolist()} Hz; peak speed / limit ≤ "
+            f"{(amplitude * w / limits.velocity).max():.2f}, peak acceleration / limit ≤ "
+            f"{(amplitude * w**2 / limits.acceleration).max():.2f}")
+    return motion, text
+
+
+def inertia_matrix(estimate: dict) -> np.ndarray:
+    return np.asarray(estimate["inertia"], dtype=float)
+
+
+def errors(estimate: dict) -> tuple[float, float, float]:
+    """(mass error g, COM error mm (norm), inertia error: ‖I − I_true‖_F / ‖I_true‖_F, about the COM)."""
+    mass = abs(estimate["mass"] - TRUTH.mass) * 1e3
+    com = float(np.linalg.norm(np.asarray(estimate["com"]) - np.asarray(TRUTH.com))) * 1e3
+    true_inertia = np.asarray(TRUTH.inertia)
+    inertia = float(np.linalg.norm(inertia_matrix(estimate) - true_inertia) / np.linalg.norm(true_inertia))
+    return mass, com, inertia
+
+
+def vector(values, digits: int = 4) -> str:
+    values = np.atleast_1d(np.asarray(values, dtype=float))
+    text = ", ".join(f"{v:.{digits}g}" for v in values)
+    return text if values.size == 1 else f"({text})"
+
+
+def effect_comparison(name: str, found: dict | None, true) -> list[tuple[str, str, str, str]]:
+    """Rows (parameter, estimated, true, error) of one injected effect."""
+    if name == "bias":
+        pairs = [("force N", true.force), ("torque N·m", true.torque)]
+        keys = ["force", "torque"]
+    elif name == "drift":
+        pairs = [("force_rate N/s", true.force_rate), ("torque_rate N·m/s", true.torque_rate)]
+        keys = ["force_rate", "torque_rate"]
+    elif name == "delay":
+        pairs, keys = [("delay ms", [true.delay_s * 1e3])], ["delay_s"]
+    elif name == "misalignment":
+        pairs, keys = [("rotation vector rad", true.rotation_vector)], ["rotation_vector"]
+    elif name == "scale":
+        pairs = [("gains / mean, force", None), ("gains / mean, torque", None)]
+        keys = ["force", "torque"]
+    else:
+        pairs = [("frequency Hz", [true.frequency_hz]), ("damping ratio", [true.damping_ratio])]
+        keys = ["frequency_hz", "damping_ratio"]
+    if name == "scale":  # only the gains relative to their mean are identifiable without a known mass
+        true_gains = np.r_[true.force, true.torque]
+        true_relative = true_gains / true_gains.mean()
+        pairs = [(pairs[0][0], true_relative[:3]), (pairs[1][0], true_relative[3:])]
+        if found is not None:
+            gains = np.r_[found["force"], found["torque"]]
+            found = {"force": (gains / gains.mean())[:3], "torque": (gains / gains.mean())[3:]}
+    out = []
+    for (label, true_values), key in zip(pairs, keys, strict=True):
+        true_values = np.atleast_1d(np.asarray(true_values, dtype=float))
+        if found is None:
+            out.append((label, "not found", vector(true_values), "—"))
+            continue
+        estimated = np.atleast_1d(np.asarray(found[key], dtype=float))
+        if name == "delay":
+            estimated = estimated * 1e3
+        if name == "scale":
+            error = f"max {np.abs(estimated - true_values).max():.2g} abs"
+        else:
+            error = f"{np.linalg.norm(estimated - true_values) / np.linalg.norm(true_values):.1%} rel"
+        out.append((label, vector(estimated), vector(true_values), error))
+    return out
+
+
+def table(header: list[str], rows: list[list[str]]) -> None:
+    print("| " + " | ".join(header) + " |")
+    print("|" + "|".join(" --- " for _ in header) + "|")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+
+
+def synthetic(duration: float) -> bool:
+    spec = load_spec(ROOT / "problems" / "panda_com.yaml")
+    spec = dataclasses.replace(spec, duration=duration)
+    problem = DesignProblem(spec)
+    motion, description = excitation_motion(problem, duration, SEED)
+    effects_all = parse_effects(EFFECT_TEXT.values())
+    print(f"\n## Injected effects: {duration:g} s at {spec.output_rate:g} Hz, joint form, panda_com robot")
+    print(f"\nMotion: {description}.")
+    print(f"True object: mass {TRUTH.mass} kg, COM {TRUTH.com} m, inertia about the COM "
+          f"diag(4e-3, 7e-3, 9e-3) kg·m² rotated by the rotation vector (0.3, −0.2, 0.4) rad; "
+          f"noise {NOISE.force_std} N, {NOISE.torque_std} N·m per axis; same seed (same noise draw) "
+          "in every row. Effects injected: " + "; ".join(EFFECT_TEXT.values()) + ".")
+    print("Errors: mass |Δm|; COM ‖Δc‖; inertia ‖ΔI_c‖_F / ‖I_c‖_F (about the COM). "
+          "COM ‖1σ‖: norm of the reported standard deviations of the COM after. "
+          "Residual RMS on the held-out last 20 %. Scale: without a known mass only the gains "
+          "relative to their mean are identifiable (a gain common to all six axes is a heavier "
+          "object), so the estimate / its mean is compared with true / mean(true), and the "
+          "mass after is expected off by mean(true gains) − 1 = "
+          f"{np.mean(np.r_[effects_all.scale.force, effects_all.scale.torque]) - 1:.2%}.\n")
+    results = {}
+    for label, names in ROWS.items():
+        effects = Effects(**{n: getattr(effects_all, n) for n in names})
+        log = simulate_measurements(motion, TRUTH, np.random.default_rng(SEED), effects, NOISE)
+        started = time.perf_counter()
+        d = diagnose(log)
+        seconds = time.perf_counter() - started
+        results[label] = (names, report_payload(d), seconds)
+    clean_com = errors(results["none"][1]["after"])[1]
+    rows, effect_rows, right, times = [], [], True, []
+    for label, (names, payload, seconds) in results.items():
+        found = [e["name"] for e in payload["effects"]]
+        right &= set(found) == set(names)
+        (mb, cb, ib), (ma, ca, ia) = errors(payload["before"]), errors(payload["after"])
+        hb, ha = payload["before"]["residual_rms_holdout"], payload["after"]["residual_rms_holdout"]
+        ratio = ca / clean_com
+        times.append(seconds)
+        rows.append([label, ", ".join(found) or "none", "yes" if payload["unexplained"] else "no",
+                     f"{mb:.3g} → {ma:.3g}", f"{cb:.3g} → {ca:.3g}",
+                     f"{np.linalg.norm(payload['after']['std']['com']) * 1e3:.2g}",
+                     f"{ib:.3g} → {ia:.3g}", f"{hb['force']:.4g} → {ha['force']:.4g}",
+                     f"{hb['torque']:.3g} → {ha['torque']:.3g}", f"{seconds:.1f}",
+                     f"{ratio:.2f}×", "yes" if ratio <= 2 else "no",
+                     f"{seconds / 30:.2f} / {seconds / 10:.2f}"])
+        by_name = {e["name"]: e["parameters"] for e in payload["effects"]}
+        for name in names:
+            for parameter, estimated, true, error in effect_comparison(name, by_name.get(name),
+                                                                       getattr(effects_all, name)):
+                effect_rows.append([label, name, parameter, estimated, true, error])
+        for name in found:
+            if name not in names:
+                parameters = "; ".join(f"{k} {vector(v)}" for k, v in by_name[name].items())
+                effect_rows.append([label, f"{name} (not injected)", parameters, "", "—", ""])
+    table(["injected", "found", "unexplained after", "mass err g before → after", "COM err mm before → after",
+           "COM ‖1σ‖ after mm", "inertia err before → after", "hold-out RMS force N before → after",
+           "hold-out RMS torque N·m before → after", "diagnose s",
+           "COM err after / clean log's", "within 2×", "time / 30 s target, / 10 s aim"], rows)
+    print(f"\nClean log's COM error after: {clean_com:.3g} mm (the baseline of the ratio column). "
+          f"Time: median {np.median(times):.1f} s, max {max(times):.1f} s; target < 30 s (aim 10 s) on "
+          f"2 cores: max / 30 s = {max(times) / 30:.2f}, median / 10 s = {np.median(times) / 10:.2f}.")
+    clean_sigma = np.linalg.norm(results["none"][1]["after"]["std"]["com"]) * 1e3
+    for label, (names, payload, _) in results.items():
+        after = payload["after"]
+        _, com_error, _ = errors(after)
+        sigma = np.linalg.norm(after["std"]["com"]) * 1e3
+        if com_error > 2 * clean_com:
+            print(f"{label}: COM error after {com_error:.3g} mm = {com_error / sigma:.2f} × its own reported "
+                  f"‖1σ‖ ({sigma:.2g} mm; the clean log's ‖1σ‖ is {clean_sigma:.2g} mm).")
+        if "scale" in names:
+            mass_error, mass_std = after["mass"] - TRUTH.mass, after["std"]["mass"]
+            print(f"{label}: mass after off by {mass_error * 1e3:+.3g} g = {mass_error / mass_std:.0f} × "
+                  f"its reported σ ({mass_std * 1e3:.2g} g), identifiable.mass = "
+                  f"{payload['identifiable']['mass']}: the σ is that of the gauge gains mean = 1.")
+    print(f"Right effect in every row: {'yes' if right else 'no'}.\n")
+    table(["injected", "effect", "parameter", "estimated", "true", "error"], effect_rows)
+    return right
+
+
+def real(directory: Path) -> None:
+    print(f"\n## Real logs ({directory})")
+    for name in ("ati_axia80_holds.csv", "panda_optoforce.csv"):
+        path = directory / name
+        if not path.exists():
+            print(f"\n{name}: not found, skipped.")
+            continue
+        started = time.perf_counter()
+        try:
+            d = diagnose(read_log(path))
+        except OedError as exc:  # a library failure on a real log is a result too: print it, go on
+            print(f"\n### {name}: diagnose failed: {exc}")
+            continue
+        seconds = time.perf_counter() - started
+        payload = report_payload(d)
+        info = payload["log"]
+        print(f"\n### {name}: {info['samples']} samples, {info['rate_hz']:g} Hz, {info['duration_s']:.1f} s; "
+              f"diagnose {seconds:.1f} s")
+        print()
+        if payload["effects"]:
+            for effect in payload["effects"]:
+                parameters = "; ".join(f"{k} {vector(v)}" for k, v in effect["parameters"].items())
+                print(f"- effect {effect['name']}: {parameters} (p = {effect['evidence']['p_value']:.2g}, "
+                      f"held-out loss −{effect['evidence']['heldout_loss_reduction']:.1%})")
+        else:
+            print("- effects: none")
+        identifiable = payload["identifiable"]
+        print(f"- unexplained: {payload['unexplained']}; identifiable: "
+              + ", ".join(f"{k} {'yes' if identifiable[k] else 'no'} "
+                          f"(σ/scale {identifiable['relative_std'][k]:.2g})"
+                          for k in ("mass", "com", "inertia")))
+        for label in ("before", "after"):
+            e = payload[label]
+            print(f"- {label}: mass {e['mass']:.4g} kg, COM {vector(np.asarray(e['com']) * 1e3, 3)} mm; "
+                  f"residual RMS in-sample {e['residual_rms']['force']:.4g} N, "
+                  f"{e['residual_rms']['torque']:.4g} N·m; "
+                  f"hold-out {e['residual_rms_holdout']['force']:.4g} N, "
+                  f"{e['residual_rms_holdout']['torque']:.4g} N·m")
+
+
+def version() -> str:
+    """The commit of the working tree, and whether oed/ has uncommitted changes."""
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                                text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "oed"], cwd=ROOT, capture_output=True,
+                               text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "oed (not a git checkout)"
+    return f"oed at {commit}" + (" + uncommitted changes in oed/" if dirty else "")
+
+
+def machine() -> str:
+    model = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    load = f", load average at the start {os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else ""
+    return f"{os.cpu_count()} cores, {model or 'unknown processor'}, {platform.platform()}{load}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="10 s logs instead of 20 s; no real logs")
+    parser.add_argument("--real", type=Path, default=ROOT.parent / "shared" / "data" / "real",
+                        help="folder of the real logs (default: ../shared/data/real)")
+    args = parser.parse_args()
+    print(f"# oed diagnose benchmark, {datetime.datetime.now().isoformat(timespec='minutes')}, "
+          f"{machine()}, OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}, {version()}")
+    synthetic(DURATION_S / 2 if args.quick else DURATION_S)
+    if not args.quick:
+        real(args.real)
+
+
+if __name__ == "__main__":
+    main()
