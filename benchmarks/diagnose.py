@@ -264,13 +264,14 @@ def real(directory: Path) -> None:
         if not path.exists():
             print(f"\n{name}: not found, skipped.")
             continue
-        started = time.perf_counter()
         try:
-            d = diagnose(read_log(path))
+            log = read_log(path)
+            started = time.perf_counter()
+            d = diagnose(log)
+            seconds = time.perf_counter() - started
         except OedError as exc:  # a library failure on a real log is a result too: print it, go on
-            print(f"\n### {name}: diagnose failed: {exc}")
+            print(f"\n### {name}: failed: {exc}")
             continue
-        seconds = time.perf_counter() - started
         payload = report_payload(d)
         info = payload["log"]
         print(f"\n### {name}: {info['samples']} samples, {info['rate_hz']:g} Hz, {info['duration_s']:.1f} s; "
