@@ -25,3 +25,26 @@ def test_paper_replica_notebook_runs(tmp_path, monkeypatch):
     medians = {name: namespace["summary"](namespace["campaign"])[name]["median"] for name in ("random", "optimal")}
     assert medians["optimal"]["lambda_min"] > medians["random"]["lambda_min"]
     assert (tmp_path / "paper_replica_figure.png").stat().st_size > 0
+
+
+CLOSING_THE_LOOP = NOTEBOOK.parent / "closing_the_loop.ipynb"
+
+
+def test_closing_the_loop_notebook_runs(tmp_path, monkeypatch):
+    matplotlib.use("Agg")
+    monkeypatch.setenv("OED_NOTEBOOK_SMALL", "1")
+    monkeypatch.setenv("OED_PROBLEMS", str(NOTEBOOK.parent.parent / "problems"))
+    monkeypatch.chdir(tmp_path)
+    cells = json.loads(CLOSING_THE_LOOP.read_text())["cells"]
+    namespace: dict = {}
+    for number, cell in enumerate(cells):
+        if cell["cell_type"] == "code":
+            source = "".join(cell["source"])
+            exec(compile(source, f"{CLOSING_THE_LOOP.name}[cell {number}]", "exec"), namespace)  # noqa: S102
+    # the loop finds exactly the effects hidden in the log, and nothing else
+    assert set(namespace["found"]) == set(namespace["hidden"].names) == {"bias", "delay"}
+    errors = namespace["errors"]
+    assert errors["after"]["com"] < errors["before"]["com"]
+    assert not namespace["payload"]["unexplained"]
+    for name in ("residual", "spectrum", "autocorrelation"):
+        assert (tmp_path / f"closing_the_loop_{name}.png").stat().st_size > 0
