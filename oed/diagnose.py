@@ -276,8 +276,11 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
                 break
         else:
             break
-    after = fit(problem, current.effects, noise_sigma(current, problem), current.transforms)
-    band = motion_band(after.prediction[fit_rows], motion.rate)
+    # the last weights follow the last model (no effect added: the rigid fit as it is)
+    after = before
+    if added:
+        after = fit(problem, current.effects, noise_sigma(current, problem), current.transforms)
+    band = motion_band(motion.wrench[fit_rows], after.sigma, motion.rate)
     white_before = whiteness(before.residual(problem)[fit_rows], before.sigma, motion.rate, band)
     white_after = whiteness(after.residual(problem)[fit_rows], after.sigma, motion.rate, band)
     diagnosis = Diagnosis(motion=motion, problem=problem, fit_rows=fit_rows, holdout_rows=holdout_rows,

@@ -52,6 +52,8 @@ from .signals import (
 
 #: A grid time inside a gap wider than this many median update intervals of a stream is invalid.
 GAP_INTERVALS = 1.5
+#: Periods of the lowest smoothing cutoff left out at each end of a log (see :meth:`_Grid.trim_edges`).
+EDGE_PERIODS = 3
 
 
 @dataclass(frozen=True)
@@ -106,6 +108,7 @@ class _Grid:
         self.t = uniform_grid(log.t)
         self.rate = 1.0 / float(self.t[1] - self.t[0]) if len(self.t) > 1 else 1.0
         self.valid = np.ones(len(self.t), dtype=bool)
+        self.cutoffs: list[float] = []
 
     def stream(self, values: np.ndarray) -> np.ndarray:
         on_grid, gap = stream_on_grid(self.t_log, values, self.t)
@@ -118,7 +121,21 @@ class _Grid:
     def smooth(self, values: np.ndarray) -> tuple[np.ndarray, float]:
         """Zero-phase low-pass at the stream's own bandwidth: (smoothed, bandwidth Hz)."""
         cutoff = signal_bandwidth(values, self.rate)
+        self.cutoffs.append(cutoff)
         return lowpass(values, self.rate, cutoff), cutoff
+
+    def trim_edges(self) -> None:
+        """Leave out the ends, where the smoother and the differences see data on one side only.
+
+        A zero-phase filter and central differences need samples on both sides; within about
+        three periods of the lowest cutoff used of either end, they ring (errors of 1 % of the
+        signal and more on a log that does not start at rest).
+        """
+        cutoff = min(self.cutoffs, default=0.5 * self.rate)
+        edge = max(EDGE_PERIODS * int(np.ceil(self.rate / cutoff)), 2)
+        edge = min(edge, len(self.t) // 4)
+        self.valid[:edge] = False
+        self.valid[len(self.t) - edge:] = False
 
 
 def _continuous_quaternions(quaternions: np.ndarray) -> np.ndarray:
@@ -157,6 +174,7 @@ def log_motion(log: MeasuredLog, robot=None) -> LogMotion:
         omega, domega, specific_force, bandwidth = _joint_motion(log, grid, robot, sources)
     else:
         omega, domega, specific_force, bandwidth = _pose_motion(log, grid, sources)
+    grid.trim_edges()
     return LogMotion(t=grid.t, rate=grid.rate, omega=omega, domega=domega, specific_force=specific_force,
                      wrench=wrench, valid=grid.valid, bandwidth_hz=bandwidth, sources=sources)
 

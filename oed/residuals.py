@@ -24,12 +24,10 @@ import numpy as np
 from scipy import signal as sps
 from scipy import stats
 
-from .signals import band_power, derivative
+from .signals import band_power, derivative, signal_bandwidth
 
 #: Family-wise significance level of every test in the loop (whiteness, effect evidence).
 ALPHA = 0.01
-#: Fraction of the predicted wrench's rate of change that the motion band holds.
-MOTION_BAND_FRACTION = 0.99
 LJUNG_BOX_LAGS = 20
 
 
@@ -53,15 +51,13 @@ def integrated_autocorrelation_time(x: np.ndarray, max_lag: int | None = None) -
     return float(max(np.mean(kappas), 1.0))
 
 
-def motion_band(prediction: np.ndarray, rate: float) -> float:
-    """f_m (Hz): the frequency below which the predicted wrench's rate of change has 99 % of its power."""
-    rate_of_change = derivative(prediction, rate)
-    freqs, power = sps.periodogram(rate_of_change, fs=rate, axis=0)
-    cumulative = np.cumsum(power.sum(axis=1))
-    if cumulative[-1] <= 0:
-        return 0.05 * rate
-    f = float(freqs[np.searchsorted(cumulative, MOTION_BAND_FRACTION * cumulative[-1])])
-    return float(np.clip(f, 2 * freqs[1], 0.2 * rate))
+def motion_band(wrench: np.ndarray, sigma: np.ndarray, rate: float) -> float:
+    """f_m (Hz): the highest frequency at which the measured wrench (M, 6), whitened by σ (6,), stands
+    20 dB above its own noise floor (:func:`oed.signals.signal_bandwidth`): where the motion, and so
+    any model error, has power. At least two periodogram bins, at most 0.2 × the rate."""
+    f = signal_bandwidth(wrench / sigma, rate)
+    resolution = rate / len(wrench)
+    return float(np.clip(f, 2 * resolution, 0.2 * rate))
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,158 @@
+"""The measured-data loop on simulated logs with hidden effects: it finds the right ones (nothing on clean
+logs), estimates their size, and the object's error after is far below the error before. Logs come from
+the simulator (:mod:`oed.simulate`), whose effects are written independently of the estimator's."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import sinusoid_motion
+
+from oed.diagnose import DiagnoseOptions, diagnose, report_payload
+from oed.estimate import is_physical
+from oed.simulate import (
+    Acquisition,
+    Bias,
+    Delay,
+    Drift,
+    Effects,
+    Flexible,
+    GroundTruth,
+    Misalignment,
+    Scale,
+    simulate_measurements,
+)
+
+RATE = 250.0
+OBJECTS = {
+    "A": GroundTruth(1.2, (0.03, -0.02, 0.07), ((4e-3, 5e-4, -3e-4), (5e-4, 7e-3, 2e-4), (-3e-4, 2e-4, 9e-3))),
+    "B": GroundTruth(0.5, (-0.01, 0.04, 0.10), (1e-3, 2e-3, 1.5e-3)),
+}
+BIAS = Bias((0.5, -0.3, 0.2), (0.02, -0.01, 0.015))
+CASES = {  # id: (effects, object, seed, acquisition)
+    "clean-joints": (Effects(), "A", 0, {}),
+    "clean-pose-differentiated": (Effects(), "B", 1, {"form": "pose", "derivatives": False}),
+    "clean-joints-held-differentiated": (Effects(), "A", 2, {"derivatives": False, "hold": 2}),
+    "clean-pose-noisy-imu": (Effects(), "B", 3, {"form": "pose", "kinematic_std": 0.02}),
+    "bias-joints": (Effects(bias=BIAS), "A", 0, {}),
+    "bias-small-pose": (Effects(bias=Bias((0.1, 0.05, -0.08), (0.004, 0.0, -0.003))), "B", 1,
+                        {"form": "pose", "derivatives": False}),
+    "drift-joints": (Effects(drift=Drift((0.03, -0.02, 0.02), (2e-3, 1e-3, -2e-3))), "B", 2, {}),
+    "drift-pose": (Effects(drift=Drift((0.02, 0.0, -0.03), (0.0, 1e-3, 1e-3))), "A", 0, {"form": "pose"}),
+    "delay-joints": (Effects(delay=Delay(0.008)), "A", 1, {}),
+    "delay-subsample-pose": (Effects(delay=Delay(0.003)), "B", 0, {"form": "pose", "derivatives": False}),
+    "misalignment-joints": (Effects(misalignment=Misalignment((0.03, -0.02, 0.01))), "B", 0, {}),
+    "misalignment-pose": (Effects(misalignment=Misalignment((0.0, 0.015, -0.01))), "A", 2, {"form": "pose"}),
+    "scale-joints": (Effects(scale=Scale((1.03, 0.98, 1.02), (1.0, 1.04, 0.97))), "A", 3, {}),
+    "scale-pose": (Effects(scale=Scale((0.97, 1.0, 1.03), (1.02, 1.0, 0.98))), "B", 1, {"form": "pose"}),
+    "flexible-joints": (Effects(flexible=Flexible(4.0, 0.05)), "A", 0, {}),
+    "flexible-pose": (Effects(flexible=Flexible(6.0, 0.1)), "B", 2, {"form": "pose"}),
+    "bias-delay-joints": (Effects(bias=BIAS, delay=Delay(0.008)), "A", 1, {}),
+    "bias-delay-pose": (Effects(bias=BIAS, delay=Delay(0.005)), "B", 3, {"form": "pose", "derivatives": False}),
+}
+
+
+@pytest.fixture(scope="module")
+def motions(empty_robot):
+    return {seed: sinusoid_motion(empty_robot, seed=seed, duration=10.0, rate=RATE) for seed in range(4)}
+
+
+def _log(motions, effects, obj, seed, acquisition):
+    return simulate_measurements(motions[seed], OBJECTS[obj], np.random.default_rng(100 + seed), effects,
+                                 Acquisition(**acquisition))
+
+
+def _com_error(estimate, truth):
+    return float(np.linalg.norm(np.asarray(estimate["com"]) - np.asarray(truth.com)))
+
+
+def _check_size(name, found, truth):
+    p = found["parameters"]
+    if name == "bias":
+        np.testing.assert_allclose(np.r_[p["force"], p["torque"]], np.r_[truth.force, truth.torque],
+                                   atol=0.02, rtol=0.05)
+    elif name == "drift":
+        np.testing.assert_allclose(np.r_[p["force_rate"], p["torque_rate"]],
+                                   np.r_[truth.force_rate, truth.torque_rate], atol=2e-3, rtol=0.1)
+    elif name == "delay":
+        assert abs(p["delay_s"] - truth.delay_s) < 0.25 / RATE  # within a quarter of a sample period
+    elif name == "misalignment":
+        true = np.asarray(truth.rotation_vector)
+        assert np.linalg.norm(np.asarray(p["rotation_vector"]) - true) < 0.1 * np.linalg.norm(true)
+    elif name == "scale":  # without the mass, the gains relative to their mean
+        gains, true = np.r_[p["force"], p["torque"]], np.r_[truth.force, truth.torque]
+        np.testing.assert_allclose(gains / gains.mean(), true / true.mean(), atol=6e-3)  # ±0.6 %
+    elif name == "flexible":
+        assert p["frequency_hz"][0] == pytest.approx(truth.frequency_hz, rel=0.05)
+        assert p["damping_ratio"][0] == pytest.approx(truth.damping_ratio, rel=0.3)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_loop_finds_the_hidden_effect(motions, case):
+    effects, obj, seed, acquisition = CASES[case]
+    log = _log(motions, effects, obj, seed, acquisition)
+    payload = report_payload(diagnose(log))
+    found = {e["name"]: e for e in payload["effects"]}
+    assert set(found) == set(effects.names), payload["rounds"]
+    for name in effects.names:
+        _check_size(name, found[name], getattr(effects, name))
+    truth = OBJECTS[obj]
+    after = payload["after"]
+    assert after["mass"] == pytest.approx(truth.mass, rel=0.01 if "scale" in found else 2e-3)
+    if effects.names:
+        clean = report_payload(diagnose(_log(motions, Effects(), obj, seed, acquisition)))
+        before_error = _com_error(payload["before"], truth)
+        after_error = _com_error(after, truth)
+        clean_error = _com_error(clean["after"], truth)
+        spread = float(np.linalg.norm(after["std"]["com"]))  # an effect's parameters cost information
+        # after the loop: within 2× of the same log without the effect (up to its own uncertainty) ...
+        assert after_error < 2 * clean_error + 3 * spread
+        if before_error > 10 * spread:  # ... and far below the error before, where that was significant
+            assert after_error < 0.25 * before_error
+        assert after["residual_rms_holdout"]["force"] < payload["before"]["residual_rms_holdout"]["force"]
+    assert not payload["unexplained"]
+
+
+def test_an_effect_outside_the_candidates_is_reported_unexplained(motions):
+    """A delay, but only bias and drift allowed: nothing is forced in, and the residual says so."""
+    log = _log(motions, Effects(delay=Delay(0.012)), "A", 1, {})
+    payload = report_payload(diagnose(log, DiagnoseOptions(candidates=("bias", "drift"))))
+    assert payload["effects"] == [] and payload["unexplained"]
+
+
+def test_an_effect_the_library_lacks_is_reported_unexplained(motions):
+    """A sensor whose force reading saturates softly (f − k f³) is none of the six effects."""
+    log = _log(motions, Effects(), "A", 0, {})
+    force = log.force - 2e-3 * log.force**3
+    payload = report_payload(diagnose(dataclasses.replace(log, force=force)))
+    assert payload["unexplained"]
+
+
+def test_effects_none_is_the_plain_estimate(motions):
+    log = _log(motions, Effects(bias=BIAS), "A", 0, {})
+    payload = report_payload(diagnose(log, DiagnoseOptions(candidates=())))
+    assert payload["effects"] == [] and payload["rounds"] == []
+    assert payload["after"]["mass"] == payload["before"]["mass"]
+
+
+def test_a_known_mass_makes_a_common_gain_identifiable(motions):
+    truth = Scale((1.05, 1.05, 1.05), (1.05, 1.05, 1.05))
+    log = _log(motions, Effects(scale=truth), "A", 3, {})
+    payload = report_payload(diagnose(log, DiagnoseOptions(mass=1.2, candidates=("scale",))))
+    (effect,) = payload["effects"]
+    np.testing.assert_allclose(effect["parameters"]["force"] + effect["parameters"]["torque"], 1.05, atol=2e-3)
+    assert payload["after"]["mass"] == 1.2
+
+
+def test_little_rotation_cannot_tell_the_inertia(empty_robot):
+    """Small joint motions barely rotate the hand: the inertia is not identifiable (and the estimate
+    reported is still a physical body), while mass and COM are."""
+    motion = sinusoid_motion(empty_robot, seed=0, duration=10.0, rate=RATE, amplitude=0.003)
+    log = simulate_measurements(motion, OBJECTS["A"], np.random.default_rng(0), None, Acquisition())
+    d = diagnose(log)
+    payload = report_payload(d)
+    assert payload["identifiable"]["inertia"] is False
+    assert payload["identifiable"]["mass"] is True
+    assert is_physical(d.after_pi)

@@ -1,0 +1,141 @@
+"""Estimation against independent references: numpy least squares, Monte Carlo spreads, closed forms,
+and the consistent projection against point-mass bodies and its own optimality."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import sinusoid_motion
+
+from oed.effects import Context
+from oed.estimate import (
+    Problem,
+    fit,
+    is_physical,
+    physically_consistent,
+    pseudo_inertia,
+)
+from oed.log_kinematics import log_motion
+from oed.residuals import integrated_autocorrelation_time
+from oed.simulate import (
+    Acquisition,
+    Delay,
+    Effects,
+    Flexible,
+    GroundTruth,
+    Misalignment,
+    simulate_measurements,
+)
+from oed.wrench import parameters_from_physical, regressor_samples
+
+TRUTH = GroundTruth(1.2, (0.03, -0.02, 0.07), ((4e-3, 1e-4, 0), (1e-4, 7e-3, 0), (0, 0, 9e-3)))
+SIGMA = np.r_[np.full(3, 0.05), np.full(3, 0.005)]
+
+
+def _problem(log, robot, mass=None):
+    motion = log_motion(log, robot)
+    Y = regressor_samples(motion.omega, motion.domega, motion.specific_force, np.zeros_like(motion.omega))
+    ctx = Context(motion.t, motion.rate, float(motion.t[0]))
+    return Problem(Y=Y, wrench=motion.wrench, rows=motion.valid, ctx=ctx, mass=mass)
+
+
+@pytest.fixture(scope="module")
+def motion(empty_robot):
+    return sinusoid_motion(empty_robot, seed=1, duration=4.0, rate=200.0)
+
+
+def _log(motion, seed=0, effects=None, **acquisition):
+    return simulate_measurements(motion, TRUTH, np.random.default_rng(seed), effects,
+                                 Acquisition(**acquisition))
+
+
+def test_rigid_fit_is_weighted_least_squares(motion, empty_robot):
+    problem = _problem(_log(motion), empty_robot)
+    result = fit(problem, (), SIGMA)
+    rows = problem.rows
+    A = (problem.Y[rows] / SIGMA[None, :, None]).reshape(-1, 10)
+    b = (problem.wrench[rows] / SIGMA).reshape(-1)
+    reference = np.linalg.lstsq(A, b, rcond=None)[0]
+    np.testing.assert_allclose(result.pi, reference, rtol=1e-7, atol=1e-10)
+    assert np.all(np.abs(result.pi - TRUTH.parameters) < 5 * np.sqrt(np.diag(result.pi_covariance)))
+
+
+def test_known_mass_is_held(motion, empty_robot):
+    result = fit(_problem(_log(motion), empty_robot, mass=1.2), (), SIGMA)
+    assert result.pi[0] == 1.2
+    assert result.pi_covariance[0, 0] == 0.0
+
+
+def test_covariance_matches_the_monte_carlo_spread(motion, empty_robot):
+    estimates, predicted = [], []
+    for seed in range(40):
+        result = fit(_problem(_log(motion, seed), empty_robot), (), SIGMA)
+        estimates.append(result.pi)
+        predicted.append(np.sqrt(np.diag(result.pi_covariance)))
+    ratio = np.std(estimates, axis=0, ddof=1) / np.mean(predicted, axis=0)
+    # 40 draws: the sample std is within ±35 % of the true one with high probability
+    assert np.all((ratio > 0.65) & (ratio < 1.35)), ratio.round(2)
+
+
+def test_autocorrelation_time_of_an_ar1_process():
+    rho, n = 0.8, 200000
+    rng = np.random.default_rng(2)
+    e = rng.standard_normal(n)
+    x = np.empty(n)
+    x[0] = e[0]
+    for k in range(1, n):
+        x[k] = rho * x[k - 1] + e[k]
+    assert integrated_autocorrelation_time(x[:, None]) == pytest.approx((1 + rho) / (1 - rho), rel=0.08)
+    assert integrated_autocorrelation_time(e[:, None]) == pytest.approx(1.0, abs=0.05)
+
+
+@pytest.mark.parametrize("name, effects, start, expected", [
+    ("delay", Effects(delay=Delay(0.006)), {"delay": np.array([0.0])}, 0.006),
+    ("misalignment", Effects(misalignment=Misalignment((0.03, -0.02, 0.01))), {"misalignment": np.zeros(3)},
+     np.array([0.03, -0.02, 0.01])),
+    ("flexible", Effects(flexible=Flexible(6.0, 0.08)), {"flexible": np.array([np.log(5.0), np.log(0.1 / 0.9)])},
+     np.array([6.0, 0.08])),
+])
+def test_gauss_newton_recovers_transforms_on_noise_free_logs(motion, empty_robot, name, effects, start, expected):
+    log = _log(motion, effects=effects, force_std=0.0, torque_std=0.0)
+    result = fit(_problem(log, empty_robot), (name,), SIGMA, start)
+    parameters = result.transforms[name]
+    if name == "flexible":
+        parameters = np.array([np.exp(parameters[0]), 1 / (1 + np.exp(-parameters[1]))])
+    # the estimator's bilinear mode against the simulator's continuous one: 0.5 % at 200 Hz
+    np.testing.assert_allclose(parameters, expected, rtol=5e-3 if name == "flexible" else 1e-4, atol=2e-6)
+    np.testing.assert_allclose(result.pi, TRUTH.parameters, rtol=2e-3, atol=1e-6)
+
+
+def test_pseudo_inertia_of_point_masses_is_their_second_moment():
+    """J = Σ m_i [r_i; 1][r_i; 1]ᵀ for point masses: a closed form, PSD by construction."""
+    rng = np.random.default_rng(3)
+    masses, points = rng.uniform(0.1, 1.0, 5), rng.normal(scale=0.1, size=(5, 3))
+    mass = masses.sum()
+    com = (masses[:, None] * points).sum(axis=0) / mass
+    offsets = points - com
+    inertia_com = sum(m * (r @ r * np.eye(3) - np.outer(r, r)) for m, r in zip(masses, offsets, strict=True))
+    pi = parameters_from_physical(mass, com, inertia_com)
+    homogeneous = np.hstack([points, np.ones((5, 1))])
+    reference = (masses[:, None, None] * np.einsum("ij,ik->ijk", homogeneous, homogeneous)).sum(axis=0)
+    np.testing.assert_allclose(pseudo_inertia(pi), reference, atol=1e-12)
+    assert is_physical(pi)
+
+
+def test_consistent_projection_is_physical_optimal_and_idempotent():
+    pi_true = TRUTH.parameters
+    rng = np.random.default_rng(4)
+    F = np.diag(1.0 / np.r_[1e-3, np.full(3, 1e-3), np.full(6, 1e-4)] ** 2)
+    bad = pi_true.copy()
+    bad[[4, 6, 9]] = [-2e-3, 1e-2, 1e-3]  # I_xx about the origin negative: not a body
+    assert not is_physical(bad)
+    projected = physically_consistent(bad, F)
+    assert is_physical(projected)
+    value = (projected - bad) @ F @ (projected - bad)
+    for _ in range(200):  # no physical body nearby is closer in the metric F
+        trial = projected + rng.normal(scale=1e-4, size=10) * np.r_[1, np.full(3, 0.1), np.full(6, 0.01)]
+        if is_physical(trial):
+            assert (trial - bad) @ F @ (trial - bad) >= value * (1 - 1e-6)
+    np.testing.assert_allclose(physically_consistent(pi_true, F), pi_true, rtol=1e-6, atol=1e-9)
+    held = physically_consistent(bad, F, mass=1.2)
+    assert held[0] == pytest.approx(1.2, rel=1e-9) and is_physical(held)
