@@ -142,8 +142,8 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
     peaks = analysis["after"]["spectral_peaks"]
     lines += ["", "Spectral peaks of the final residual: "
               + (", ".join(f"{q['frequency_hz']:.3g} Hz (×{q['ratio']:.2g})" for q in peaks) or "none") + ".",
-              f"Lag of the measured against the predicted rate of change, rigid body alone: "
-              f"{analysis['before']['cross_correlation']['lag_s'] * 1000:.3g} ms.", ""]
+              "Time offset implied by the rigid-body residual's correlation with the predicted rate of "
+              f"change (r ≈ −d ṗ): {analysis['before']['cross_correlation']['offset_s'] * 1000:.3g} ms.", ""]
     for name in figures:
         lines += [f"![{name[:-4]}]({name})", ""]
     return "\n".join(lines)

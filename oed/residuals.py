@@ -10,7 +10,10 @@ samples are correlated over a few periods. Two consequences:
   residual's mean periodogram ordinate in the motion band (0, f_m] is compared with
   the band just above it, (f_m, 4 f_m]. Under "only sensor noise" the spectrum is
   smooth across both, and the ratio of mean ordinates follows an F distribution with
-  (2 n_m, 2 n_r) degrees of freedom; a model error puts power in the motion band.
+  (2 n_m, 2 n_r) degrees of freedom; a model error puts power in the motion band. A
+  periodic motion leaves its errors on a few spectral lines, so the largest ordinate of
+  the motion band is tested too (each ordinate over the reference mean is F(2, 2 n_r)),
+  and the channel's p-value is twice the smaller of the two (Bonferroni);
   Ljung–Box is reported too, on the residual thinned to its effective sample size;
 * covariances are inflated by the integrated autocorrelation time κ
   (:func:`integrated_autocorrelation_time`).
@@ -84,8 +87,13 @@ def whiteness(residual: np.ndarray, sigma: np.ndarray, rate: float, f_motion: fl
     r = residual / sigma
     f_reference = min(4.0 * f_motion, 0.5 * rate)
     bands = band_power(r, rate, f_motion, f_reference)
-    ratio = bands.motion / np.maximum(bands.reference, 1e-300)
-    p = stats.f.sf(ratio, 2 * bands.motion_bins, 2 * max(bands.reference_bins, 1))
+    reference = np.maximum(bands.reference, 1e-300)
+    ratio = bands.motion / reference
+    dof_reference = 2 * max(bands.reference_bins, 1)
+    p_band = stats.f.sf(ratio, 2 * bands.motion_bins, dof_reference)
+    # the largest ordinate too: a periodic motion leaves its model errors on a few lines
+    p_line = -np.expm1(bands.motion_bins * np.log1p(-stats.f.sf(bands.peak / reference, 2, dof_reference)))
+    p = np.minimum(1.0, 2.0 * np.minimum(p_band, p_line))  # Bonferroni over the two statistics
     kappa = integrated_autocorrelation_time(r)
     passed = bool(np.min(p) >= ALPHA / r.shape[1])
     return Whiteness(p_values=p, power_ratio=ratio, motion_hz=f_motion, reference_hz=f_reference,
@@ -141,10 +149,10 @@ def _running_median(x: np.ndarray, width: int) -> np.ndarray:
 def cross_correlation(residual: np.ndarray, prediction: np.ndarray, rate: float) -> dict:
     """Correlation of the residual with the predicted wrench and with its time derivative, per channel.
 
-    A residual that correlates with ṗ is the signature of a time offset (r ≈ −d ṗ); with
-    p itself, of a gain. ``lag_s`` is the lag (s, positive when the wrench lags) at which
-    the measured rate of change best matches the predicted one: the peak of their
-    cross-correlation, refined by a parabola.
+    A residual that correlates with ṗ is the signature of a time offset (r ≈ −d ṗ); with p
+    itself, of a gain. ``offset_s`` is the offset that correlation implies, the least-squares
+    ``d = −⟨r, ṗ⟩ / ⟨ṗ, ṗ⟩`` over all channels (positive when the wrench lags); a peak search
+    over shifted copies is too flat on slow motions to be read to a millisecond.
     """
     rate_of_change = derivative(prediction, rate)
 
@@ -154,29 +162,10 @@ def cross_correlation(residual: np.ndarray, prediction: np.ndarray, rate: float)
         return (np.sum(a * b, axis=0) / np.sqrt(np.maximum(np.sum(a * a, axis=0) * np.sum(b * b, axis=0),
                                                               1e-300))).tolist()
 
-    measured_rate = derivative(residual + prediction, rate)
-    lag = _best_lag(np.sum(rate_of_change, axis=1), np.sum(measured_rate, axis=1), rate)
+    centred = rate_of_change - rate_of_change.mean(axis=0)
+    offset = -float(np.sum((residual - residual.mean(axis=0)) * centred) / max(np.sum(centred**2), 1e-300))
     return {"with_prediction": corr(residual, prediction),
-            "with_rate_of_change": corr(residual, rate_of_change), "lag_s": lag}
-
-
-def _best_lag(reference: np.ndarray, delayed: np.ndarray, rate: float, max_lag_s: float = 0.1) -> float:
-    """Lag (s) maximising the cross-correlation of ``delayed`` with ``reference``, parabolic refinement."""
-    n = len(reference)
-    max_lag = int(min(max_lag_s * rate, n // 4))
-    if max_lag < 2:
-        return 0.0
-    a = reference - reference.mean()
-    b = delayed - delayed.mean()
-    lags = np.arange(-max_lag, max_lag + 1)
-    values = np.array([np.dot(a[max(0, -k):n - max(0, k)], b[max(0, k):n - max(0, -k)]) for k in lags])
-    i = int(np.argmax(values))
-    if 0 < i < len(values) - 1:
-        denominator = values[i - 1] - 2 * values[i] + values[i + 1]
-        offset = 0.5 * (values[i - 1] - values[i + 1]) / denominator if denominator != 0 else 0.0
-    else:
-        offset = 0.0
-    return float((lags[i] + offset) / rate)
+            "with_rate_of_change": corr(residual, rate_of_change), "offset_s": offset}
 
 
 def autocorrelation(x: np.ndarray, max_lag: int) -> np.ndarray:

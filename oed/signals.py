@@ -176,6 +176,7 @@ class BandPower:
     """Periodogram ordinates of a residual in the motion band and in the band above it."""
 
     motion: np.ndarray  # (k,) mean ordinate per channel in (0, f_motion]
+    peak: np.ndarray  # (k,) largest ordinate per channel in (0, f_motion]
     reference: np.ndarray  # (k,) mean ordinate per channel in (f_motion, f_reference]
     motion_bins: int
     reference_bins: int
@@ -187,5 +188,5 @@ def band_power(x: np.ndarray, rate: float, f_motion: float, f_reference: float) 
     freqs, power = sps.periodogram(x - x.mean(axis=0), fs=rate, window="boxcar", axis=0)
     motion = (freqs > 0) & (freqs <= f_motion)
     reference = (freqs > f_motion) & (freqs <= f_reference)
-    return BandPower(power[motion].mean(axis=0), power[reference].mean(axis=0),
+    return BandPower(power[motion].mean(axis=0), power[motion].max(axis=0), power[reference].mean(axis=0),
                      int(motion.sum()), int(reference.sum()))
