@@ -13,7 +13,9 @@ samples are correlated over a few periods. Two consequences:
   (2 n_m, 2 n_r) degrees of freedom; a model error puts power in the motion band. A
   periodic motion leaves its errors on a few spectral lines, so the largest ordinate of
   the motion band is tested too (each ordinate over the reference mean is F(2, 2 n_r)),
-  and the channel's p-value is twice the smaller of the two (Bonferroni);
+  and so is the residual's mean (zero for noise; a z-test with N/κ effective samples,
+  since the spectrum leaves the mean out); the channel's p-value is three times the
+  smallest of the three (Bonferroni);
   Ljung–Box is reported too, on the residual thinned to its effective sample size;
 * covariances are inflated by the integrated autocorrelation time κ
   (:func:`integrated_autocorrelation_time`).
@@ -76,7 +78,8 @@ class Whiteness:
     kappa: float
 
     def as_dict(self) -> dict:
-        return {"test": "motion-band F test", "passed": self.passed, "alpha": ALPHA,
+        return {"test": "zero mean and flat spectrum in the motion band (Bonferroni over three tests)",
+                "passed": self.passed, "alpha": ALPHA,
                 "p_values": self.p_values.tolist(), "power_ratio": self.power_ratio.tolist(),
                 "motion_band_hz": self.motion_hz, "reference_band_hz": self.reference_hz,
                 "ljung_box_p_thinned": self.ljung_box_p.tolist(), "autocorrelation_time_samples": self.kappa}
@@ -93,8 +96,11 @@ def whiteness(residual: np.ndarray, sigma: np.ndarray, rate: float, f_motion: fl
     p_band = stats.f.sf(ratio, 2 * bands.motion_bins, dof_reference)
     # the largest ordinate too: a periodic motion leaves its model errors on a few lines
     p_line = -np.expm1(bands.motion_bins * np.log1p(-stats.f.sf(bands.peak / reference, 2, dof_reference)))
-    p = np.minimum(1.0, 2.0 * np.minimum(p_band, p_line))  # Bonferroni over the two statistics
     kappa = integrated_autocorrelation_time(r)
+    # and the mean, which the spectrum leaves out: zero for noise, with N/κ effective samples
+    z = r.mean(axis=0) / np.maximum(r.std(axis=0), 1e-300) * np.sqrt(len(r) / kappa)
+    p_mean = 2.0 * stats.norm.sf(np.abs(z))
+    p = np.minimum(1.0, 3.0 * np.minimum(np.minimum(p_band, p_line), p_mean))  # Bonferroni over three
     passed = bool(np.min(p) >= ALPHA / r.shape[1])
     return Whiteness(p_values=p, power_ratio=ratio, motion_hz=f_motion, reference_hz=f_reference,
                      passed=passed, ljung_box_p=ljung_box(r, kappa), kappa=kappa)

@@ -1,0 +1,95 @@
+"""`oed diagnose` as a user meets it: a simulated log with a hidden effect through `oed simulate` and
+`oed diagnose`, the contract's report.json, the report and its figures, and bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import sinusoid_motion
+
+from oed.cli import main
+from oed.logs import write_log
+from oed.output import write_trajectory_csv
+from oed.simulate import Acquisition, Bias, Effects, GroundTruth, simulate_measurements
+
+ESTIMATE_KEYS = {"mass", "com", "inertia", "residual_rms", "residual_rms_holdout"}
+
+
+@pytest.fixture(scope="module")
+def trajectory_csv(tmp_path_factory, empty_robot):
+    folder = tmp_path_factory.mktemp("trajectory")
+    motion = sinusoid_motion(empty_robot, seed=2, duration=8.0, rate=250.0)
+    write_trajectory_csv(folder / "trajectory.csv", motion.at(motion.times))
+    return folder / "trajectory.csv"
+
+
+def _check_contract(report):
+    assert isinstance(report["effects"], list) and isinstance(report["unexplained"], bool)
+    for e in report["effects"]:
+        assert {"name", "parameters", "evidence"} <= set(e)
+    for side in ("before", "after"):
+        assert set(report[side]) >= ESTIMATE_KEYS
+        inertia = np.asarray(report[side]["inertia"])
+        assert inertia.shape == (3, 3) and np.allclose(inertia, inertia.T)
+        for key in ("residual_rms", "residual_rms_holdout"):
+            assert set(report[side][key]) == {"force", "torque"}
+    assert {"mass", "com", "inertia"} <= set(report["identifiable"])
+
+
+def test_simulate_then_diagnose_finds_the_hidden_delay(tmp_path, capsys, trajectory_csv):
+    log = tmp_path / "run"
+    assert main(["simulate", str(trajectory_csv), "--out", str(log), "--mass", "1.1", "--com", "0.02,0.01,0.06",
+                 "--inertia", "0.004,0.005,0.003", "--effect", "delay=0.012", "--seed", "3"]) == 0
+    out = tmp_path / "diagnosis"
+    assert main(["diagnose", str(log) + ".csv", "--out", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert "effects found: delay" in printed.out and "[" in printed.err  # stage messages on stderr
+    report = json.loads((out / "report.json").read_text())
+    _check_contract(report)
+    (effect,) = report["effects"]
+    assert effect["name"] == "delay" and abs(effect["parameters"]["delay_s"] - 0.012) < 1e-3
+    assert report["after"]["mass"] == pytest.approx(1.1, rel=5e-3)
+    assert report["after"]["residual_rms_holdout"]["force"] < report["before"]["residual_rms_holdout"]["force"]
+    assert {p.name for p in out.iterdir()} == {"report.json", "report.md", "residual.png", "spectrum.png",
+                                               "autocorrelation.png"}
+    markdown = (out / "report.md").read_text()
+    assert "`delay`" in markdown and "![residual](residual.png)" in markdown
+
+
+def test_effects_none_and_no_plots(tmp_path, empty_robot):
+    motion = sinusoid_motion(empty_robot, seed=1, duration=6.0, rate=200.0)
+    log = simulate_measurements(motion, GroundTruth(0.8, (0.0, 0.01, 0.05), (1e-3, 1e-3, 1e-3)),
+                                np.random.default_rng(0), Effects(bias=Bias((0.4, 0.0, 0.0))), Acquisition())
+    csv_path, _ = write_log(tmp_path / "biased", log)
+    out = tmp_path / "plain"
+    assert main(["diagnose", str(csv_path), "--out", str(out), "--effects", "none", "--no-plots", "-q",
+                 "--holdout", "0.3"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["effects"] == [] and report["unexplained"] is True  # the bias is still there
+    assert report["log"]["holdout_fraction"] == 0.3
+    assert {p.name for p in out.iterdir()} == {"report.json", "report.md"}
+
+
+@pytest.mark.parametrize("extra, pattern", [
+    (["--effects", "bias,wobble"], "unknown effect 'wobble'"),
+    (["--holdout", "0.95"], "expected a fraction"),
+    (["--mass", "-1"], "expected a number > 0"),
+])
+def test_bad_options_exit_2(tmp_path, capsys, extra, pattern):
+    with pytest.raises(SystemExit) as exit_:
+        main(["diagnose", str(tmp_path / "x.csv"), "--out", str(tmp_path / "out"), *extra])
+    assert exit_.value.code == 2 and pattern in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_bad_log_is_one_line_naming_the_row(tmp_path, capsys):
+    (tmp_path / "bad.yaml").write_text("kinematics: joints\n")
+    header = "t,fx,fy,fz,tx,ty,tz," + ",".join(f"q{i}" for i in range(1, 8))
+    rows = [",".join(["0"] * 14), ",".join(["0.01"] + ["0"] * 5 + ["oops"] + ["0"] * 7)]
+    (tmp_path / "bad.csv").write_text("\n".join([header, *rows]) + "\n")
+    assert main(["diagnose", str(tmp_path / "bad.csv"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "row 3, column tz" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
