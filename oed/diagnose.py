@@ -15,8 +15,10 @@
    its p-value is below ALPHA divided by the number of candidates (Bonferroni).
 4. The candidate with the largest held-out loss reduction among those that count is
    added; everything is refitted jointly (Gauss–Newton from the screening estimate).
-5. Repeat until no candidate counts. The final residual's whiteness (the motion-band F
-   test of :mod:`oed.residuals`) says whether something remains ``unexplained``.
+5. The effects added before are tested again against the model without each (backward
+   step): one that no longer counts now that others explain the data is taken out.
+6. Repeat until no candidate counts. The final residual's whiteness (:mod:`oed.residuals`)
+   says whether something remains ``unexplained``.
 
 Nothing here prints or plots; :func:`diagnose` returns a :class:`Diagnosis`.
 """
@@ -121,6 +123,7 @@ class Diagnosis:
     after_pi: np.ndarray  # the reported π: physically consistent
     before_pi: np.ndarray
     options: DiagnoseOptions
+    removed: list[tuple[str, Candidate]] = field(default_factory=list)
     analysis: dict = field(default_factory=dict)
 
     @property
@@ -242,6 +245,27 @@ def _refit(problem: Problem, current: Fit, candidate: Candidate) -> Fit:
     return fit(problem, effects, sigma, dict(current.transforms, **{candidate.name: best}))
 
 
+def _prune(problem: Problem, current: Fit, added: list, folds: int, removed: list,
+           report: Callable[[str], None]) -> tuple[Fit, list]:
+    """The backward step: an effect added earlier that no longer counts, now that others are in, goes.
+
+    Each earlier effect is tested as a candidate against the current model without it (the same
+    blocked cross-validation, at the level ALPHA). One that is not supported is taken out for
+    good (it does not return to the candidates, so the loop cannot cycle).
+    """
+    for name, _ in list(added[:-1]):
+        effects = tuple(e for e in current.effects if e != name)
+        transforms = {k: v for k, v in current.transforms.items() if k != name}
+        reduced = fit(problem, effects, current.sigma, transforms)
+        (evidence,) = screen(problem, reduced, [name], folds)
+        if not evidence.supported:
+            report(f"removing {name}: with the others in, it no longer counts")
+            current = reduced
+            added = [(n, c) for n, c in added if n != name]
+            removed.append((name, evidence))
+    return current, added
+
+
 def _rigid_fit(problem: Problem, sigma: np.ndarray) -> Fit:
     first = fit(problem, (), sigma)
     return fit(problem, (), noise_sigma(first, problem))
@@ -259,11 +283,12 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     problem = Problem(Y=Y, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass)
     report("rigid-body fit")
     before = _rigid_fit(problem, _initial_sigma(log))
-    current, added, rounds = before, [], []
+    current, added, rounds, removed = before, [], [], []
     remaining = [n for n in EFFECTS if n in options.candidates]
+    folds = folds_for(int(fit_rows.sum()), options.folds)
     while remaining:
         report(f"testing {', '.join(remaining)}")
-        results = screen(problem, current, remaining, folds_for(int(fit_rows.sum()), options.folds))
+        results = screen(problem, current, remaining, folds)
         rounds.append(results)
         supported = sorted((c for c in results if c.supported), key=lambda c: -c.loss_reduction)
         for best in supported:  # the best supported candidate whose joint fit does lower the loss
@@ -273,6 +298,7 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
                 current = refitted
                 added.append((best.name, best))
                 remaining.remove(best.name)
+                current, added = _prune(problem, current, added, folds, removed, report)
                 break
         else:
             break
@@ -288,7 +314,7 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
                           whiteness_before=white_before, whiteness_after=white_after,
                           after_pi=_consistent(after, options.mass),
                           before_pi=_consistent(before, options.mass),
-                          options=options)
+                          options=options, removed=removed)
     diagnosis.analysis.update(_analysis(diagnosis))
     return diagnosis
 
@@ -322,12 +348,14 @@ def _rms(residual: np.ndarray, rows: np.ndarray) -> dict:
     return {"force": float(np.sqrt(np.mean(r[:, :3] ** 2))), "torque": float(np.sqrt(np.mean(r[:, 3:] ** 2)))}
 
 
-def identifiability(pi: np.ndarray, pi_covariance: np.ndarray, mass_known: bool) -> dict:
+def identifiability(pi: np.ndarray, pi_covariance: np.ndarray, mass_known: bool,
+                    common_gain_free: bool = False) -> dict:
     """Which of mass, COM and inertia the log determines (z ≥ 3 against their scale), with the figures.
 
     Scales: |m| for the mass; max(‖c‖, 1 cm) for the COM; max(λ_max(I_c), m (1 cm)²) for
     the inertia about the COM. The relative standard error of each group is its largest
-    standard deviation over its scale.
+    standard deviation over its scale. ``common_gain_free``: the model has per-axis gains and
+    the mass is not known, so mass and inertia are determined only up to a common gain.
     """
     values, covariance = physical_covariance(pi, pi_covariance)
     std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
@@ -339,9 +367,14 @@ def identifiability(pi: np.ndarray, pi_covariance: np.ndarray, mass_known: bool)
     relative = {"mass": 0.0 if mass_known else float(std[0] / scales["mass"]),
                 "com": float(std[1:4].max() / scales["com"]),
                 "inertia": float(std[4:].max() / scales["inertia"])}
-    return {name: bool(value < IDENTIFIABLE_RELATIVE_STD) for name, value in relative.items()} | {
+    out = {name: bool(value < IDENTIFIABLE_RELATIVE_STD) for name, value in relative.items()} | {
         "relative_std": relative, "rule": "standard error below 1/3 of the quantity's scale",
     }
+    if common_gain_free:  # S/k with k π logs the same wrench: m and I are known up to the gain
+        out.update(mass=False, inertia=False, note="with per-axis gains and no known mass, a gain common "
+                   "to all six axes cannot be told from the object's scale: mass and inertia are known "
+                   "only up to it (give --mass); the COM is not affected")
+    return out
 
 
 def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray) -> dict:
@@ -392,8 +425,11 @@ def report_payload(d: Diagnosis) -> dict:
     effects = []
     for name, candidate in d.added:
         parameters, stds = effect_parameters(d.after, name)
-        effects.append({"name": name, "parameters": parameters, "std": stds,
-                        "evidence": candidate.evidence()})
+        entry = {"name": name, "parameters": parameters, "std": stds, "evidence": candidate.evidence()}
+        if name == "flexible" and parameters["damping_ratio"][0] > 0.99:
+            entry["note"] = ("damping ratio at its bound: the data ask for an overdamped, filter-like "
+                             "dynamic rather than a lightly damped mode")
+        effects.append(entry)
     rounds = [[{"name": c.name, **c.evidence(), "supported": c.supported} for c in round_]
               for round_ in d.rounds]
     return {
@@ -401,7 +437,9 @@ def report_payload(d: Diagnosis) -> dict:
         "unexplained": d.unexplained,
         "before": _estimate(d, d.before, d.before_pi),
         "after": _estimate(d, d.after, d.after_pi),
-        "identifiable": identifiability(d.after_pi, d.after.pi_covariance, d.options.mass is not None),
+        "identifiable": identifiability(d.after_pi, d.after.pi_covariance, d.options.mass is not None,
+                                        "scale" in d.after.effects and d.options.mass is None),
+        "removed": [{"name": name, **c.evidence()} for name, c in d.removed],
         "whiteness": {"before": d.whiteness_before.as_dict(), "after": d.whiteness_after.as_dict()},
         "rounds": rounds,
         "residual_analysis": d.analysis,

@@ -144,6 +144,18 @@ def test_a_known_mass_makes_a_common_gain_identifiable(motions):
     (effect,) = payload["effects"]
     np.testing.assert_allclose(effect["parameters"]["force"] + effect["parameters"]["torque"], 1.05, atol=2e-3)
     assert payload["after"]["mass"] == 1.2
+    # without the mass, a common gain is exactly a heavier object: nothing to find
+    unknown = report_payload(diagnose(log, DiagnoseOptions(candidates=("scale",))))
+    assert unknown["effects"] == []
+    assert unknown["after"]["mass"] == pytest.approx(1.2 * 1.05, rel=2e-3)
+
+
+def test_per_axis_gains_without_the_mass_leave_mass_and_inertia_unidentifiable(motions):
+    log = _log(motions, *CASES["scale-joints"][:1], "A", 3, {})
+    payload = report_payload(diagnose(log, DiagnoseOptions(candidates=("scale",))))
+    assert [e["name"] for e in payload["effects"]] == ["scale"]
+    identifiable = payload["identifiable"]
+    assert identifiable["mass"] is False and identifiable["inertia"] is False and identifiable["com"] is True
 
 
 def test_little_rotation_cannot_tell_the_inertia(empty_robot):
