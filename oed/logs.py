@@ -114,30 +114,35 @@ def read_metadata(path: Path) -> LogMetadata:
                        noise_force=noise.get("force"), noise_torque=noise.get("torque"))
 
 
-def _read_table(path: Path) -> tuple[list[str], np.ndarray]:
+def read_table(path: Path, error: type[Exception] = LogError) -> tuple[list[str], np.ndarray]:
+    """A numeric CSV with one header row: (header names, values (rows, columns)).
+
+    Raises ``error`` naming the file, and the row (numbered as in the file, header = row 1)
+    and column of the first cell that is not a number.
+    """
     try:
         with open(path, newline="", encoding="utf-8") as handle:
             rows = list(csv.reader(handle))
     except FileNotFoundError:
-        raise LogError(f"{path}: no such file") from None
+        raise error(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise LogError(f"{path}: cannot read the file ({exc})") from None
+        raise error(f"{path}: cannot read the file ({exc})") from None
     if not rows:
-        raise LogError(f"{path}: empty file; expected a header row and samples")
+        raise error(f"{path}: empty file; expected a header row and samples")
     header = [name.strip() for name in rows[0]]
     body = rows[1:]
     if not body:
-        raise LogError(f"{path}: no samples after the header row")
+        raise error(f"{path}: no samples after the header row")
     table = np.empty((len(body), len(header)))
     for r, row in enumerate(body):
         if len(row) != len(header):
-            raise LogError(f"{path}: row {r + 2}: {len(row)} fields, expected {len(header)} as in the header")
+            raise error(f"{path}: row {r + 2}: {len(row)} fields, expected {len(header)} as in the header")
         for c, cell in enumerate(row):
             try:
                 value = float(cell)
             except ValueError:
-                raise LogError(f"{path}: row {r + 2}, column {header[c]}: expected a number, "
-                               f"got {cell!r}") from None
+                raise error(f"{path}: row {r + 2}, column {header[c]}: expected a number, "
+                            f"got {cell!r}") from None
             table[r, c] = value
     return header, table
 
@@ -163,7 +168,7 @@ def read_log(path: str | Path) -> MeasuredLog:
     """Read NAME.csv and NAME.yaml (``path`` may name either, or the stem)."""
     csv_path, yaml_path = _paths(path)
     metadata = read_metadata(yaml_path)
-    header, table = _read_table(csv_path)
+    header, table = read_table(csv_path)
     duplicates = sorted({n for n in header if header.count(n) > 1})
     if duplicates:
         raise LogError(f"{csv_path}: column(s) {', '.join(duplicates)} appear more than once")

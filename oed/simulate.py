@@ -21,7 +21,6 @@ with toppra) is imported where it is used, so importing this module stays cheap.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
@@ -32,7 +31,7 @@ import numpy as np
 
 from .errors import OedError
 from .excitation import integrate_orientation, quaternion_to_rotation, rotation_to_quaternion
-from .logs import LogMetadata, MeasuredLog
+from .logs import LogMetadata, MeasuredLog, read_table
 from .sampling import SampledTrajectory, body_motion, task_space_gravity, task_space_rotations
 from .wrench import parameters_from_physical, regressor_samples
 
@@ -458,29 +457,15 @@ def read_trajectory_csv(path: str | Path) -> SampledTrajectory:
     """Read a ``trajectory.csv`` of ``oed design`` (``t, q1..q7, dq1..dq7, ddq1..ddq7`` or
     ``t, wx, wy, wz, dwx, dwy, dwz``); raises :class:`SimulationError` naming the file and row."""
     path = Path(path)
-    try:
-        with open(path, newline="", encoding="utf-8") as handle:
-            rows = list(csv.reader(handle))
-    except FileNotFoundError:
-        raise SimulationError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SimulationError(f"{path}: cannot read the file ({exc})") from None
-    header = tuple(name.strip() for name in rows[0]) if rows else ()
+    names, table = read_table(path, SimulationError)
+    header = tuple(names)
     n = (len(header) - 1) // 3
     if header != TASK_HEADER and (n < 1 or header != _joint_header(n)):
         got = ", ".join(header) or "nothing"
         raise SimulationError(f"{path}: header: expected t, q1..q7, dq1..dq7, ddq1..ddq7 or "
                               f"{', '.join(TASK_HEADER)} (as oed design writes), got {got}")
-    if len(rows) < 3:
-        raise SimulationError(f"{path}: expected at least 2 samples after the header, got {len(rows) - 1}")
-    table = np.empty((len(rows) - 1, len(header)))
-    for r, row in enumerate(rows[1:]):
-        if len(row) != len(header):
-            raise SimulationError(f"{path}: row {r + 2}: {len(row)} fields, expected {len(header)}")
-        try:
-            table[r] = [float(cell) for cell in row]
-        except ValueError:
-            raise SimulationError(f"{path}: row {r + 2}: expected numbers, got {','.join(row)!r}") from None
+    if len(table) < 2:
+        raise SimulationError(f"{path}: expected at least 2 samples after the header, got {len(table)}")
     if not np.all(np.isfinite(table)):
         r = int(np.argwhere(~np.isfinite(table))[0, 0])
         raise SimulationError(f"{path}: row {r + 2}: expected finite numbers")

@@ -11,17 +11,22 @@ import matplotlib
 NOTEBOOK = Path(__file__).parent.parent / "notebooks" / "paper_replica.ipynb"
 
 
-def test_paper_replica_notebook_runs(tmp_path, monkeypatch):
+def _run(notebook: Path, tmp_path, monkeypatch) -> dict:
+    """Execute the notebook's code cells in order, in one namespace, small settings; returns the namespace."""
     matplotlib.use("Agg")
     monkeypatch.setenv("OED_NOTEBOOK_SMALL", "1")
     monkeypatch.setenv("OED_PROBLEMS", str(NOTEBOOK.parent.parent / "problems"))
     monkeypatch.chdir(tmp_path)
-    cells = json.loads(NOTEBOOK.read_text())["cells"]
     namespace: dict = {}
-    for number, cell in enumerate(cells):
+    for number, cell in enumerate(json.loads(notebook.read_text())["cells"]):
         if cell["cell_type"] == "code":
             source = "".join(cell["source"])
-            exec(compile(source, f"{NOTEBOOK.name}[cell {number}]", "exec"), namespace)  # noqa: S102
+            exec(compile(source, f"{notebook.name}[cell {number}]", "exec"), namespace)  # noqa: S102
+    return namespace
+
+
+def test_paper_replica_notebook_runs(tmp_path, monkeypatch):
+    namespace = _run(NOTEBOOK, tmp_path, monkeypatch)
     medians = {name: namespace["summary"](namespace["campaign"])[name]["median"] for name in ("random", "optimal")}
     assert medians["optimal"]["lambda_min"] > medians["random"]["lambda_min"]
     assert (tmp_path / "paper_replica_figure.png").stat().st_size > 0
@@ -31,16 +36,7 @@ CLOSING_THE_LOOP = NOTEBOOK.parent / "closing_the_loop.ipynb"
 
 
 def test_closing_the_loop_notebook_runs(tmp_path, monkeypatch):
-    matplotlib.use("Agg")
-    monkeypatch.setenv("OED_NOTEBOOK_SMALL", "1")
-    monkeypatch.setenv("OED_PROBLEMS", str(NOTEBOOK.parent.parent / "problems"))
-    monkeypatch.chdir(tmp_path)
-    cells = json.loads(CLOSING_THE_LOOP.read_text())["cells"]
-    namespace: dict = {}
-    for number, cell in enumerate(cells):
-        if cell["cell_type"] == "code":
-            source = "".join(cell["source"])
-            exec(compile(source, f"{CLOSING_THE_LOOP.name}[cell {number}]", "exec"), namespace)  # noqa: S102
+    namespace = _run(CLOSING_THE_LOOP, tmp_path, monkeypatch)
     # the loop finds exactly the effects hidden in the log, and nothing else
     assert set(namespace["found"]) == set(namespace["hidden"].names) == {"bias", "delay"}
     errors = namespace["errors"]
