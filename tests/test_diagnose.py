@@ -167,4 +167,9 @@ def test_little_rotation_cannot_tell_the_inertia(empty_robot):
     payload = report_payload(d)
     assert payload["identifiable"]["inertia"] is False
     assert payload["identifiable"]["mass"] is True
-    assert is_physical(d.after_pi)
+    # the unconstrained inertia is not a body here; the reported one is, and it predicts as well
+    assert not is_physical(d.after.pi) and is_physical(d.after_pi)
+    assert payload["after"]["physically_consistent_projection"] is True
+    unconstrained = np.sqrt(np.mean(d.after.residual(d.problem)[d.fit_rows, :3] ** 2))
+    assert payload["after"]["residual_rms"]["force"] < 1.01 * unconstrained
+    np.testing.assert_allclose(payload["after"]["mass"], OBJECTS["A"].mass, rtol=2e-3)
