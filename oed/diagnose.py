@@ -335,7 +335,26 @@ def _analysis(d: Diagnosis) -> dict:
         out[label] = {
             "spectral_peaks": spectral_peaks(residual, result.sigma, d.motion.rate),
             "cross_correlation": cross_correlation(residual, result.prediction[d.fit_rows], d.motion.rate),
+            "explained_by_effect": _explained(d, result),
         }
+    return out
+
+
+def _explained(d: Diagnosis, result: Fit) -> dict:
+    """Fraction of the whitened residual's energy (fit rows) that each effect's columns explain.
+
+    The in-sample correlation of the residual with each candidate's regressor: a quick look
+    at which effect the residual resembles (the loop's decisions use held-out blocks instead).
+    """
+    rows, w = d.fit_rows, 1.0 / result.sigma
+    b = (result.residual(d.problem)[rows] * w).reshape(-1)
+    total = float(b @ b)
+    out = {}
+    for name in EFFECTS:
+        columns = _candidate_columns(d.problem, result, name)[rows] * w[None, :, None]
+        A = columns.reshape(-1, columns.shape[2])
+        coefficients = np.linalg.lstsq(A, b, rcond=None)[0]
+        out[name] = float(1.0 - np.sum((b - A @ coefficients) ** 2) / max(total, 1e-300))
     return out
 
 

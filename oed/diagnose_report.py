@@ -140,6 +140,10 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
             + (", counts)" if c["supported"] else ")") for c in round_))
     analysis = p["residual_analysis"]
     peaks = analysis["after"]["spectral_peaks"]
+    explained = analysis["before"]["explained_by_effect"]
+    lines += ["", "Share of the rigid-body residual that each candidate's regressor explains in-sample "
+              "(its correlation with the residual; the decisions use held-out blocks): "
+              + ", ".join(f"`{k}` {v:.1%}" for k, v in explained.items()) + "."]
     lines += ["", "Spectral peaks of the final residual: "
               + (", ".join(f"{q['frequency_hz']:.3g} Hz (×{q['ratio']:.2g})" for q in peaks) or "none") + ".",
               "Time offset implied by the rigid-body residual's correlation with the predicted rate of "
