@@ -367,45 +367,51 @@ def _rms(residual: np.ndarray, rows: np.ndarray) -> dict:
     return {"force": float(np.sqrt(np.mean(r[:, :3] ** 2))), "torque": float(np.sqrt(np.mean(r[:, 3:] ** 2)))}
 
 
-def identifiability(pi: np.ndarray, pi_covariance: np.ndarray, mass_known: bool,
-                    common_gain_free: bool = False) -> dict:
+def identifiability(pi: np.ndarray, result: Fit, mass_known: bool) -> dict:
     """Which of mass, COM and inertia the log determines (z ≥ 3 against their scale), with the figures.
 
     Scales: |m| for the mass; max(‖c‖, 1 cm) for the COM; max(λ_max(I_c), m (1 cm)²) for
     the inertia about the COM. The relative standard error of each group is its largest
-    standard deviation over its scale. ``common_gain_free``: the model has per-axis gains and
-    the mass is not known, so mass and inertia are determined only up to a common gain.
+    standard deviation over its scale; a group with a component along a direction the log
+    does not see at all (:func:`~oed.estimate.physical_covariance`) has none (``null``). A
+    gain common to all six axes fitted without a known mass is such a direction: it is the
+    object's scale, so mass and inertia are then known only up to it.
     """
-    values, covariance = physical_covariance(pi, pi_covariance)
+    values, covariance, unseen = physical_covariance(pi, result.pi_covariance, result.pi_null)
     std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
     mass = abs(values[0])
-    ixx, ixy, iyy, ixz, iyz, izz = values[4:]
-    inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    inertia = _symmetric(values[4:])
     scales = {"mass": max(mass, 1e-12), "com": max(np.linalg.norm(values[1:4]), LENGTH_FLOOR_M),
               "inertia": max(np.abs(np.linalg.eigvalsh(inertia)).max(), mass * LENGTH_FLOOR_M**2, 1e-12)}
-    relative = {"mass": 0.0 if mass_known else float(std[0] / scales["mass"]),
-                "com": float(std[1:4].max() / scales["com"]),
-                "inertia": float(std[4:].max() / scales["inertia"])}
-    out = {name: bool(value < IDENTIFIABLE_RELATIVE_STD) for name, value in relative.items()} | {
-        "relative_std": relative, "rule": "standard error below 1/3 of the quantity's scale",
-    }
-    if common_gain_free:  # S/k with k π logs the same wrench: m and I are known up to the gain
-        out.update(mass=False, inertia=False, note="with per-axis gains and no known mass, a gain common "
-                   "to all six axes cannot be told from the object's scale: mass and inertia are known "
-                   "only up to it (give --mass); the COM is not affected")
-    return out
+    groups = {"mass": slice(0, 1), "com": slice(1, 4), "inertia": slice(4, 10)}
+    relative = {}
+    for name, rows in groups.items():
+        if name == "mass" and mass_known:
+            relative[name] = 0.0
+        elif unseen[rows].any():
+            relative[name] = None
+        else:
+            relative[name] = float(std[rows].max() / scales[name])
+    out = {name: bool(value is not None and value < IDENTIFIABLE_RELATIVE_STD)
+           for name, value in relative.items()}
+    return out | {"relative_std": relative, "rule": "standard error below 1/3 of the quantity's scale"}
+
+
+def _symmetric(six) -> np.ndarray:
+    """3×3 from [xx, xy, yy, xz, yz, zz]."""
+    xx, xy, yy, xz, yz, zz = six
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
 
 
 def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray) -> dict:
-    values, covariance = physical_covariance(pi, result.pi_covariance)
-    std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
-    ixx, ixy, iyy, ixz, iyz, izz = values[4:]
-    sxx, sxy, syy, sxz, syz, szz = std[4:]
+    values, covariance, unseen = physical_covariance(pi, result.pi_covariance, result.pi_null)
+    std = [None if hidden else float(s) for s, hidden in
+           zip(np.sqrt(np.maximum(np.diag(covariance), 0.0)), unseen, strict=True)]
     residual = d.problem.wrench - _prediction_with(d, result, pi)
+    sxx, sxy, syy, sxz, syz, szz = std[4:]
     return {
-        "mass": float(values[0]), "com": values[1:4].tolist(),
-        "inertia": [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]],
-        "std": {"mass": float(std[0]), "com": std[1:4].tolist(),
+        "mass": float(values[0]), "com": values[1:4].tolist(), "inertia": _symmetric(values[4:]).tolist(),
+        "std": {"mass": std[0], "com": std[1:4],
                 "inertia": [[sxx, sxy, sxz], [sxy, syy, syz], [sxz, syz, szz]]},
         "physically_consistent_projection": bool(not np.allclose(pi, result.pi)),
         "residual_rms": _rms(residual, d.fit_rows),
@@ -456,8 +462,7 @@ def report_payload(d: Diagnosis) -> dict:
         "unexplained": d.unexplained,
         "before": _estimate(d, d.before, d.before_pi),
         "after": _estimate(d, d.after, d.after_pi),
-        "identifiable": identifiability(d.after_pi, d.after.pi_covariance, d.options.mass is not None,
-                                        "scale" in d.after.effects and d.options.mass is None),
+        "identifiable": identifiability(d.after_pi, d.after, d.options.mass is not None),
         "removed": [{"name": name, **c.evidence()} for name, c in d.removed],
         "whiteness": {"before": d.whiteness_before.as_dict(), "after": d.whiteness_after.as_dict()},
         "rounds": rounds,

@@ -58,8 +58,9 @@ def _vector(values, std=None, scale=1.0, digits=4) -> str:
     values = np.asarray(values, dtype=float).reshape(-1) * scale
     if std is None:
         return ", ".join(f"{v:.{digits}g}" for v in values)
-    std = np.asarray(std, dtype=float).reshape(-1) * scale
-    return ", ".join(f"{v:.{digits}g} ± {s:.2g}" for v, s in zip(values, std, strict=True))
+    spreads = [None if s is None else s * scale for s in np.asarray(std, dtype=object).reshape(-1)]
+    return ", ".join(f"{v:.{digits}g} ± " + ("unbounded" if s is None else f"{s:.2g}")
+                     for v, s in zip(values, spreads, strict=True))
 
 
 def _parameters(effect: dict) -> str:
@@ -112,14 +113,16 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
     if ident.get("inertia", False):
         for label, (i, j) in (("Ixx", (0, 0)), ("Iyy", (1, 1)), ("Izz", (2, 2)),
                               ("Ixy", (0, 1)), ("Ixz", (0, 2)), ("Iyz", (1, 2))):
-            lines.append(f"| {label} [kg·m²] | {b['inertia'][i][j]:.4g} ± {b['std']['inertia'][i][j]:.2g} | "
-                         f"{a['inertia'][i][j]:.4g} ± {a['std']['inertia'][i][j]:.2g} |")
+            lines.append(f"| {label} [kg·m²] | {_vector(b['inertia'][i][j], b['std']['inertia'][i][j])} | "
+                         f"{_vector(a['inertia'][i][j], a['std']['inertia'][i][j])} |")
     else:
         lines.append("| inertia | not identifiable from this motion (too little rotation) | "
                      "not identifiable from this motion |")
     rel = ident["relative_std"]
-    lines += ["", f"Relative standard errors after: mass {rel['mass']:.2g}, COM {rel['com']:.2g}, inertia "
-              f"{rel['inertia']:.2g} (identifiable when below 1/3; {ident['rule']}).", ""]
+    shown = {k: "unbounded" if v is None else f"{v:.2g}" for k, v in rel.items()}
+    lines += ["", f"Relative standard errors after: mass {shown['mass']}, COM {shown['com']}, inertia "
+              f"{shown['inertia']} (identifiable when below 1/3; unbounded: the motion does not see it "
+              "at all).", ""]
     if a["physically_consistent_projection"]:
         lines += ["The unconstrained estimate was not physically consistent (pseudo-inertia not positive "
                   "semidefinite); the values shown are its projection onto consistent bodies.", ""]

@@ -55,7 +55,9 @@ class Fit:
     """An estimate: π (10,), the effects' parameters, the prediction on every grid time, statistics.
 
     ``linear``/``transforms``: effect name → θ; ``sigma`` (6,) the channel weights' σ (N, N·m);
-    ``covariance`` of ``[π (or π without m), additive θ, transform θ]`` in that order;
+    ``covariance`` of ``[π (or π without m), additive θ, transform θ]`` in that order (the
+    pseudo-inverse: directions the log does not see get no variance there, and are listed in
+    ``pi_null``, (10, k), the π part of those directions);
     ``pi_covariance`` (10, 10) (zero row/column for a known mass); ``kappa`` the
     autocorrelation inflation; ``loss`` Σ r²/σ² over the rows used.
     """
@@ -68,6 +70,7 @@ class Fit:
     sigma: np.ndarray
     covariance: np.ndarray
     pi_covariance: np.ndarray
+    pi_null: np.ndarray
     kappa: float
     loss: float
     iterations: int
@@ -117,6 +120,19 @@ def solve_normal(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     inverse = (vectors[:, keep] / values[keep]) @ vectors[:, keep].T
     x = inverse @ (An.T @ b)
     return x / norms, inverse / np.outer(norms, norms)
+
+
+def null_space(A: np.ndarray) -> np.ndarray:
+    """Directions (p, k) of the parameters that ``A`` does not see (``A v ≈ 0``), in its columns' units.
+
+    The eigenvectors of the column-normalised normal matrix that :func:`solve_normal` leaves out.
+    """
+    norms = np.sqrt(np.einsum("ij,ij->j", A, A))
+    norms[norms == 0] = 1.0
+    An = A / norms
+    values, vectors = np.linalg.eigh(An.T @ An)
+    unseen = values <= RANK_TOLERANCE * values.max()
+    return vectors[:, unseen] / norms[:, None]
 
 
 def _full_pi(problem: Problem, beta: np.ndarray) -> np.ndarray:
@@ -253,10 +269,13 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
     kappa = integrated_autocorrelation_time(whitened)
     _, inverse = solve_normal(A, np.zeros(len(A)))
     covariance = kappa * inverse
+    unseen = null_space(A)
     n_pi = _n_pi(problem)
     pi_cov = np.zeros((N_PARAMETERS, N_PARAMETERS))
     index = np.arange(N_PARAMETERS) if problem.mass is None else np.arange(1, N_PARAMETERS)
     pi_cov[np.ix_(index, index)] = covariance[:n_pi, :n_pi]
+    pi_null = np.zeros((N_PARAMETERS, unseen.shape[1]))
+    pi_null[index] = unseen[:n_pi]
     linear, layout, i = {}, {"pi": slice(0, n_pi)}, n_pi
     for n in [n for n in ADDITIVE_ORDER if n in effects] + names:
         layout[n] = slice(i, i + EFFECTS[n].size)
@@ -265,7 +284,7 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
         i += EFFECTS[n].size
     return Fit(effects=tuple(effects), pi=pi, linear=linear, transforms=transforms, prediction=prediction,
                sigma=np.asarray(sigma, dtype=float), covariance=covariance, pi_covariance=pi_cov,
-               kappa=kappa, loss=loss, iterations=iterations, layout=layout)
+               pi_null=pi_null, kappa=kappa, loss=loss, iterations=iterations, layout=layout)
 
 
 def channel_rms(residual: np.ndarray, rows: np.ndarray) -> np.ndarray:
@@ -356,8 +375,14 @@ def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
 
 # --- physical quantities with their uncertainty ---------------------------------------------
 
-def physical_covariance(pi: np.ndarray, pi_covariance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(values (10,), covariance (10, 10)) of [m, c (3), I_c: xx, xy, yy, xz, yz, zz] by the delta method."""
+def physical_covariance(pi: np.ndarray, pi_covariance: np.ndarray,
+                        pi_null: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """[m, c (3), I_c: xx, xy, yy, xz, yz, zz] with its covariance (delta method) and what the log cannot see.
+
+    Returns (values (10,), covariance (10, 10), unseen (10,) bool): a quantity is unseen when
+    its gradient has a component along a direction of π the log does not determine
+    (``pi_null``, :attr:`Fit.pi_null`), so its variance is unbounded, not the covariance's.
+    """
     def physical(p):
         m, c, inertia = physical_from_parameters(p)
         return np.r_[m, c, inertia[0, 0], inertia[0, 1], inertia[1, 1], inertia[0, 2], inertia[1, 2],
@@ -371,4 +396,10 @@ def physical_covariance(pi: np.ndarray, pi_covariance: np.ndarray) -> tuple[np.n
         up[j] += h
         down[j] -= h
         J[:, j] = (physical(up) - physical(down)) / (2 * h)
-    return values, J @ pi_covariance @ J.T
+    unseen = np.zeros(10, dtype=bool)
+    if pi_null is not None and pi_null.size:
+        directions = pi_null / np.maximum(np.linalg.norm(pi_null, axis=0), 1e-300)
+        along = np.abs(J @ directions)
+        scale = np.linalg.norm(J, axis=1)[:, None] + 1e-300
+        unseen = np.any(along > 1e-6 * scale, axis=1)
+    return values, J @ pi_covariance @ J.T, unseen

@@ -173,3 +173,52 @@ def test_little_rotation_cannot_tell_the_inertia(empty_robot):
     unconstrained = np.sqrt(np.mean(d.after.residual(d.problem)[d.fit_rows, :3] ** 2))
     assert payload["after"]["residual_rms"]["force"] < 1.01 * unconstrained
     np.testing.assert_allclose(payload["after"]["mass"], OBJECTS["A"].mass, rtol=2e-3)
+
+
+def _translation_only_log(seed=0):
+    """The sensor translates (0.2 m at 0.5–0.9 Hz per axis) without turning: f = m (a − g), τ = m c × (a − g)."""
+    from oed.logs import LogMetadata, MeasuredLog
+
+    t = np.arange(2501) / RATE
+    w = 2 * np.pi * np.array([0.5, 0.7, 0.9])
+    position = 0.2 * np.sin(w * t[:, None])
+    specific_force = -0.2 * w**2 * np.sin(w * t[:, None]) - np.array([0.0, 0.0, -9.81])
+    truth = OBJECTS["A"]
+    force = truth.mass * specific_force
+    torque = truth.mass * np.cross(np.asarray(truth.com), specific_force)
+    rng = np.random.default_rng(seed)
+    force += 0.05 * rng.standard_normal(force.shape)
+    torque += 0.005 * rng.standard_normal(torque.shape)
+    quaternion = np.tile([1.0, 0.0, 0.0, 0.0], (len(t), 1))
+    return MeasuredLog(t=t, force=force, torque=torque, metadata=LogMetadata("pose", noise_force=0.05,
+                       noise_torque=0.005), position=position, quaternion=quaternion)
+
+
+def test_a_log_without_rotation_cannot_tell_the_inertia_at_all():
+    """No rotation: the inertia's columns are zero. It is not identifiable, its spread unbounded
+    (not a tiny number from a pseudo-inverse), while mass and COM are found."""
+    payload = report_payload(diagnose(_translation_only_log()))
+    identifiable = payload["identifiable"]
+    assert identifiable["inertia"] is False and identifiable["relative_std"]["inertia"] is None
+    assert identifiable["mass"] is True and identifiable["com"] is True
+    assert payload["after"]["std"]["inertia"][0][0] is None
+    np.testing.assert_allclose(payload["after"]["com"], OBJECTS["A"].com, atol=2e-3)
+
+
+def test_a_static_log_cannot_tell_the_com_along_gravity(empty_robot):
+    """Held still in one pose: the COM along gravity and the inertia are unseen."""
+    from oed.robot import PANDA_HOME
+    from oed.sampling import SampledTrajectory
+    from oed.simulate import Motion, uniform_times
+
+    def still(t):
+        zeros = np.zeros((len(t), 7))
+        return SampledTrajectory(t=t, q=PANDA_HOME + zeros, dq=zeros, ddq=zeros)
+
+    motion = Motion(evaluate=still, start=0.0, end=10.0, times=uniform_times(0.0, 10.0, RATE), joint_space=True,
+                    robot=empty_robot)
+    log = simulate_measurements(motion, OBJECTS["A"], np.random.default_rng(0), None, Acquisition())
+    payload = report_payload(diagnose(log))
+    identifiable = payload["identifiable"]
+    assert identifiable["mass"] is True
+    assert identifiable["com"] is False and identifiable["inertia"] is False
