@@ -137,11 +137,14 @@ def _initial_sigma(log: MeasuredLog) -> np.ndarray:
     return np.r_[np.full(3, force), np.full(3, torque)]
 
 
-def split_rows(motion: LogMotion, holdout: float) -> tuple[np.ndarray, np.ndarray]:
-    """(fit rows, held-out rows) (M,) bool: the last ``holdout`` of the duration is held out."""
-    t = motion.t
-    boundary = t[0] + (1.0 - holdout) * (t[-1] - t[0])
-    fit_rows = motion.valid & (t < boundary)
+def holdout_boundary(t: np.ndarray, holdout: float) -> float:
+    """Time (s) from which the last ``holdout`` fraction of the duration of times t is held out."""
+    return float(t[0] + (1.0 - holdout) * (t[-1] - t[0]))
+
+
+def split_rows(motion: LogMotion, boundary: float) -> tuple[np.ndarray, np.ndarray]:
+    """(fit rows, held-out rows) (M,) bool: grid times from ``boundary`` (s) on are held out."""
+    fit_rows = motion.valid & (motion.t < boundary)
     return fit_rows, motion.valid & ~fit_rows
 
 
@@ -276,9 +279,10 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     """Run the loop of the module doc on ``log``; ``progress(message)`` is told of each stage."""
     report = progress or (lambda message: None)
     report("kinematics")
-    motion = log_motion(log, robot)
+    boundary = holdout_boundary(log.t, options.holdout)
+    motion = log_motion(log, robot, boundary=boundary)
     Y = regressor_samples(motion.omega, motion.domega, motion.specific_force, np.zeros_like(motion.omega))
-    fit_rows, holdout_rows = split_rows(motion, options.holdout)
+    fit_rows, holdout_rows = split_rows(motion, boundary)
     ctx = Context(t=motion.t, rate=motion.rate, t0=float(motion.t[0]))
     problem = Problem(Y=Y, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass)
     report("rigid-body fit")

@@ -11,8 +11,12 @@ returns what the wrench regressor needs (:mod:`oed.wrench`):
   is never used at a later time (that would be a delay of up to one update period).
 * **Uneven sampling and dropped rows**: the grid is uniform at the median row
   interval; each stream is linearly interpolated onto it (symmetric, no delay).
-  Grid times farther than 1.5 update intervals from any fresh wrench or kinematic
-  sample (inside a gap of dropped rows) are marked invalid and left out of fits.
+  Grid times farther than 1.5 row intervals from any row (inside a gap of dropped
+  rows) are marked invalid and left out of fits. A stream that repeats its value for
+  long is not a gap: it may be at rest.
+* **The held-out part** (from ``boundary`` on) is processed on its own: cutoffs, noise
+  floors and the choice of sources come from the fitting part, and each part is
+  filtered and differentiated separately, so the hold-out cannot reach the fit.
 * **Derivatives** that the log lacks come from a smoothing differentiator: a 4th-order
   Butterworth low-pass applied forwards and backwards (zero phase, so no delay),
   then second-order central differences. Its cutoff is the stream's own bandwidth:
@@ -42,7 +46,6 @@ from .excitation import quaternion_to_rotation
 from .logs import MeasuredLog
 from .signals import (
     derivative,
-    fresh_rows,
     lowpass,
     noise_floor,
     signal_bandwidth,
@@ -101,41 +104,67 @@ def robot_for_log(log: MeasuredLog):
 
 
 class _Grid:
-    """Puts streams of one log on the common grid and tracks where any stream is silent."""
+    """Puts the streams of one log on a common grid, and smooths and differentiates them there.
 
-    def __init__(self, log: MeasuredLog) -> None:
+    ``boundary`` (s): where the held-out part starts. Cutoffs and noise floors are taken from
+    the part before it only, and each part is filtered and differentiated on its own, so
+    nothing of the held-out part reaches the kinematics of the fitting part.
+    """
+
+    def __init__(self, log: MeasuredLog, boundary: float | None) -> None:
         self.t_log = log.t
         self.t = uniform_grid(log.t)
         self.rate = 1.0 / float(self.t[1] - self.t[0]) if len(self.t) > 1 else 1.0
-        self.valid = np.ones(len(self.t), dtype=bool)
+        # dropped rows: grid times far from every row. A stream that repeats its value is not
+        # silent (it may be at rest); only missing rows make a gap.
+        index = np.clip(np.searchsorted(self.t_log, self.t), 1, len(self.t_log) - 1)
+        nearest = np.minimum(np.abs(self.t - self.t_log[index - 1]), np.abs(self.t_log[index] - self.t))
+        self.valid = nearest <= GAP_INTERVALS / self.rate
+        cut = len(self.t) if boundary is None else int(np.searchsorted(self.t, boundary))
+        self.segments = [part for part in (slice(0, cut), slice(cut, len(self.t))) if part.stop > part.start]
+        self.fit = self.segments[0]
         self.cutoffs: list[float] = []
 
     def stream(self, values: np.ndarray) -> np.ndarray:
-        on_grid, gap = stream_on_grid(self.t_log, values, self.t)
-        fresh_times = self.t_log[fresh_rows(values)]
-        if len(fresh_times) > 2:
-            interval = float(np.median(np.diff(fresh_times)))
-            self.valid &= gap <= GAP_INTERVALS * interval
-        return on_grid
+        """A log stream on the grid, from its fresh samples only (:func:`oed.signals.stream_on_grid`)."""
+        return stream_on_grid(self.t_log, values, self.t)[0]
+
+    def lowpass(self, values: np.ndarray, cutoff: float) -> np.ndarray:
+        out = np.empty_like(values)
+        for part in self.segments:
+            out[part] = lowpass(values[part], self.rate, cutoff)
+        return out
+
+    def derivative(self, values: np.ndarray) -> np.ndarray:
+        out = np.empty_like(values)
+        for part in self.segments:
+            out[part] = derivative(values[part], self.rate) if part.stop - part.start > 1 else 0.0
+        return out
 
     def smooth(self, values: np.ndarray) -> tuple[np.ndarray, float]:
-        """Zero-phase low-pass at the stream's own bandwidth: (smoothed, bandwidth Hz)."""
-        cutoff = signal_bandwidth(values, self.rate)
+        """Zero-phase low-pass at the stream's own bandwidth (of the fitting part): (smoothed, Hz)."""
+        cutoff = signal_bandwidth(values[self.fit], self.rate)
         self.cutoffs.append(cutoff)
-        return lowpass(values, self.rate, cutoff), cutoff
+        return self.lowpass(values, cutoff), cutoff
+
+    def in_band_noise(self, values: np.ndarray, bandwidth: float, order: int) -> float:
+        """Noise power in (0, bandwidth] of the ``order``-th derivative of a stream, from its floor."""
+        floor = noise_floor(values[self.fit], self.rate)
+        return floor * (2 * np.pi) ** (2 * order) * bandwidth ** (2 * order + 1) / (2 * order + 1)
 
     def trim_edges(self) -> None:
-        """Leave out the ends, where the smoother and the differences see data on one side only.
+        """Leave out the ends of each part, where the smoother and the differences see one side only.
 
         A zero-phase filter and central differences need samples on both sides; within about
         three periods of the lowest cutoff used of either end, they ring (errors of 1 % of the
         signal and more on a log that does not start at rest).
         """
         cutoff = min(self.cutoffs, default=0.5 * self.rate)
-        edge = max(EDGE_PERIODS * int(np.ceil(self.rate / cutoff)), 2)
-        edge = min(edge, len(self.t) // 4)
-        self.valid[:edge] = False
-        self.valid[len(self.t) - edge:] = False
+        for part in self.segments:
+            length = part.stop - part.start
+            edge = min(max(EDGE_PERIODS * int(np.ceil(self.rate / cutoff)), 2), length // 4)
+            self.valid[part.start:part.start + edge] = False
+            self.valid[part.stop - edge:part.stop] = False
 
 
 def _continuous_quaternions(quaternions: np.ndarray) -> np.ndarray:
@@ -153,21 +182,15 @@ def _body_rate_from_quaternions(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
     return 2.0 * (w[:, None] * dv - dw[:, None] * v - np.cross(v, dv))
 
 
-def _in_band_noise(values: np.ndarray, rate: float, bandwidth: float, order: int) -> float:
-    """Noise power inside (0, bandwidth] of the ``order``-th derivative of a stream, from its floor."""
-    floor = noise_floor(values, rate)
-    return floor * (2 * np.pi) ** (2 * order) * bandwidth ** (2 * order + 1) / (2 * order + 1)
-
-
-def log_motion(log: MeasuredLog, robot=None) -> LogMotion:
+def log_motion(log: MeasuredLog, robot=None, boundary: float | None = None) -> LogMotion:
     """ω, ω̇, a − g (sensor frame) and the wrench of ``log`` on a uniform grid (see the module doc).
 
     ``robot``: a :class:`~oed.robot.RobotModel` for joint logs (default: the one the
-    metadata names).
+    metadata names). ``boundary`` (s): the start of a held-out part, processed apart.
     """
     if len(log.t) < 8:
         raise LogError(f"{log.source}: {len(log.t)} samples; at least 8 are needed to estimate anything")
-    grid = _Grid(log)
+    grid = _Grid(log, boundary)
     wrench = grid.stream(log.wrench)
     sources: dict[str, str] = {}
     if log.metadata.kinematics == "joints":
@@ -186,13 +209,13 @@ def _joint_motion(log: MeasuredLog, grid: _Grid, robot, sources: dict):
         dq, _ = grid.smooth(grid.stream(log.dq))
         sources["dq"] = "logged, smoothed"
     else:
-        dq = derivative(q, grid.rate)
+        dq = grid.derivative(q)
         sources["dq"] = "differentiated q"
     if log.ddq is not None:
         ddq, _ = grid.smooth(grid.stream(log.ddq))
         sources["ddq"] = "logged, smoothed"
     else:
-        ddq = lowpass(derivative(dq, grid.rate), grid.rate, bandwidth)
+        ddq = grid.lowpass(grid.derivative(dq), bandwidth)
         sources["ddq"] = "differentiated dq"
     n = len(grid.t)
     _, omega, domega, specific_force, _ = robot.node_function.map(n)(q.T, dq.T, ddq.T)
@@ -201,37 +224,42 @@ def _joint_motion(log: MeasuredLog, grid: _Grid, robot, sources: dict):
 
 
 def _pose_motion(log: MeasuredLog, grid: _Grid, sources: dict):
-    rate = grid.rate
     quaternion = grid.stream(_continuous_quaternions(log.quaternion))
     quaternion_smooth, q_band = grid.smooth(quaternion)
     quaternion_smooth /= np.linalg.norm(quaternion_smooth, axis=1, keepdims=True)
     rotations = np.array([quaternion_to_rotation(q) for q in quaternion_smooth])
-    omega_pose = _body_rate_from_quaternions(quaternion_smooth, derivative(quaternion_smooth, rate))
-    omega, bandwidth = omega_pose, q_band
+    omega = _body_rate_from_quaternions(quaternion_smooth, grid.derivative(quaternion_smooth))
+    bandwidth = q_band
     sources["omega"] = "differentiated pose"
     if log.omega is not None:
         gyro = grid.stream(log.omega)
         gyro_smooth, gyro_band = grid.smooth(gyro)
-        if (_in_band_noise(gyro, rate, gyro_band, 0)
-                <= _in_band_noise(quaternion, rate, q_band, 1) * 4):  # |dq/dt| → |ω| is ×2 in amplitude
+        band = max(gyro_band, q_band)  # both judged over one band
+        # ω = 2 q̄ ⊗ q̇: the quaternion's rate noise counts twice in amplitude
+        if grid.in_band_noise(gyro, band, 0) <= 4 * grid.in_band_noise(quaternion, band, 1):
             omega, bandwidth = gyro_smooth, gyro_band
             sources["omega"] = "gyroscope, smoothed"
     if log.domega is not None:
         domega, _ = grid.smooth(grid.stream(log.domega))
         sources["domega"] = "logged, smoothed"
     else:
-        domega = lowpass(derivative(omega, rate), rate, bandwidth)
+        domega = grid.lowpass(grid.derivative(omega), bandwidth)
         sources["domega"] = "differentiated ω"
     gravity_world = np.asarray(log.metadata.gravity)
     position = grid.stream(log.position)
     position_smooth, p_band = grid.smooth(position)
-    acceleration_world = lowpass(derivative(derivative(position_smooth, rate), rate), rate, p_band)
+    acceleration_world = grid.lowpass(grid.derivative(grid.derivative(position_smooth)), p_band)
     specific_force = np.einsum("kji,kj->ki", rotations, acceleration_world - gravity_world)
     sources["specific_force"] = "differentiated position and pose"
     if log.acc is not None:
         accelerometer = grid.stream(log.acc)
         accelerometer_smooth, a_band = grid.smooth(accelerometer)
-        if _in_band_noise(accelerometer, rate, a_band, 0) < _in_band_noise(position, rate, p_band, 2):
+        band = max(a_band, p_band)
+        # Rᵀ (p̈ − g): the position's acceleration noise, and the orientation's noise times g
+        # (an angle error of 2 |δq| tilts g by it)
+        from_pose = (grid.in_band_noise(position, band, 2)
+                     + 4 * float(gravity_world @ gravity_world) * grid.in_band_noise(quaternion, band, 0))
+        if grid.in_band_noise(accelerometer, band, 0) < from_pose:
             specific_force = accelerometer_smooth
             sources["specific_force"] = "accelerometer, smoothed"
     return omega, domega, specific_force, bandwidth

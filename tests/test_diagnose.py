@@ -222,3 +222,19 @@ def test_a_static_log_cannot_tell_the_com_along_gravity(empty_robot):
     identifiable = payload["identifiable"]
     assert identifiable["mass"] is True
     assert identifiable["com"] is False and identifiable["inertia"] is False
+
+
+def test_the_held_out_part_never_reaches_the_fit(motions):
+    """Noise added to the kinematics and the wrench of the held-out part only: the fitted object,
+    the effects and their parameters do not move (the hold-out only scores)."""
+    log = _log(motions, Effects(bias=BIAS), "A", 0, {"derivatives": False})
+    late = log.t >= 8.0  # the last 20 % of 10 s
+    rng = np.random.default_rng(9)
+    spoiled = dataclasses.replace(log, q=log.q + np.where(late[:, None], 1e-3 * rng.standard_normal(log.q.shape), 0),
+                                  force=log.force + np.where(late[:, None], 0.5, 0.0))
+    clean, other = diagnose(log), diagnose(spoiled)
+    # equal to rounding (the arrays differ, so summation order may differ in the last bit)
+    np.testing.assert_allclose(clean.after.pi, other.after.pi, rtol=1e-11, atol=1e-15)
+    np.testing.assert_allclose(clean.after.linear["bias"], other.after.linear["bias"], rtol=1e-11, atol=1e-15)
+    assert [n for n, _ in clean.added] == [n for n, _ in other.added]
+    assert report_payload(other)["after"]["residual_rms_holdout"]["force"] > 0.4  # and it does score
