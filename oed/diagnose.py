@@ -310,7 +310,7 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     after = before
     if added:
         after = fit(problem, current.effects, noise_sigma(current, problem), current.transforms)
-    band = motion_band(motion.wrench[fit_rows], after.sigma, motion.rate)
+    band = motion_band(after.prediction[fit_rows], after.sigma, motion.rate)
     white_before = whiteness(before.residual(problem)[fit_rows], before.sigma, motion.rate, band)
     white_after = whiteness(after.residual(problem)[fit_rows], after.sigma, motion.rate, band)
     diagnosis = Diagnosis(motion=motion, problem=problem, fit_rows=fit_rows, holdout_rows=holdout_rows,

@@ -29,11 +29,13 @@ import numpy as np
 from scipy import signal as sps
 from scipy import stats
 
-from .signals import band_power, derivative, signal_bandwidth
+from .signals import band_power, derivative
 
 #: Family-wise significance level of every test in the loop (whiteness, effect evidence).
 ALPHA = 0.01
 LJUNG_BOX_LAGS = 20
+#: Share of the predicted wrench's variance (detrended) that the motion band holds.
+MOTION_BAND_FRACTION = 0.999
 
 
 def integrated_autocorrelation_time(x: np.ndarray, max_lag: int | None = None) -> float:
@@ -56,12 +58,18 @@ def integrated_autocorrelation_time(x: np.ndarray, max_lag: int | None = None) -
     return float(max(np.mean(kappas), 1.0))
 
 
-def motion_band(wrench: np.ndarray, sigma: np.ndarray, rate: float) -> float:
-    """f_m (Hz): the highest frequency at which the measured wrench (M, 6), whitened by σ (6,), stands
-    20 dB above its own noise floor (:func:`oed.signals.signal_bandwidth`): where the motion, and so
-    any model error, has power. At least two periodogram bins, at most 0.2 × the rate."""
-    f = signal_bandwidth(wrench / sigma, rate)
-    resolution = rate / len(wrench)
+def motion_band(prediction: np.ndarray, sigma: np.ndarray, rate: float) -> float:
+    """f_m (Hz): the frequency below which the predicted wrench (M, 6), whitened by σ (6,), has
+    :data:`MOTION_BAND_FRACTION` of the power of its variations: where the motion, and so any
+    model error, lives. From the prediction, not the measured wrench, so the sensor's own
+    (possibly colored) noise does not move it. At least two periodogram bins, at most 0.2 × rate."""
+    # a Hann window: a motion that is not periodic in the window would leak power up the band
+    freqs, power = sps.periodogram(sps.detrend(prediction / sigma, axis=0), fs=rate, axis=0, window="hann")
+    cumulative = np.cumsum(power.sum(axis=1))
+    resolution = rate / len(prediction)
+    if cumulative[-1] <= 0:
+        return float(2 * resolution)
+    f = float(freqs[min(np.searchsorted(cumulative, MOTION_BAND_FRACTION * cumulative[-1]), len(freqs) - 1)])
     return float(np.clip(f, 2 * resolution, 0.2 * rate))
 
 

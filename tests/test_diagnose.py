@@ -238,3 +238,20 @@ def test_the_held_out_part_never_reaches_the_fit(motions):
     np.testing.assert_allclose(clean.after.linear["bias"], other.after.linear["bias"], rtol=1e-11, atol=1e-15)
     assert [n for n, _ in clean.added] == [n for n, _ in other.added]
     assert report_payload(other)["after"]["residual_rms_holdout"]["force"] > 0.4  # and it does score
+
+
+@pytest.mark.parametrize("coloring", ["sensor low-pass 30 Hz", "AR(1) 0.9"])
+def test_colored_sensor_noise_alone_is_not_a_model_error(motions, coloring):
+    """Real sensors filter their output: a clean log with correlated noise gets no effect and passes."""
+    from scipy import signal as sps
+
+    log = _log(motions, Effects(), "A", 0, {"force_std": 0.0, "torque_std": 0.0})
+    e = np.random.default_rng(11).standard_normal((len(log.t), 6))
+    if coloring.startswith("sensor"):
+        e = sps.lfilter(*sps.butter(2, 30.0, fs=RATE), e, axis=0)
+    else:
+        e = sps.lfilter([1.0], [1.0, -0.9], e, axis=0)
+    e *= np.r_[np.full(3, 0.05), np.full(3, 0.005)] / e.std(axis=0)
+    payload = report_payload(diagnose(dataclasses.replace(log, force=log.force + e[:, :3],
+                                                          torque=log.torque + e[:, 3:])))
+    assert payload["effects"] == [] and not payload["unexplained"]
