@@ -24,6 +24,8 @@ SPECTRUM_BINS = 16
 #: ordinate crossing 100× has negligible probability: the rule is about noise, not about
 #: any particular simulator.
 SIGNAL_OVER_FLOOR = 100.0
+#: Samples on each side of the Lagrange interpolation of :func:`shift`.
+SHIFT_TAPS = 4
 
 
 def fresh_rows(values: np.ndarray) -> np.ndarray:
@@ -134,16 +136,27 @@ def derivative(x: np.ndarray, rate: float) -> np.ndarray:
 def shift(x: np.ndarray, delay_samples: float) -> np.ndarray:
     """``y[i] = x(i − delay_samples)``: x (N, ...) delayed by a fractional number of samples.
 
-    Linear interpolation between grid points; the end values are held outside the span.
+    Lagrange interpolation through :data:`SHIFT_TAPS` samples a side (a degree 2·taps − 1
+    polynomial: maximally flat at low frequency, error ~ (ωh)^(2·taps)), where linear
+    interpolation would low-pass a 10 Hz log's motion by several percent. Integer shifts are
+    exact. Samples beyond the ends repeat the end values.
     """
     x = np.asarray(x, dtype=float)
     n = len(x)
-    position = np.clip(np.arange(n) - delay_samples, 0.0, n - 1.0)
-    lower = np.minimum(np.floor(position).astype(int), n - 2) if n > 1 else np.zeros(n, dtype=int)
-    weight = (position - lower).reshape((n,) + (1,) * (x.ndim - 1))
     if n == 1:
         return x.copy()
-    return (1.0 - weight) * x[lower] + weight * x[lower + 1]
+    whole = int(np.floor(-delay_samples))  # y[i] = x(i + whole + u), 0 ≤ u < 1
+    u = -delay_samples - whole
+    index = np.arange(n) + whole
+    if u == 0.0:
+        return x[np.clip(index, 0, n - 1)].copy()
+    taps = np.arange(-SHIFT_TAPS + 1, SHIFT_TAPS + 1)
+    weights = np.array([np.prod([(u - k) / (j - k) for k in taps if k != j]) for j in taps])
+    result = np.zeros_like(x)
+    for j, weight in zip(taps, weights, strict=True):
+        if weight != 0.0:
+            result += weight * x[np.clip(index + j, 0, n - 1)]
+    return result
 
 
 def flexible_filter(x: np.ndarray, rate: float, frequency_hz: float, damping_ratio: float) -> np.ndarray:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy import signal as sps
 
 from oed.signals import (
@@ -65,10 +66,22 @@ def test_signal_bandwidth_sees_the_motion_not_the_noise():
     assert 2.0 <= band < 50.0
 
 
-def test_fractional_shift_of_a_ramp_is_exact():
-    x = np.arange(100, dtype=float)[:, None] * np.array([[1.0, -2.0]])
-    y = shift(x, 2.3)
-    np.testing.assert_allclose(y[10:], x[10:] - 2.3 * np.array([1.0, -2.0]), atol=1e-12)
+@pytest.mark.parametrize("frequency_fraction, tolerance", [(0.05, 1e-6), (0.1, 5e-5), (0.25, 2e-2)])
+def test_fractional_shift_of_a_sinusoid(frequency_fraction, tolerance):
+    """A sinusoid up to a quarter of the rate, shifted by 0.37 sample, against its closed form
+    (linear interpolation would be off by 5 % at a tenth of the rate, 21 % at a quarter)."""
+    rate = 10.0
+    t = np.arange(400) / rate
+    f = frequency_fraction * rate
+    y = shift(np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t)]), 0.37)
+    exact = np.column_stack([np.sin(2 * np.pi * f * (t - 0.037)), np.cos(2 * np.pi * f * (t - 0.037))])
+    assert np.abs(y[20:-20] - exact[20:-20]).max() < tolerance
+
+
+def test_whole_sample_shift_is_exact_and_constants_pass():
+    x = np.random.default_rng(0).standard_normal((50, 3))
+    np.testing.assert_array_equal(shift(x, 3.0)[3:], x[:-3])
+    np.testing.assert_allclose(shift(np.full((50, 2), 2.5), 1.3), 2.5, rtol=1e-14)
 
 
 def test_flexible_filter_against_continuous_simulation():
