@@ -73,6 +73,10 @@ class Effect:
         """Transforms: step (size,) of the central differences that give the sensitivities."""
         raise NotImplementedError
 
+    def prior_std(self) -> float | None:
+        """Transforms: the standard deviation of a weak Gaussian prior on θ about 0, or None."""
+        return None
+
     def starts(self, coefficients: np.ndarray, ctx: Context) -> list[np.ndarray]:
         """Transforms: starting θ for the joint fit; the best of them (lowest loss) is refined."""
         return [self.from_screening(coefficients)]
@@ -180,31 +184,41 @@ class Misalignment(Effect):
 
 
 class Scale(Effect):
-    """Per-axis gains: ``logged_i = s_i w_i`` (θ = s − 1, six values; contract: the gains s).
+    """Per-axis gains: ``logged_i = s_i w_i`` (θ = ln s, six values; contract: the gains s).
 
     Physical cause: a calibration matrix that is off (an old calibration, the wrong
     sensor's file, a gain set by hand). A gain common to all six axes is the same as
-    a heavier object unless the mass is known (``--mass``); the fit then keeps the
-    smallest gain change that explains the data.
+    a heavier object unless the mass is known (``--mass``); without it the force gains are
+    reported with their geometric mean at 1 (the mass takes a common force gain). Gains in
+    logarithms stay positive.
     """
 
     name, size = "scale", 6
 
     def parameters(self, theta):
-        return {"force": (1.0 + theta[:3]).tolist(), "torque": (1.0 + theta[3:]).tolist()}
+        gains = np.exp(theta)
+        return {"force": gains[:3].tolist(), "torque": gains[3:].tolist()}
 
     def transform(self, theta, x, ctx):
-        gains = (1.0 + theta).reshape((1, 6) + (1,) * (x.ndim - 2))
+        gains = np.exp(theta).reshape((1, 6) + (1,) * (x.ndim - 2))
         return gains * x
 
     def screening_columns(self, prediction, ctx):
         return prediction[:, :, None] * np.eye(6)[None, :, :]
 
     def from_screening(self, coefficients):
+        # the screening coefficients are ds = s − 1 ≈ d ln s at first order
         return np.asarray(coefficients, dtype=float).copy()
 
     def perturbation(self, ctx):
         return np.full(6, 1e-4)
+
+    def prior_std(self):
+        """ln s ~ N(0, 0.1²): a calibration is rarely off by more than about ten percent. The prior
+        is weak where the motion sees a gain (a percent-level gain is determined to a fraction of
+        a percent) and holds at 1 a gain whose axis the rigid model predicts as nearly zero, which
+        least squares alone would let run off to fit noise."""
+        return GAIN_PRIOR_STD
 
 
 def _logistic(x: float) -> float:
@@ -256,6 +270,9 @@ class Flexible(Effect):
                 for f in np.geomspace(0.5, 0.4 * ctx.rate, 12) for z in (0.05, 0.2, 0.6)]
         return [self.from_screening(coefficients)] + grid
 
+
+#: Prior standard deviation of a sensor's log gain (see :meth:`Scale.prior_std`).
+GAIN_PRIOR_STD = 0.1
 
 EFFECTS: dict[str, Effect] = {e.name: e for e in (Bias(), Drift(), Delay(), Misalignment(), Scale(),
                                                    Flexible())}

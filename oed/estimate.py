@@ -4,8 +4,9 @@ The logged wrench is ``Ỹ(θ) π + b + ḃ (t − t₀)`` (:mod:`oed.effects`):
 object's π and in the additive effects, nonlinear in the transforms' θ. :func:`fit`
 solves it by Gauss–Newton on θ with π, b, ḃ re-solved by weighted least squares at
 every step (variable projection), the sensitivities to θ by central differences of
-the effect chain. Weights are 1/σ² per channel, σ the residual's own RMS (feasible
-generalised least squares), so an axis with a large model error does not dominate.
+the effect chain, each step damped à la Levenberg–Marquardt. Weights are 1/σ² per
+channel, σ the residual's own RMS (feasible generalised least squares), so an axis with a
+large model error does not dominate.
 
 The covariance is ``κ (Jᵀ W J)⁻¹``, J the Jacobian of all parameters, inflated by the
 residual's integrated autocorrelation time κ (samples): real sensors low-pass filter
@@ -32,6 +33,10 @@ from .wrench import N_PARAMETERS, physical_from_parameters
 #: Gauss–Newton stops when the relative decrease of the weighted loss falls below this.
 LOSS_TOLERANCE = 1e-8
 MAX_ITERATIONS = 25
+#: Levenberg–Marquardt damping of the transforms' steps: start, floor, tries per iteration.
+INITIAL_DAMPING = 1e-3
+MIN_DAMPING = 1e-9
+DAMPING_TRIES = 8
 #: Eigenvalues of the normalised normal matrix below this × the largest count as zero.
 RANK_TOLERANCE = 1e-12
 
@@ -122,17 +127,20 @@ def solve_normal(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x / norms, inverse / np.outer(norms, norms)
 
 
-def null_space(A: np.ndarray) -> np.ndarray:
-    """Directions (p, k) of the parameters that ``A`` does not see (``A v ≈ 0``), in its columns' units.
+def null_space(A: np.ndarray, first: int, count: int) -> np.ndarray:
+    """Directions of parameters ``first … first + count`` that ``A`` does not see, in their units.
 
-    The eigenvectors of the column-normalised normal matrix that :func:`solve_normal` leaves out.
+    The eigenvectors of the column-normalised normal matrix that :func:`solve_normal` leaves
+    out, restricted to those parameters; a direction that barely involves them (less than
+    1e-3 of its normalised length) is not theirs and is dropped. Returns (count, k).
     """
     norms = np.sqrt(np.einsum("ij,ij->j", A, A))
     norms[norms == 0] = 1.0
     An = A / norms
     values, vectors = np.linalg.eigh(An.T @ An)
-    unseen = values <= RANK_TOLERANCE * values.max()
-    return vectors[:, unseen] / norms[:, None]
+    unseen = vectors[:, values <= RANK_TOLERANCE * values.max()][first:first + count]
+    involved = np.linalg.norm(unseen, axis=0) > 1e-3
+    return unseen[:, involved] / norms[first:first + count, None]
 
 
 def _full_pi(problem: Problem, beta: np.ndarray) -> np.ndarray:
@@ -159,13 +167,40 @@ def unpack_transforms(names, z) -> dict:
 def _evaluate(problem, effects, transforms, sigma):
     X, y = design_columns(problem, effects, transforms)
     A, b = _weighted(problem, X, y, sigma)
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+        return X, y, np.zeros(A.shape[1]), np.inf  # a step into overflow: rejected by the caller
     beta, _ = solve_normal(A, b)
     r = b - A @ beta
-    return X, y, beta, float(r @ r)
+    return X, y, beta, float(r @ r) + prior_loss(transforms)
+
+
+def prior_loss(transforms: dict) -> float:
+    """Σ (θ/σ_prior)² over the transforms that carry a prior (:meth:`Effect.prior_std`)."""
+    total = 0.0
+    for name, theta in transforms.items():
+        std = EFFECTS[name].prior_std()
+        if std is not None:
+            total += float(np.sum((np.asarray(theta) / std) ** 2))
+    return total
+
+
+def _prior_rows(names, z: np.ndarray, n_linear: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows (k, n_linear + len z) and targets (k,) that add the priors to a Gauss–Newton step."""
+    rows, targets, offset = [], [], n_linear
+    for name in names:
+        size, std = EFFECTS[name].size, EFFECTS[name].prior_std()
+        if std is not None:
+            for k in range(size):
+                row = np.zeros(n_linear + len(z))
+                row[offset + k] = 1.0 / std
+                rows.append(row)
+                targets.append(-z[offset - n_linear + k] / std)
+        offset += size
+    return np.array(rows).reshape(-1, n_linear + len(z)), np.array(targets)
 
 
 def evaluate_loss(problem: Problem, effects: tuple[str, ...], transforms: dict, sigma: np.ndarray) -> float:
-    """Weighted loss Σ r²/σ² at fixed transforms θ, the linear parameters solved."""
+    """Weighted loss Σ r²/σ² (plus the priors) at fixed transforms θ, the linear parameters solved."""
     return _evaluate(problem, effects, transforms, sigma)[3]
 
 
@@ -209,7 +244,11 @@ def sensitivities(problem: Problem, names, z, rigid: np.ndarray) -> np.ndarray:
 
 
 def _fix_gauge(problem: Problem, names: list[str], z: np.ndarray) -> np.ndarray:
-    """Without a known mass, a gain common to all six axes is the object's scale: keep the gains' mean at 1.
+    """Without a known mass, a gain common to all six axes is the object's scale: keep the force
+    gains' geometric mean at 1 (their θ = ln s sums to 0), so the mass takes a common force gain.
+
+    Pinning the force gains, not all six, also keeps the fit from running off along the
+    nearly flat valley of small force gains and a huge mass.
 
     ``S/k`` with ``k π`` logs the same wrench, so this moves along a direction the data cannot
     see (the least-squares π follows by itself) and keeps Gauss–Newton from wandering along it.
@@ -217,9 +256,36 @@ def _fix_gauge(problem: Problem, names: list[str], z: np.ndarray) -> np.ndarray:
     if problem.mass is not None or "scale" not in names:
         return z
     transforms = unpack_transforms(names, z.copy())
-    gains = 1.0 + transforms["scale"]
-    transforms["scale"] = gains / gains.mean() - 1.0
+    theta = transforms["scale"].copy()
+    theta -= theta[:3].mean()
+    transforms["scale"] = theta
     return pack_transforms(names, transforms)[1]
+
+
+class _NormalEquations:
+    """Levenberg–Marquardt steps of ``min ‖A x − b‖`` with the columns from ``first_damped`` on damped.
+
+    Columns are normalised; the damping λ is added to the normalised diagonal of the damped
+    block (the transforms' θ), so that a direction the data barely see is not followed far
+    (a plain Gauss–Newton step can run along a nearly flat valley, such as the gauge of the
+    gains against the object's scale, into absurd values).
+    """
+
+    def __init__(self, A: np.ndarray, b: np.ndarray, first_damped: int) -> None:
+        norms = np.sqrt(np.einsum("ij,ij->j", A, A))
+        norms[norms == 0] = 1.0
+        An = A / norms
+        self.N, self.v, self.norms, self.first = An.T @ An, An.T @ b, norms, first_damped
+
+    def step(self, damping: float) -> np.ndarray:
+        """The damped block's step for damping λ (relative to the normalised diagonal, which is 1)."""
+        N = self.N.copy()
+        index = np.arange(self.first, len(N))
+        N[index, index] += damping
+        values, vectors = np.linalg.eigh(N)
+        keep = values > RANK_TOLERANCE * values.max()
+        x = (vectors[:, keep] / values[keep]) @ (vectors[:, keep].T @ self.v)
+        return (x / self.norms)[self.first:]
 
 
 def fit(problem: Problem, effects: tuple[str, ...], sigma: np.ndarray,
@@ -233,21 +299,25 @@ def fit(problem: Problem, effects: tuple[str, ...], sigma: np.ndarray,
     names, z = pack_transforms(effects, transforms)
     z = _fix_gauge(problem, names, z)
     X, y, beta, loss = _evaluate(problem, effects, unpack_transforms(names, z), sigma)
-    iterations = 0
+    iterations, damping = 0, INITIAL_DAMPING
     for iterations in range(1, MAX_ITERATIONS + 1):  # noqa: B007 (the count is reported)
         if not names:
             break
         rigid = rigid_prediction(problem, _full_pi(problem, beta))
         S = sensitivities(problem, names, z, rigid)
         A, b = _weighted(problem, np.concatenate([X, S], axis=2), y, sigma)
-        step = solve_normal(A, b)[0][X.shape[2]:]
+        prior_rows, prior_targets = _prior_rows(names, z, X.shape[2])
+        normal = _NormalEquations(np.vstack([A, prior_rows]), np.r_[b, prior_targets],
+                                  first_damped=X.shape[2])
         improved = False
-        for alpha in (1.0, 0.5, 0.25, 0.125, 0.0625):
-            trial = _fix_gauge(problem, names, z + alpha * step)
+        for _ in range(DAMPING_TRIES):
+            trial = _fix_gauge(problem, names, z + normal.step(damping))
             X_t, y_t, beta_t, loss_t = _evaluate(problem, effects, unpack_transforms(names, trial), sigma)
             if loss_t < loss:
                 improved = True
+                damping = max(damping / 3.0, MIN_DAMPING)
                 break
+            damping *= 10.0
         if not improved:
             break
         decrease = (loss - loss_t) / max(loss, 1e-300)
@@ -269,13 +339,13 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
     kappa = integrated_autocorrelation_time(whitened)
     _, inverse = solve_normal(A, np.zeros(len(A)))
     covariance = kappa * inverse
-    unseen = null_space(A)
+    unseen = null_space(A, 0, _n_pi(problem))
     n_pi = _n_pi(problem)
     pi_cov = np.zeros((N_PARAMETERS, N_PARAMETERS))
     index = np.arange(N_PARAMETERS) if problem.mass is None else np.arange(1, N_PARAMETERS)
     pi_cov[np.ix_(index, index)] = covariance[:n_pi, :n_pi]
     pi_null = np.zeros((N_PARAMETERS, unseen.shape[1]))
-    pi_null[index] = unseen[:n_pi]
+    pi_null[index] = unseen
     linear, layout, i = {}, {"pi": slice(0, n_pi)}, n_pi
     for n in [n for n in ADDITIVE_ORDER if n in effects] + names:
         layout[n] = slice(i, i + EFFECTS[n].size)
