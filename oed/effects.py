@@ -73,6 +73,11 @@ class Effect:
         """Transforms: step (size,) of the central differences that give the sensitivities."""
         raise NotImplementedError
 
+    def free_columns(self, theta: np.ndarray, ctx: Context) -> np.ndarray | None:
+        """Transforms with a state: columns (M, 6, k) of their free response from unknown initial
+        states, fitted as linear parameters; None for a transform without a state."""
+        return None
+
     def prior_std(self) -> float | None:
         """Transforms: the standard deviation of a weak Gaussian prior on θ about 0, or None."""
         return None
@@ -261,6 +266,25 @@ class Flexible(Effect):
 
     def perturbation(self, ctx):
         return np.array([1e-3, 1e-3])
+
+    def free_columns(self, theta, ctx):
+        """The mode's free response from its two initial states, per axis (12 columns).
+
+        A log rarely starts with the mode at rest: it may already ring. The filter starts in the
+        steady state of the first sample, and these columns add whatever it was really doing;
+        their span is closed under the delay and the constant rotation and gains that follow.
+        """
+        n = len(ctx.t)
+        impulse = np.zeros((n, 2))
+        for k in range(2):
+            state = np.zeros((2, 1))
+            state[k] = 1.0
+            impulse[:, k] = flexible_filter(np.zeros((n, 1)), ctx.rate, float(np.exp(theta[0])),
+                                            float(_logistic(theta[1])), initial_state=state)[:, 0]
+        columns = np.zeros((n, 6, 12))
+        for axis in range(6):
+            columns[:, axis, 2 * axis:2 * axis + 2] = impulse
+        return columns
 
     def starts(self, coefficients, ctx):
         """The screening estimate, and a grid of modes from 0.5 Hz to 0.4 × the rate (ζ 0.05, 0.2, 0.6):

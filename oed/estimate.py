@@ -98,7 +98,19 @@ def design_columns(problem: Problem, effects: tuple[str, ...], transforms: dict)
         target = target - problem.mass * Yt[:, :, 0]
         Yt = Yt[:, :, 1:]
     blocks = [Yt] + [EFFECTS[n].columns(problem.ctx) for n in ADDITIVE_ORDER if n in effects]
+    blocks += _free_columns(problem, transforms)
     return np.concatenate(blocks, axis=2), target
+
+
+def _free_columns(problem: Problem, transforms: dict) -> list[np.ndarray]:
+    """Columns of the transforms' own initial states (a mode already ringing when the log starts)."""
+    blocks = []
+    for name in TRANSFORM_ORDER:
+        if name in transforms:
+            columns = EFFECTS[name].free_columns(transforms[name], problem.ctx)
+            if columns is not None:
+                blocks.append(columns)
+    return blocks
 
 
 def _weighted(problem: Problem, X: np.ndarray, y: np.ndarray, sigma: np.ndarray):
@@ -208,7 +220,8 @@ def rigid_prediction(problem: Problem, pi: np.ndarray) -> np.ndarray:
     return problem.Y @ pi
 
 
-def _additive_prediction(problem: Problem, effects, beta) -> np.ndarray:
+def _additive_prediction(problem: Problem, effects, beta, transforms: dict) -> np.ndarray:
+    """The part of the prediction (M, 6) that the additive effects and the initial states add."""
     out = np.zeros_like(problem.wrench)
     i = _n_pi(problem)
     for n in ADDITIVE_ORDER:
@@ -216,6 +229,9 @@ def _additive_prediction(problem: Problem, effects, beta) -> np.ndarray:
             size = EFFECTS[n].size
             out += EFFECTS[n].columns(problem.ctx) @ beta[i:i + size]
             i += size
+    for columns in _free_columns(problem, transforms):
+        out += columns @ beta[i:i + columns.shape[2]]
+        i += columns.shape[2]
     return out
 
 
@@ -332,7 +348,7 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
     pi = _full_pi(problem, beta)
     rigid = rigid_prediction(problem, pi)
     prediction = (apply_transforms(rigid, transforms, problem.ctx)
-                  + _additive_prediction(problem, effects, beta))
+                  + _additive_prediction(problem, effects, beta, transforms))
     S = sensitivities(problem, names, z, rigid) if names else np.zeros(X.shape[:2] + (0,))
     A, _ = _weighted(problem, np.concatenate([X, S], axis=2), y, sigma)
     whitened = ((problem.wrench - prediction)[problem.rows] / sigma)

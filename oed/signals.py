@@ -159,14 +159,16 @@ def shift(x: np.ndarray, delay_samples: float) -> np.ndarray:
     return result
 
 
-def flexible_filter(x: np.ndarray, rate: float, frequency_hz: float, damping_ratio: float) -> np.ndarray:
+def flexible_filter(x: np.ndarray, rate: float, frequency_hz: float, damping_ratio: float,
+                    initial_state: np.ndarray | None = None) -> np.ndarray:
     """The wrench transmitted by a spring–damper mount: x (N, ...) through a causal 2nd-order mode.
 
     ``H(s) = (2 ζ ω s + ω²) / (s² + 2 ζ ω s + ω²)``, ω = 2π f: the force that a spring and a
     damper in parallel (Kelvin–Voigt) pass to a mass whose rigid wrench is x. DC gain 1,
     so static loads pass unchanged; ``H − 1 ≈ −s²/ω²`` at low frequency, so unlike a
     sensor low-pass it does not look like a delay. Discretised by the bilinear transform,
-    prewarped at ω, starting at rest in the steady state of the first sample.
+    prewarped at ω, starting at rest in the steady state of the first sample, or from
+    ``initial_state`` (2, ...): the filter's two (direct form II transposed) states.
     """
     x = np.asarray(x, dtype=float)
     frequency = min(frequency_hz, 0.49 * rate)
@@ -179,7 +181,10 @@ def flexible_filter(x: np.ndarray, rate: float, frequency_hz: float, damping_rat
     a = np.array([K * K + a1 * K + a0, 2.0 * (a0 - K * K), K * K - a1 * K + a0])
     b, a = b / a[0], a / a[0]
     # steady state for a constant input x₀ (DC gain 1): direct form II transposed states
-    zi = np.array([1.0 - b[0], b[2] - a[2]]).reshape((-1,) + (1,) * (x.ndim - 1)) * x[:1]
+    if initial_state is None:
+        zi = np.array([1.0 - b[0], b[2] - a[2]]).reshape((-1,) + (1,) * (x.ndim - 1)) * x[:1]
+    else:
+        zi = np.asarray(initial_state, dtype=float)
     y, _ = sps.lfilter(b, a, x, axis=0, zi=zi)
     return y
 

@@ -255,3 +255,17 @@ def test_colored_sensor_noise_alone_is_not_a_model_error(motions, coloring):
     payload = report_payload(diagnose(dataclasses.replace(log, force=log.force + e[:, :3],
                                                           torque=log.torque + e[:, 3:])))
     assert payload["effects"] == [] and not payload["unexplained"]
+
+
+def test_a_mode_already_ringing_when_the_log_starts(motions):
+    """A log cut from a longer run starts mid-motion with the mode ringing, unlike the simulator's
+    steady start: the mode's free response is fitted too, and the mode is still found."""
+    log = _log(motions, Effects(flexible=Flexible(4.0, 0.05)), "A", 0, {})
+    late = log.t >= 1.0
+    arrays = {f.name: getattr(log, f.name)[late] for f in dataclasses.fields(log)
+              if isinstance(getattr(log, f.name), np.ndarray)}
+    payload = report_payload(diagnose(dataclasses.replace(log, **arrays)))
+    found = {e["name"]: e for e in payload["effects"]}
+    assert set(found) == {"flexible"}
+    assert found["flexible"]["parameters"]["frequency_hz"][0] == pytest.approx(4.0, rel=0.06)
+    assert found["flexible"]["parameters"]["damping_ratio"][0] < 0.1

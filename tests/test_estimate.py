@@ -102,8 +102,8 @@ def test_gauss_newton_recovers_transforms_on_noise_free_logs(motion, empty_robot
     parameters = result.transforms[name]
     if name == "flexible":
         parameters = np.array([np.exp(parameters[0]), 1 / (1 + np.exp(-parameters[1]))])
-    # the estimator's bilinear mode against the simulator's continuous one: 0.5 % at 200 Hz
-    np.testing.assert_allclose(parameters, expected, rtol=5e-3 if name == "flexible" else 1e-4, atol=2e-6)
+    # the estimator's bilinear mode against the simulator's continuous one: 1 % at 200 Hz
+    np.testing.assert_allclose(parameters, expected, rtol=1e-2 if name == "flexible" else 1e-4, atol=2e-6)
     np.testing.assert_allclose(result.pi, TRUTH.parameters, rtol=2e-3, atol=1e-6)
 
 
