@@ -11,7 +11,7 @@
    so every fold re-estimates everything jointly. Blocks, not samples, are the unit:
    the residual is autocorrelated, so a random split or a likelihood ratio over all
    samples would overstate the evidence. The evidence of a candidate is a one-sided
-   t-test on the per-block reductions of the held-out loss; a candidate counts only if
+   t-test on the per-block log ratios of the held-out losses without and with it; a candidate counts only if
    its p-value is below ALPHA divided by the number of candidates (Bonferroni).
 4. The candidate with the largest held-out loss reduction among those that count is
    added; everything is refitted jointly (Gauss–Newton from the screening estimate).
@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
-from .effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context
+from .effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context, apply_transforms
 from .estimate import (
     Fit,
     Problem,
@@ -45,6 +45,7 @@ from .estimate import (
     physically_consistent,
     rigid_prediction,
     sensitivities,
+    solve_normal_matrix,
 )
 from .log_kinematics import LogMotion, log_motion
 from .logs import MeasuredLog
@@ -180,21 +181,13 @@ def _block_statistics(problem: Problem, X: np.ndarray, y: np.ndarray, sigma: np.
     return np.array(N), np.array(v), np.array(s)
 
 
-def _solve(N: np.ndarray, v: np.ndarray) -> np.ndarray:
-    d = np.sqrt(np.maximum(np.diag(N), 1e-300))
-    Nn = N / np.outer(d, d)
-    values, vectors = np.linalg.eigh(Nn)
-    keep = values > 1e-12 * values.max()
-    return ((vectors[:, keep] / values[keep]) @ (vectors[:, keep].T @ (v / d))) / d
-
-
 def _heldout_losses(N, v, s, columns: np.ndarray) -> np.ndarray:
     """Held-out loss (K,) of each block for the model made of ``columns`` (indices)."""
     N, v = N[:, columns][:, :, columns], v[:, columns]
     total_N, total_v = N.sum(axis=0), v.sum(axis=0)
     losses = np.empty(len(s))
     for k in range(len(s)):
-        beta = _solve(total_N - N[k], total_v - v[k])
+        beta = solve_normal_matrix(total_N - N[k], total_v - v[k])[0]
         losses[k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta
     return losses
 
@@ -222,7 +215,8 @@ def screen(problem: Problem, current: Fit, candidates: list[str], folds: int) ->
         mean, spread = ratios.mean(), ratios.std(ddof=1)
         t_stat = mean / (spread / np.sqrt(len(ratios))) if spread > 0 else (np.inf if mean > 0 else 0.0)
         p_value = float(stats.t.sf(t_stat, len(ratios) - 1))
-        coefficients = _solve(N.sum(axis=0)[np.ix_(index, index)], v.sum(axis=0)[index])[p_base:]
+        total = solve_normal_matrix(N.sum(axis=0)[np.ix_(index, index)], v.sum(axis=0)[index])[0]
+        coefficients = total[p_base:]
         relative = float(reductions.sum() / max(base_losses.sum(), 1e-300))
         out.append(Candidate(name=name, loss_reduction=relative,
                              t_statistic=float(t_stat), p_value=p_value, threshold=threshold,
@@ -365,8 +359,7 @@ def _explained(d: Diagnosis, result: Fit) -> dict:
 # --- the report's numbers -------------------------------------------------------------------
 
 def _rms(residual: np.ndarray, rows: np.ndarray) -> dict:
-    if not rows.any():
-        return {"force": 0.0, "torque": 0.0}
+    """RMS over the rows and the three axes of force (N) and of torque (N·m)."""
     r = residual[rows]
     return {"force": float(np.sqrt(np.mean(r[:, :3] ** 2))), "torque": float(np.sqrt(np.mean(r[:, 3:] ** 2)))}
 
@@ -428,8 +421,6 @@ def _prediction_with(d: Diagnosis, result: Fit, pi: np.ndarray) -> np.ndarray:
     """Prediction of a fit with π replaced (the consistent projection keeps the effects' values)."""
     if np.allclose(pi, result.pi):
         return result.prediction
-    from .effects import apply_transforms
-
     delta = apply_transforms(rigid_prediction(d.problem, pi - result.pi), result.transforms, d.problem.ctx)
     return result.prediction + delta
 

@@ -45,10 +45,6 @@ class Effect:
     size: int = 0  # number of parameters θ
     linear: bool = False  # True: additive columns, linear parameters
 
-    def neutral(self) -> np.ndarray:
-        """θ with no effect."""
-        return np.zeros(self.size)
-
     def parameters(self, theta: np.ndarray) -> dict:
         """θ in the contract's names and SI units."""
         raise NotImplementedError
@@ -245,9 +241,6 @@ class Flexible(Effect):
 
     def parameters(self, theta):
         return {"frequency_hz": [float(np.exp(theta[0]))], "damping_ratio": [float(_logistic(theta[1]))]}
-
-    def neutral(self):
-        raise ValueError("a flexible mode has no neutral parameters; it is started from screening")
 
     def transform(self, theta, x, ctx):
         return flexible_filter(x, ctx.rate, float(np.exp(theta[0])), float(_logistic(theta[1])))

@@ -21,7 +21,9 @@ the pseudo-inertia (Rucker & Wensing 2022) solved with CasADi and Ipopt.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
+from functools import cache
 
 import casadi as ca
 import numpy as np
@@ -128,15 +130,18 @@ def solve_normal(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     to all axes and the object's scale) get the minimum-norm solution in normalised
     columns.
     """
-    norms = np.sqrt(np.einsum("ij,ij->j", A, A))
-    norms[norms == 0] = 1.0
-    An = A / norms
-    N = An.T @ An
-    values, vectors = np.linalg.eigh(N)
+    return solve_normal_matrix(A.T @ A, A.T @ b)
+
+
+def solve_normal_matrix(N: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``N x = v`` for a normal matrix N = AᵀA (p, p) and v = Aᵀb, as :func:`solve_normal`: (x, N⁺)."""
+    d = np.sqrt(np.maximum(np.diag(N), 0.0))
+    d[d == 0] = 1.0
+    Nn = N / np.outer(d, d)
+    values, vectors = np.linalg.eigh(Nn)
     keep = values > RANK_TOLERANCE * values.max()
     inverse = (vectors[:, keep] / values[keep]) @ vectors[:, keep].T
-    x = inverse @ (An.T @ b)
-    return x / norms, inverse / np.outer(norms, norms)
+    return (inverse @ (v / d)) / d, inverse / np.outer(d, d)
 
 
 def null_space(A: np.ndarray, first: int, count: int) -> np.ndarray:
@@ -432,31 +437,49 @@ def _cholesky_start(pi: np.ndarray, mass_floor: float) -> np.ndarray:
     return np.r_[np.log(np.diag(U)), U[0, 1], U[0, 2], U[0, 3], U[1, 2], U[1, 3], U[2, 3]]
 
 
+@cache
+def _consistent_solver(mass_fixed: bool) -> tuple[ca.Function, ca.Function]:
+    """The projection NLP, built once: (Ipopt solver of u given π̂, scale, F, π(u))."""
+    u = ca.SX.sym("u", 10)
+    pi_hat, scale = ca.SX.sym("pi_hat", 10), ca.SX.sym("scale", 10)
+    F = ca.SX.sym("F", 10, 10)
+    pi = _pi_from_cholesky(u)
+    d = (pi - pi_hat) * scale
+    constraints = ca.vertcat(pi[0] - pi_hat[0]) if mass_fixed else ca.vertcat()
+    nlp = {"x": u, "p": ca.vertcat(pi_hat, scale, ca.vec(F)), "f": 0.5 * ca.dot(d, F @ d), "g": constraints}
+    solver = ca.nlpsol("consistent", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
+                                                   "ipopt.sb": "yes", "ipopt.max_iter": 500,
+                                                   "ipopt.tol": 1e-12})
+    return solver, ca.Function("pi", [u], [pi])
+
+
 def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
                           mass: float | None = None) -> np.ndarray:
     """The consistent π closest to π̂ in the metric of ``information`` (10, 10).
 
     Minimises ``(π − π̂)ᵀ F (π − π̂)`` over π = π(J), J = U Uᵀ ⪰ 0 (log-Cholesky), with Ipopt.
-    A known ``mass`` is held fixed.
+    A known ``mass`` is held fixed. Every u is a body, so the result is physical whatever
+    Ipopt's status; when it stops short of converging (a projection onto the boundary drives
+    a log-diagonal to −∞), the closest point is approximate and a warning is logged.
     """
     pi_hat = np.asarray(pi_hat, dtype=float)
+    if mass is not None:
+        pi_hat = np.r_[mass, pi_hat[1:]]
     F = 0.5 * (information + information.T)
     scale = np.sqrt(np.maximum(np.diag(F), 1e-300))
-    u = ca.SX.sym("u", 10)
-    pi = _pi_from_cholesky(u)
-    d = (pi - ca.DM(pi_hat)) * ca.DM(scale)
     Fn = F / np.outer(scale, scale)
-    objective = 0.5 * ca.dot(d, ca.DM(Fn) @ d)
-    constraints = ca.vertcat() if mass is None else ca.vertcat(pi[0] - mass)
-    solver = ca.nlpsol("consistent", "ipopt", {"x": u, "f": objective, "g": constraints},
-                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                        "ipopt.max_iter": 500, "ipopt.tol": 1e-12})
+    solver, to_pi = _consistent_solver(mass is not None)
     mass_floor = 1e-6 * max(abs(pi_hat[0]), 1e-3)
-    start = _cholesky_start(pi_hat if mass is None else np.r_[mass, pi_hat[1:]], mass_floor)
     bounds = {"lbg": 0.0, "ubg": 0.0} if mass is not None else {}
-    solution = solver(x0=start, lbx=np.r_[np.full(4, -30.0), np.full(6, -np.inf)],
+    parameters = np.r_[pi_hat, scale, Fn.reshape(-1, order="F")]
+    solution = solver(x0=_cholesky_start(pi_hat, mass_floor), p=parameters,
+                      lbx=np.r_[np.full(4, -30.0), np.full(6, -np.inf)],
                       ubx=np.r_[np.full(4, 30.0), np.full(6, np.inf)], **bounds)
-    return np.asarray(ca.Function("pi", [u], [pi])(solution["x"])).reshape(-1)
+    status = solver.stats()["return_status"]
+    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small"):
+        logging.getLogger("oed").warning("consistent projection stopped with %s: the body is physical, "
+                                         "its distance to the estimate approximately least", status)
+    return np.asarray(to_pi(solution["x"])).reshape(-1)
 
 
 # --- physical quantities with their uncertainty ---------------------------------------------
