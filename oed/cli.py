@@ -383,7 +383,9 @@ fits a parameter, it only scores the models. On the rest:
      fitted to the other blocks, predicts each block; an effect counts when its
      held-out improvement is significant (one-sided t-test, p < 0.01 / candidates);
   3. the best effect that counts is added and everything is refitted jointly;
-  4. repeat until no candidate counts. If the residual still fails the whiteness
+  4. effects added earlier are tested again without each; one that no longer
+     counts is taken out;
+  5. repeat until no candidate counts. If the residual still fails the whiteness
      test, the report says something remains unexplained.
 
 Candidate effects (what each stands for physically):
@@ -445,9 +447,9 @@ def _holdout_fraction(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 1), got {text!r}") from None
-    if not 0.0 <= value < 0.9:
-        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 0.9) (the part held out), got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a fraction in (0, 0.9), got {text!r}") from None
+    if not 0.0 < value < 0.9:
+        raise argparse.ArgumentTypeError(f"expected a fraction in (0, 0.9) (the part held out), got {text!r}")
     return value
 
 

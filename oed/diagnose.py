@@ -32,6 +32,7 @@ import numpy as np
 from scipy import stats
 
 from .effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context, apply_transforms
+from .errors import LogError, OedError
 from .estimate import (
     Fit,
     Problem,
@@ -79,6 +80,18 @@ class DiagnoseOptions:
     candidates: tuple[str, ...] = tuple(EFFECTS)
     mass: float | None = None
     folds: int = FOLDS
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.holdout < 0.9:
+            raise OedError(f"holdout: expected a fraction in (0, 0.9), got {self.holdout!r}")
+        unknown = [n for n in self.candidates if n not in EFFECTS]
+        if unknown:
+            raise OedError(f"candidates: unknown effect {unknown[0]!r}; expected some of "
+                           f"{', '.join(EFFECTS)}")
+        if self.mass is not None and not self.mass > 0:
+            raise OedError(f"mass: expected a number > 0 (kg), got {self.mass!r}")
+        if self.folds < 3:
+            raise OedError(f"folds: expected at least 3 cross-validation blocks, got {self.folds!r}")
 
 
 def folds_for(samples: int, folds: int) -> int:
@@ -277,6 +290,12 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     motion = log_motion(log, robot, boundary=boundary)
     Y = regressor_samples(motion.omega, motion.domega, motion.specific_force, np.zeros_like(motion.omega))
     fit_rows, holdout_rows = split_rows(motion, boundary)
+    needed = 3 * MIN_BLOCK_SAMPLES
+    if fit_rows.sum() < needed or not holdout_rows.any():
+        raise LogError(f"{log.source}: {int(fit_rows.sum())} usable samples before the hold-out and "
+                       f"{int(holdout_rows.sum())} in it; at least {needed} before it (three "
+                       "cross-validation blocks) and one in it are needed (a longer log, or another "
+                       "--holdout)")
     ctx = Context(t=motion.t, rate=motion.rate, t0=float(motion.t[0]))
     problem = Problem(Y=Y, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass)
     report("rigid-body fit")
@@ -332,7 +351,9 @@ def _analysis(d: Diagnosis) -> dict:
         residual = result.residual(d.problem)[d.fit_rows]
         out[label] = {
             "spectral_peaks": spectral_peaks(residual, result.sigma, d.motion.rate),
-            "cross_correlation": cross_correlation(residual, result.prediction[d.fit_rows], d.motion.rate),
+            # whitened, so that N and N·m weigh alike
+            "cross_correlation": cross_correlation(
+                residual / result.sigma, result.prediction[d.fit_rows] / result.sigma, d.motion.rate),
             "explained_by_effect": _explained(d, result),
         }
     return out
@@ -404,7 +425,7 @@ def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray) -> dict:
     values, covariance, unseen = physical_covariance(pi, result.pi_covariance, result.pi_null)
     std = [None if hidden else float(s) for s, hidden in
            zip(np.sqrt(np.maximum(np.diag(covariance), 0.0)), unseen, strict=True)]
-    residual = d.problem.wrench - _prediction_with(d, result, pi)
+    residual = d.problem.wrench - prediction_with(d, result, pi)
     sxx, sxy, syy, sxz, syz, szz = std[4:]
     return {
         "mass": float(values[0]), "com": values[1:4].tolist(), "inertia": _symmetric(values[4:]).tolist(),
@@ -417,7 +438,7 @@ def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray) -> dict:
     }
 
 
-def _prediction_with(d: Diagnosis, result: Fit, pi: np.ndarray) -> np.ndarray:
+def prediction_with(d: Diagnosis, result: Fit, pi: np.ndarray) -> np.ndarray:
     """Prediction of a fit with π replaced (the consistent projection keeps the effects' values)."""
     if np.allclose(pi, result.pi):
         return result.prediction

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from scipy import signal as sps
 
-from .diagnose import Diagnosis, report_payload, residual_autocorrelation
+from .diagnose import Diagnosis, prediction_with, report_payload, residual_autocorrelation
 from .output import write_atomically, write_json
 
 FIGURES = ("residual.png", "spectrum.png", "autocorrelation.png")
@@ -24,7 +24,7 @@ def write_diagnosis(out_dir: Path, diagnosis: Diagnosis, payload: dict | None = 
     payload = report_payload(diagnosis) if payload is None else payload
     d = diagnosis
     residual_before = d.before.residual(d.problem)
-    residual_after = d.problem.wrench - d.after.prediction
+    residual_after = d.problem.wrench - prediction_with(d, d.after, d.after_pi)  # as the numbers
     writers: dict = {"report.json": lambda path: write_json(path, payload)}
     if plots:
         held_out = d.motion.t[d.holdout_rows]
@@ -92,9 +92,8 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
         w = p["whiteness"]["after"]
         lines += [f"**Something remains unexplained**: the final residual still fails the whiteness test "
                   f"(smallest p = {min(w['p_values']):.2g} < {w['alpha'] / 6:.2g}; residual power in the "
-                  "motion "
-                  f"band is up to {max(w['power_ratio']):.3g}× the band above it). Its spectrum and "
-                  "autocorrelation below show where.", ""]
+                  f"motion band is up to {max(w['power_ratio']):.3g}× the band above it)."
+                  + (" Its spectrum and autocorrelation below show where." if figures else ""), ""]
     else:
         lines += ["The final residual passes the whiteness test: nothing left that the motion explains.", ""]
     ident = p["identifiable"]

@@ -36,6 +36,7 @@ returns what the wrench regressor needs (:mod:`oed.wrench`):
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 from dataclasses import dataclass, field
 
@@ -190,6 +191,13 @@ def log_motion(log: MeasuredLog, robot=None, boundary: float | None = None) -> L
     """
     if len(log.t) < 8:
         raise LogError(f"{log.source}: {len(log.t)} samples; at least 8 are needed to estimate anything")
+    steps = np.diff(log.t)
+    span = (log.t[-1] - log.t[0]) / np.median(steps) + 1
+    if span > 2 * len(log.t):  # more than half of a uniform grid would be empty
+        r = int(np.argmax(steps)) + 1
+        raise LogError(f"{log.source}: row {r + 2}, column t: time jumps from {log.t[r - 1]:.6g} to "
+                       f"{log.t[r]:.6g} s, {steps[r - 1] / np.median(steps):.3g}× the median step; more than "
+                       "half the log's time would hold no rows (split the log at the jump)")
     grid = _Grid(log, boundary)
     wrench = grid.stream(log.wrench)
     sources: dict[str, str] = {}
@@ -202,9 +210,21 @@ def log_motion(log: MeasuredLog, robot=None, boundary: float | None = None) -> L
                      wrench=wrench, valid=grid.valid, bandwidth_hz=bandwidth, sources=sources)
 
 
+def _moving(values: np.ndarray | None, name: str, sources: dict) -> np.ndarray | None:
+    """A logged derivative stream, or None when it never changes (a stream stuck at its first value
+    carries nothing; the derivative of its parent is used instead, and the report says so)."""
+    if values is None:
+        return None
+    if np.all(values == values[0]):
+        sources[f"{name} ignored"] = "the logged stream never changes"
+        return None
+    return values
+
+
 def _joint_motion(log: MeasuredLog, grid: _Grid, robot, sources: dict):
     robot = robot_for_log(log) if robot is None else robot
     q, bandwidth = grid.smooth(grid.stream(log.q))
+    log = dataclasses.replace(log, dq=_moving(log.dq, "dq", sources), ddq=_moving(log.ddq, "ddq", sources))
     if log.dq is not None:
         dq, _ = grid.smooth(grid.stream(log.dq))
         sources["dq"] = "logged, smoothed"
@@ -224,6 +244,9 @@ def _joint_motion(log: MeasuredLog, grid: _Grid, robot, sources: dict):
 
 
 def _pose_motion(log: MeasuredLog, grid: _Grid, sources: dict):
+    log = dataclasses.replace(log, omega=_moving(log.omega, "omega", sources),
+                              acc=_moving(log.acc, "acc", sources),
+                              domega=_moving(log.domega, "domega", sources))
     quaternion = grid.stream(_continuous_quaternions(log.quaternion))
     quaternion_smooth, q_band = grid.smooth(quaternion)
     quaternion_smooth /= np.linalg.norm(quaternion_smooth, axis=1, keepdims=True)

@@ -93,3 +93,22 @@ def test_bad_log_is_one_line_naming_the_row(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "row 3, column tz" in err and "Traceback" not in err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_clock_jump_and_a_too_short_log_are_clear_errors(tmp_path, capsys, empty_robot):
+    motion = sinusoid_motion(empty_robot, seed=1, duration=2.0, rate=100.0)
+    log = simulate_measurements(motion, GroundTruth(0.8, (0.0, 0.01, 0.05), (1e-3, 1e-3, 1e-3)),
+                                np.random.default_rng(0), None, Acquisition())
+    t = log.t.copy()
+    t[150:] += 300.0  # the logger's clock jumped
+    import dataclasses
+
+    csv_path, _ = write_log(tmp_path / "jump", dataclasses.replace(log, t=t))
+    assert main(["diagnose", str(csv_path), "--out", str(tmp_path / "a")]) == 2
+    assert "row 152, column t: time jumps" in capsys.readouterr().err
+    short = {f.name: getattr(log, f.name)[:40] for f in dataclasses.fields(log)
+             if isinstance(getattr(log, f.name), np.ndarray)}
+    csv_path, _ = write_log(tmp_path / "short", dataclasses.replace(log, **short))
+    assert main(["diagnose", str(csv_path), "--out", str(tmp_path / "b")]) == 2
+    assert "usable samples before the hold-out" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
