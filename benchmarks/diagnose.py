@@ -196,9 +196,9 @@ def synthetic(duration: float) -> bool:
           "COM ‖1σ‖: norm of the reported standard deviations of the COM after. "
           "Residual RMS on the held-out last 20 %. Scale: without a known mass only the gains "
           "relative to their mean are identifiable (a gain common to all six axes is a heavier "
-          "object), so the estimate / its mean is compared with true / mean(true), and the "
-          "mass after is expected off by mean(true gains) − 1 = "
-          f"{np.mean(np.r_[effects_all.scale.force, effects_all.scale.torque]) - 1:.2%}.\n")
+          "object), so the estimate / its mean is compared with true / mean(true); the mass "
+          "takes the force gains' common part, so it is expected off by their geometric mean − 1 = "
+          f"{np.exp(np.mean(np.log(effects_all.scale.force))) - 1:.2%}.\n")
     results = {}
     for label, names in ROWS.items():
         effects = Effects(**{n: getattr(effects_all, n) for n in names})
@@ -249,9 +249,10 @@ def synthetic(duration: float) -> bool:
                   f"‖1σ‖ ({sigma:.2g} mm; the clean log's ‖1σ‖ is {clean_sigma:.2g} mm).")
         if "scale" in names:
             mass_error, mass_std = after["mass"] - TRUTH.mass, after["std"]["mass"]
-            print(f"{label}: mass after off by {mass_error * 1e3:+.3g} g = {mass_error / mass_std:.0f} × "
-                  f"its reported σ ({mass_std * 1e3:.2g} g), identifiable.mass = "
-                  f"{payload['identifiable']['mass']}: the σ is that of the gauge gains mean = 1.")
+            spread = "unbounded" if mass_std is None else f"{mass_std * 1e3:.2g} g"
+            print(f"{label}: mass after off by {mass_error * 1e3:+.3g} g ({mass_error / TRUTH.mass:+.2%}); "
+                  f"reported σ {spread}, identifiable.mass = {payload['identifiable']['mass']} "
+                  "(a gain common to all axes is the object's scale).")
     print(f"Right effect in every row: {'yes' if right else 'no'}.\n")
     table(["injected", "effect", "parameter", "estimated", "true", "error"], effect_rows)
     return right
@@ -286,8 +287,9 @@ def real(directory: Path) -> None:
             print("- effects: none")
         identifiable = payload["identifiable"]
         print(f"- unexplained: {payload['unexplained']}; identifiable: "
-              + ", ".join(f"{k} {'yes' if identifiable[k] else 'no'} "
-                          f"(σ/scale {identifiable['relative_std'][k]:.2g})"
+              + ", ".join(f"{k} {'yes' if identifiable[k] else 'no'} (σ/scale "
+                          + ("unbounded" if identifiable["relative_std"][k] is None
+                             else f"{identifiable['relative_std'][k]:.2g}") + ")"
                           for k in ("mass", "com", "inertia")))
         for label in ("before", "after"):
             e = payload[label]

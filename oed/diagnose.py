@@ -44,6 +44,7 @@ from .estimate import (
     pack_transforms,
     physical_covariance,
     physically_consistent,
+    regressor_of,
     rigid_prediction,
     sensitivities,
     solve_normal_matrix,
@@ -59,7 +60,6 @@ from .residuals import (
     spectral_peaks,
     whiteness,
 )
-from .wrench import regressor_samples
 
 #: Contiguous blocks of the fitting part for cross-validation (fewer on short logs, see :func:`folds_for`).
 FOLDS = 20
@@ -288,7 +288,7 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     report("kinematics")
     boundary = holdout_boundary(log.t, options.holdout)
     motion = log_motion(log, robot, boundary=boundary)
-    Y = regressor_samples(motion.omega, motion.domega, motion.specific_force, np.zeros_like(motion.omega))
+    Y = regressor_of(motion.omega, motion.domega, motion.specific_force)
     fit_rows, holdout_rows = split_rows(motion, boundary)
     needed = 3 * MIN_BLOCK_SAMPLES
     if fit_rows.sum() < needed or not holdout_rows.any():

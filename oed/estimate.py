@@ -30,7 +30,7 @@ import numpy as np
 
 from .effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context, apply_transforms
 from .residuals import integrated_autocorrelation_time
-from .wrench import N_PARAMETERS, physical_from_parameters
+from .wrench import N_PARAMETERS, physical_from_parameters, regressor_samples
 
 #: Gauss–Newton stops when the relative decrease of the weighted loss falls below this.
 LOSS_TOLERANCE = 1e-8
@@ -41,9 +41,21 @@ MIN_DAMPING = 1e-9
 DAMPING_TRIES = 8
 #: Eigenvalues of the normalised normal matrix below this × the largest count as zero.
 RANK_TOLERANCE = 1e-12
-#: A column whose norm is below this × the largest is rounding noise (a still log's ω from
-#: forward kinematics is 1e-15, not zero): it carries no information and is not normalised up.
+#: A regressor column whose norm is below this × the largest is rounding noise (a still log's
+#: ω from forward kinematics is 1e-15, not zero): :func:`regressor_of` zeroes it.
 COLUMN_FLOOR = 1e-10
+
+
+def regressor_of(omega: np.ndarray, domega: np.ndarray, specific_force: np.ndarray) -> np.ndarray:
+    """The regressor Y (M, 6, 10) of a log's motion, columns at rounding level set to zero.
+
+    Least squares normalises its columns, which would blow rounding noise (a still log's ω of
+    1e-15 rad/s) up into information; such a column carries none.
+    """
+    Y = regressor_samples(omega, domega, specific_force, np.zeros_like(omega))
+    norms = np.sqrt(np.einsum("mcp,mcp->p", Y, Y))
+    Y[:, :, norms <= COLUMN_FLOOR * max(norms.max(), 1e-300)] = 0.0
+    return Y
 
 
 @dataclass(frozen=True)
@@ -139,10 +151,8 @@ def solve_normal(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def solve_normal_matrix(N: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``N x = v`` for a normal matrix N = AᵀA (p, p) and v = Aᵀb, as :func:`solve_normal`: (x, N⁺)."""
     d = np.sqrt(np.maximum(np.diag(N), 0.0))
-    dead = d <= COLUMN_FLOOR * max(d.max(), 1e-300)  # rounding noise, not information
-    d[dead] = 1.0
+    d[d == 0] = 1.0
     Nn = N / np.outer(d, d)
-    Nn[dead, :] = Nn[:, dead] = 0.0
     values, vectors = np.linalg.eigh(Nn)
     keep = values > RANK_TOLERANCE * values.max()
     inverse = (vectors[:, keep] / values[keep]) @ vectors[:, keep].T
@@ -157,10 +167,8 @@ def null_space(A: np.ndarray, first: int, count: int) -> np.ndarray:
     1e-3 of its normalised length) is not theirs and is dropped. Returns (count, k).
     """
     norms = np.sqrt(np.einsum("ij,ij->j", A, A))
-    dead = norms <= COLUMN_FLOOR * max(norms.max(), 1e-300)
-    norms[dead] = 1.0
+    norms[norms == 0] = 1.0
     An = A / norms
-    An[:, dead] = 0.0
     values, vectors = np.linalg.eigh(An.T @ An)
     unseen = vectors[:, values <= RANK_TOLERANCE * values.max()][first:first + count]
     involved = np.linalg.norm(unseen, axis=0) > 1e-3
@@ -301,10 +309,8 @@ class _NormalEquations:
 
     def __init__(self, A: np.ndarray, b: np.ndarray, first_damped: int) -> None:
         norms = np.sqrt(np.einsum("ij,ij->j", A, A))
-        dead = norms <= COLUMN_FLOOR * max(norms.max(), 1e-300)
-        norms[dead] = 1.0
+        norms[norms == 0] = 1.0
         An = A / norms
-        An[:, dead] = 0.0
         self.N, self.v, self.norms, self.first = An.T @ An, An.T @ b, norms, first_damped
 
     def step(self, damping: float) -> np.ndarray:
