@@ -148,6 +148,16 @@ class _Grid:
         self.cutoffs.append(cutoff)
         return self.lowpass(values, cutoff), cutoff
 
+    def logged_or_derivative(self, logged: np.ndarray | None, parent: np.ndarray, cutoff: float,
+                             sources: dict, name: str, parent_name: str) -> np.ndarray:
+        """A logged derivative stream, smoothed; or, when the log has none, the smoothed derivative
+        of its parent (already on the grid) at the parent's cutoff. ``sources`` records which."""
+        if logged is not None:
+            sources[name] = "logged, smoothed"
+            return self.smooth(self.stream(logged))[0]
+        sources[name] = f"differentiated {parent_name}"
+        return self.lowpass(self.derivative(parent), cutoff)
+
     def in_band_noise(self, values: np.ndarray, bandwidth: float, order: int) -> float:
         """Noise power in (0, bandwidth] of the ``order``-th derivative of a stream, from its floor."""
         floor = noise_floor(values[self.fit], self.rate)
@@ -225,18 +235,8 @@ def _joint_motion(log: MeasuredLog, grid: _Grid, robot, sources: dict):
     robot = robot_for_log(log) if robot is None else robot
     q, bandwidth = grid.smooth(grid.stream(log.q))
     log = dataclasses.replace(log, dq=_moving(log.dq, "dq", sources), ddq=_moving(log.ddq, "ddq", sources))
-    if log.dq is not None:
-        dq, _ = grid.smooth(grid.stream(log.dq))
-        sources["dq"] = "logged, smoothed"
-    else:
-        dq = grid.derivative(q)
-        sources["dq"] = "differentiated q"
-    if log.ddq is not None:
-        ddq, _ = grid.smooth(grid.stream(log.ddq))
-        sources["ddq"] = "logged, smoothed"
-    else:
-        ddq = grid.lowpass(grid.derivative(dq), bandwidth)
-        sources["ddq"] = "differentiated dq"
+    dq = grid.logged_or_derivative(log.dq, q, bandwidth, sources, "dq", "q")
+    ddq = grid.logged_or_derivative(log.ddq, dq, bandwidth, sources, "ddq", "dq")
     n = len(grid.t)
     _, omega, domega, specific_force, _ = robot.node_function.map(n)(q.T, dq.T, ddq.T)
     sources["kinematics"] = f"forward kinematics of {log.metadata.robot} to {log.metadata.sensor_frame}"
@@ -262,12 +262,7 @@ def _pose_motion(log: MeasuredLog, grid: _Grid, sources: dict):
         if grid.in_band_noise(gyro, band, 0) <= 4 * grid.in_band_noise(quaternion, band, 1):
             omega, bandwidth = gyro_smooth, gyro_band
             sources["omega"] = "gyroscope, smoothed"
-    if log.domega is not None:
-        domega, _ = grid.smooth(grid.stream(log.domega))
-        sources["domega"] = "logged, smoothed"
-    else:
-        domega = grid.lowpass(grid.derivative(omega), bandwidth)
-        sources["domega"] = "differentiated ω"
+    domega = grid.logged_or_derivative(log.domega, omega, bandwidth, sources, "domega", "ω")
     gravity_world = np.asarray(log.metadata.gravity)
     position = grid.stream(log.position)
     position_smooth, p_band = grid.smooth(position)
