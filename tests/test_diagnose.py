@@ -269,3 +269,24 @@ def test_a_mode_already_ringing_when_the_log_starts(motions):
     assert set(found) == {"flexible"}
     assert found["flexible"]["parameters"]["frequency_hz"][0] == pytest.approx(4.0, rel=0.06)
     assert found["flexible"]["parameters"]["damping_ratio"][0] < 0.1
+
+
+def test_a_noisy_accelerometer_does_not_bias_the_mass(motions):
+    """Errors in variables: a 1 m/s² accelerometer noise at 250 Hz biases plain least squares towards a
+    smaller mass (by σ²/(σ² + var(a − g)) per axis); the smoothed regressor does not."""
+    from oed.wrench import regressor_samples
+
+    log = _log(motions, Effects(), "A", 2, {"form": "pose"})
+    rng = np.random.default_rng(5)
+    noisy = dataclasses.replace(log, acc=log.acc + 1.0 * rng.standard_normal(log.acc.shape),
+                                position=log.position + 0.01 * rng.standard_normal(log.position.shape))
+    d = diagnose(noisy, DiagnoseOptions(candidates=()))
+    assert d.motion.sources["specific_force"] == "accelerometer, smoothed"
+    truth = OBJECTS["A"].mass
+    # the same fit with the raw accelerometer in the regressor
+    Y = regressor_samples(noisy.omega, noisy.domega, noisy.acc, np.zeros_like(noisy.omega))
+    raw = np.linalg.lstsq((Y / d.before.sigma[None, :, None]).reshape(-1, 10),
+                          (noisy.wrench / d.before.sigma).reshape(-1), rcond=None)[0][0]
+    smoothed = report_payload(d)["after"]["mass"]
+    assert raw < truth * 0.99  # biased low
+    assert abs(smoothed - truth) < 0.2 * abs(raw - truth)
