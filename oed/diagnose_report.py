@@ -85,6 +85,10 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
             ev = e["evidence"]
             lines.append(f"| `{e['name']}` | {_parameters(e)} | {ev['heldout_loss_reduction']:.1%} | "
                          f"{ev['t_statistic']:.3g} | {ev['p_value']:.2g} |")
+        lines += [""] + [f"Note on `{e['name']}`: {e['note']}." for e in p["effects"] if e.get("note")]
+        for removed in p.get("removed", []):
+            lines.append(f"`{removed['name']}` was added, then taken out: with the later effects in, it no "
+                         f"longer counted (t = {removed['t_statistic']:.2g}).")
     else:
         lines.append("None: no candidate effect improved the prediction of held-out blocks significantly.")
     lines.append("")
