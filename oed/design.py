@@ -24,9 +24,11 @@ import casadi as ca
 import numpy as np
 
 from . import node_maps, wrench
+from .criteria import CriterionSlack, criterion_value
 from .errors import InfeasibleDesignError, SolverFailureError
 from .excitation import AngularVelocitySegments, BSplineJoints, FourierJoints, quaternion_to_rotation
-from .gramian import Criterion, InformationTerm, Phase, criteria, noise_whitening, quadrature, vech
+from .gramian import InformationTerm, Phase, criteria, noise_whitening, quadrature, vech
+from .refine import relative_excess, tighten
 from .robot import PANDA_HOME, RobotModel, load_model
 from .sampling import channel_excess, limit_samples, sample
 from .spec import Spec
@@ -91,16 +93,7 @@ class DesignResult:
 
     @property
     def criterion_value(self) -> float:
-        return _criterion_value(self.spec.criterion, self.best.criteria)
-
-
-def _criterion_value(criterion: Criterion, values: dict) -> float:
-    """The value to maximise: λ_min, log det, or −trace(G⁻¹)."""
-    if criterion is Criterion.E:
-        return values["lambda_min"]
-    if criterion is Criterion.D:
-        return values["log_det"]
-    return -values["trace_inverse"]
+        return criterion_value(self.spec.criterion, self.best.criteria)
 
 
 def _so3_step() -> ca.Function:
@@ -270,7 +263,7 @@ class DesignProblem:
         n = self.phase.n_parameters
         n_tri = n * (n + 1) // 2
         scale = ca.MX.sym("scale")
-        slack = _CriterionSlack(self.spec.criterion, n)
+        slack = CriterionSlack(self.spec.criterion, n)
         residual_vech = vech(G / scale - slack.matrix)
         self._slack = slack
         self._n_extra = int(slack.variables.numel())
@@ -310,7 +303,7 @@ class DesignProblem:
         else:
             self._x_lower, self._x_upper = self._coefficient_bounds()
 
-    def _task_space_derivatives(self, x: ca.MX, slack: _CriterionSlack, scale: ca.MX,
+    def _task_space_derivatives(self, x: ca.MX, slack: CriterionSlack, scale: ca.MX,
                                 g: ca.MX) -> tuple[ca.Function, ca.Function]:
         """Constraint Jacobian and Lagrangian Hessian of the task-space com/inertia NLP.
 
@@ -407,7 +400,7 @@ class DesignProblem:
         info = self.information.function(omega, domega, specific_force, ca.DM.zeros(3))
         return zk, info, tau, position[2]
 
-    def _constraint_jacobian(self, x: ca.MX, z: ca.MX, slack: _CriterionSlack, scale: ca.MX,
+    def _constraint_jacobian(self, x: ca.MX, z: ca.MX, slack: CriterionSlack, scale: ca.MX,
                              g: ca.MX) -> ca.Function:
         """Jacobian of the constraints (joint space), assembled from per-node Jacobians.
 
@@ -581,41 +574,9 @@ class DesignProblem:
         return x, solution, solver.stats(), elapsed
 
     def _tightening(self, x: np.ndarray, t: np.ndarray, samples: dict, tightening: dict) -> dict:
-        """Node bounds moved inwards where the dense trajectory of x exceeds a limit.
-
-        Each sample at t that exceeds a limit by e gives the two nodes (or grid times) around
-        it a bound 1.25 e inside their current value, so the trajectory is pulled in there
-        whether or not those nodes were at their bound; elsewhere bounds stay.
-
-        Args:
-            x: the solution (n_x,).
-            t: sample times (S,) s; samples: :func:`oed.sampling.limit_samples` at t.
-            tightening: the shifts so far, name → (up, down), each like ``LimitBlock.lower``.
-        """
-        values = self.limit_values(x)
-        out = dict(tightening)
-        for block in self.limit_blocks:
-            if block.name not in samples:
-                continue
-            dense, lower, upper = samples[block.name]  # (S, channels), (channels,), (channels,)
-            shape = (block.channels, len(block.times))
-
-            def grid(flat: np.ndarray, shape=shape) -> np.ndarray:
-                return flat.reshape(shape, order="F").copy()
-
-            node_values = grid(values[block.rows])
-            up, down = (grid(a) for a in out.get(block.name, (np.zeros(block.lower.size),) * 2))
-            after = np.clip(np.searchsorted(block.times, t), 1, shape[1] - 1)
-            for excess, shift, bound, sign in ((dense - upper, down, grid(block.upper), 1.0),
-                                               (lower - dense, up, grid(block.lower), -1.0)):
-                sample_index, channel = np.nonzero(excess > 0)
-                amount = 1.25 * excess[sample_index, channel]
-                for node in (after[sample_index] - 1, after[sample_index]):
-                    # The bound that puts this node 1.25 e inside its current value.
-                    wanted = sign * (bound[channel, node] - node_values[channel, node]) + amount
-                    np.maximum.at(shift, (channel, node), wanted)
-            out[block.name] = (up.reshape(-1, order="F"), down.reshape(-1, order="F"))
-        return out
+        """Node bounds moved inwards where the dense trajectory exceeds a limit (see
+        :func:`oed.refine.tighten`)."""
+        return tighten(self.limit_values(x), self.limit_blocks, t, samples, tightening)
 
     def solve(self, x0: np.ndarray, scale: float, index: int = 0) -> StartResult:
         """Run Ipopt from x0 (n_x,) with Gramian scale ``scale``.
@@ -634,7 +595,7 @@ class DesignProblem:
             trajectory = sample(self, x, self.spec.output_rate)
             samples = limit_samples(self, trajectory)
             worst = max((float(e.max()) for e in channel_excess(samples).values()), default=0.0)
-            relative = _relative_excess(samples)
+            relative = relative_excess(samples)
             # Stop when inside, out of rounds, or when tightening no longer helps (progress is
             # judged on excess relative to each limit's range: the limits have different units).
             if worst <= 0 or rounds >= self.spec.limits.refinements or relative >= 0.99 * previous:
@@ -653,76 +614,6 @@ class DesignProblem:
             status=str(stats.get("return_status", "unknown")), success=bool(stats.get("success", False)),
             iterations=iterations, solve_time_s=elapsed, node_violation=self.node_violation(x),
             refinements=rounds, dense_violation=worst)
-
-
-def _relative_excess(samples: dict) -> float:
-    """Largest excess over a limit on the samples, relative to that limit's range (or to its
-    one finite bound): a unit-free measure across limits. 0 when every limit holds."""
-    worst = 0.0
-    for values, lower, upper in samples.values():
-        finite = np.isfinite(lower) & np.isfinite(upper)
-        one_sided = np.where(np.isfinite(lower), np.abs(lower), np.abs(upper))
-        scale = np.maximum(np.where(finite, upper - lower, one_sided), 1e-9)
-        worst = max(worst, float(np.max(np.maximum(values - upper, lower - values) / scale)))
-    return worst
-
-
-def _lower_from_vech(vector: ca.MX, n: int) -> ca.MX:
-    """Lower-triangular (n, n) from its entries row by row."""
-    rows, cols = np.tril_indices(n)
-    entries = [[0] * n for _ in range(n)]
-    for k, (i, j) in enumerate(zip(rows, cols, strict=True)):
-        entries[i][j] = vector[k]
-    return ca.vertcat(*[ca.horzcat(*row) for row in entries])
-
-
-class _CriterionSlack:
-    """Slack variables that turn a criterion of ``Gs = G/s`` into a smooth NLP.
-
-    ``Gs − matrix(v) = 0`` is imposed, with ``rows(v) = 0`` and objective ``objective(v)``:
-
-    * E: v = (t, L),    matrix = t I + L Lᵀ,   objective −t           (so λ_min(Gs) ≥ t)
-    * D: v = L,         matrix = L Lᵀ,         objective −2 Σ log L_ii (L_ii > 0)
-    * A: v = (L, M),    matrix = L Lᵀ,  rows = tril(L M − I),  objective ‖M‖²_F = trace(Gs⁻¹)
-    """
-
-    def __init__(self, criterion: Criterion, n: int) -> None:
-        self.criterion, self.n = criterion, n
-        n_tri = n * (n + 1) // 2
-        rows, cols = np.tril_indices(n)
-        self.diagonal = [k for k, (i, j) in enumerate(zip(rows, cols, strict=True)) if i == j]
-        lvec = ca.MX.sym("l", n_tri)
-        L = _lower_from_vech(lvec, n)
-        self.rows = ca.MX.zeros(0, 1)
-        if criterion is Criterion.E:
-            t = ca.MX.sym("t")
-            self.variables = ca.vertcat(t, lvec)
-            self.matrix = t * ca.DM.eye(n) + L @ L.T
-            self.objective = -t
-            self.lower = np.full(1 + n_tri, -np.inf)
-        elif criterion is Criterion.D:
-            self.variables = lvec
-            self.matrix = L @ L.T
-            self.objective = -2 * ca.sum1(ca.log(ca.vertcat(*[lvec[k] for k in self.diagonal])))
-            self.lower = np.array([1e-8 if k in self.diagonal else -np.inf for k in range(n_tri)])
-        else:
-            mvec = ca.MX.sym("m", n_tri)
-            self.variables = ca.vertcat(lvec, mvec)
-            self.matrix = L @ L.T
-            self.rows = vech(L @ _lower_from_vech(mvec, n) - ca.DM.eye(n))
-            self.objective = ca.sumsqr(mvec)
-            self.lower = np.full(2 * n_tri, -np.inf)
-
-    def initial_guess(self, Gs: np.ndarray, eigen_min: float) -> np.ndarray:
-        """Slack values consistent with Gs (n, n) at the initial guess."""
-        n, tril = self.n, np.tril_indices(self.n)
-        if self.criterion is Criterion.E:
-            t0 = 0.9 * eigen_min if eigen_min > 0 else eigen_min - 1e-3
-            return np.r_[t0, np.linalg.cholesky(Gs - t0 * np.eye(n) + 1e-12 * np.eye(n))[tril]]
-        L0 = np.linalg.cholesky(Gs + max(0.0, 1e-6 - eigen_min) * np.eye(n))
-        if self.criterion is Criterion.D:
-            return L0[tril]
-        return np.r_[L0[tril], np.linalg.inv(L0)[tril]]
 
 
 def random_starts(problem: DesignProblem, count: int, seed: int) -> list[np.ndarray]:
@@ -746,8 +637,8 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
     for k, x0 in enumerate(starts):
         result = problem.solve(x0, scale, k)
         log.info("start %d: %s, criterion %.4g → %.4g in %.2f s", k, result.status,
-                 _criterion_value(spec.criterion, result.criteria_initial),
-                 _criterion_value(spec.criterion, result.criteria), result.solve_time_s)
+                 criterion_value(spec.criterion, result.criteria_initial),
+                 criterion_value(spec.criterion, result.criteria), result.solve_time_s)
         results.append(result)
         if progress:
             progress(result)
@@ -764,6 +655,6 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
             "raise solver.max_iter or solver.max_cpu_time, or add multistart.starts")
     # Prefer optima that keep every limit on the dense trajectory too, then converged ones.
     best = max(feasible, key=lambda r: (r.dense_violation <= 0, r.success,
-                                        _criterion_value(spec.criterion, r.criteria)))
+                                        criterion_value(spec.criterion, r.criteria)))
     return DesignResult(spec=spec, best=best, starts=results, build_time_s=problem.build_time_s,
                         gramian=problem.gramian(best.x))

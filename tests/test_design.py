@@ -261,7 +261,7 @@ def test_tightening_moves_only_the_two_nodes_around_an_excess():
 
 def test_relative_excess_is_unit_free():
     """Excess over each limit divided by its range (or its one finite bound)."""
-    from oed.design import _relative_excess
+    from oed.refine import relative_excess as _relative_excess
 
     samples = {
         "velocity": (np.array([[2.1, 0.0], [-1.0, -3.3]]), np.array([-2.0, -3.0]), np.array([2.0, 3.0])),
