@@ -48,6 +48,7 @@ from .estimate import (
     rigid_prediction,
     sensitivities,
     solve_normal_matrix,
+    whitened,
 )
 from .log_kinematics import LogMotion, log_motion
 from .logs import MeasuredLog
@@ -60,6 +61,7 @@ from .residuals import (
     spectral_peaks,
     whiteness,
 )
+from .wrench import inertia_matrix
 
 #: Contiguous blocks of the fitting part for cross-validation (fewer on short logs, see :func:`folds_for`).
 FOLDS = 20
@@ -181,13 +183,9 @@ def _candidate_columns(problem: Problem, current: Fit, name: str) -> np.ndarray:
 
 def _block_statistics(problem: Problem, X: np.ndarray, y: np.ndarray, sigma: np.ndarray, folds: int):
     """Per block of the fit rows: normal matrix (K, p, p), right side (K, p), ‖y‖² (K,), whitened."""
-    rows = np.nonzero(problem.rows)[0]
-    blocks = np.array_split(rows, folds)
-    w = 1.0 / sigma
     N, v, s = [], [], []
-    for block in blocks:
-        A = (X[block] * w[None, :, None]).reshape(-1, X.shape[2])
-        b = (y[block] * w[None, :]).reshape(-1)
+    for block in np.array_split(np.nonzero(problem.rows)[0], folds):
+        A, b = whitened(X, y, block, sigma)
         N.append(A.T @ A)
         v.append(A.T @ b)
         s.append(b @ b)
@@ -365,13 +363,11 @@ def _explained(d: Diagnosis, result: Fit) -> dict:
     The in-sample correlation of the residual with each candidate's regressor: a quick look
     at which effect the residual resembles (the loop's decisions use held-out blocks instead).
     """
-    rows, w = d.fit_rows, 1.0 / result.sigma
-    b = (result.residual(d.problem)[rows] * w).reshape(-1)
-    total = float(b @ b)
+    residual = result.residual(d.problem)
     out = {}
     for name in EFFECTS:
-        columns = _candidate_columns(d.problem, result, name)[rows] * w[None, :, None]
-        A = columns.reshape(-1, columns.shape[2])
+        A, b = whitened(_candidate_columns(d.problem, result, name), residual, d.fit_rows, result.sigma)
+        total = float(b @ b)
         coefficients = np.linalg.lstsq(A, b, rcond=None)[0]
         out[name] = float(1.0 - np.sum((b - A @ coefficients) ** 2) / max(total, 1e-300))
     return out
@@ -398,7 +394,7 @@ def identifiability(pi: np.ndarray, result: Fit, mass_known: bool) -> dict:
     values, covariance, unseen = physical_covariance(pi, result.pi_covariance, result.pi_null)
     std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
     mass = abs(values[0])
-    inertia = _symmetric(values[4:])
+    inertia = inertia_matrix(values[4:])
     scales = {"mass": max(mass, 1e-12), "com": max(np.linalg.norm(values[1:4]), LENGTH_FLOOR_M),
               "inertia": max(np.abs(np.linalg.eigvalsh(inertia)).max(), mass * LENGTH_FLOOR_M**2, 1e-12)}
     groups = {"mass": slice(0, 1), "com": slice(1, 4), "inertia": slice(4, 10)}
@@ -415,12 +411,6 @@ def identifiability(pi: np.ndarray, result: Fit, mass_known: bool) -> dict:
     return out | {"relative_std": relative, "rule": "standard error below 1/3 of the quantity's scale"}
 
 
-def _symmetric(six) -> np.ndarray:
-    """3×3 from [xx, xy, yy, xz, yz, zz]."""
-    xx, xy, yy, xz, yz, zz = six
-    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
-
-
 def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray) -> dict:
     values, covariance, unseen = physical_covariance(pi, result.pi_covariance, result.pi_null)
     std = [None if hidden else float(s) for s, hidden in
@@ -428,7 +418,8 @@ def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray) -> dict:
     residual = d.problem.wrench - prediction_with(d, result, pi)
     sxx, sxy, syy, sxz, syz, szz = std[4:]
     return {
-        "mass": float(values[0]), "com": values[1:4].tolist(), "inertia": _symmetric(values[4:]).tolist(),
+        "mass": float(values[0]), "com": values[1:4].tolist(),
+        "inertia": inertia_matrix(values[4:]).tolist(),
         "std": {"mass": std[0], "com": std[1:4],
                 "inertia": [[sxx, sxy, sxz], [sxy, syy, syz], [sxz, syz, szz]]},
         "physically_consistent_projection": bool(not np.allclose(pi, result.pi)),

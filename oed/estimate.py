@@ -30,7 +30,7 @@ import numpy as np
 
 from .effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context, apply_transforms
 from .residuals import integrated_autocorrelation_time
-from .wrench import N_PARAMETERS, physical_from_parameters, regressor_samples
+from .wrench import N_PARAMETERS, inertia_matrix, physical_from_parameters, regressor_samples
 
 #: Gauss–Newton stops when the relative decrease of the weighted loss falls below this.
 LOSS_TOLERANCE = 1e-8
@@ -130,12 +130,18 @@ def _free_columns(problem: Problem, transforms: dict) -> list[np.ndarray]:
     return blocks
 
 
-def _weighted(problem: Problem, X: np.ndarray, y: np.ndarray, sigma: np.ndarray):
-    """Rows used, whitened by σ per channel and flattened: (A (n, p), b (n,))."""
+def whitened(X: np.ndarray, y: np.ndarray, rows, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Columns X (M, 6, p) and target y (M, 6) at ``rows``, whitened by σ (6,) per channel and
+    flattened: (A (n·6, p), b (n·6,))."""
     w = 1.0 / sigma
-    A = (X[problem.rows] * w[None, :, None]).reshape(-1, X.shape[2])
-    b = (y[problem.rows] * w[None, :]).reshape(-1)
+    A = (X[rows] * w[None, :, None]).reshape(-1, X.shape[2])
+    b = (y[rows] * w[None, :]).reshape(-1)
     return A, b
+
+
+def _weighted(problem: Problem, X: np.ndarray, y: np.ndarray, sigma: np.ndarray):
+    """The problem's rows used, whitened (:func:`whitened`)."""
+    return whitened(X, y, problem.rows, sigma)
 
 
 def solve_normal(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -159,20 +165,20 @@ def solve_normal_matrix(N: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.nd
     return (inverse @ (v / d)) / d, inverse / np.outer(d, d)
 
 
-def null_space(A: np.ndarray, first: int, count: int) -> np.ndarray:
-    """Directions of parameters ``first … first + count`` that ``A`` does not see, in their units.
+def null_space(N: np.ndarray, first: int, count: int) -> np.ndarray:
+    """Directions of parameters ``first … first + count`` that a normal matrix N = AᵀA does not see,
+    in their units.
 
-    The eigenvectors of the column-normalised normal matrix that :func:`solve_normal` leaves
-    out, restricted to those parameters; a direction that barely involves them (less than
-    1e-3 of its normalised length) is not theirs and is dropped. Returns (count, k).
+    The eigenvectors of the normalised N that :func:`solve_normal_matrix` leaves out,
+    restricted to those parameters; a direction that barely involves them (less than 1e-3 of
+    its normalised length) is not theirs and is dropped. Returns (count, k).
     """
-    norms = np.sqrt(np.einsum("ij,ij->j", A, A))
-    norms[norms == 0] = 1.0
-    An = A / norms
-    values, vectors = np.linalg.eigh(An.T @ An)
+    d = np.sqrt(np.maximum(np.diag(N), 0.0))
+    d[d == 0] = 1.0
+    values, vectors = np.linalg.eigh(N / np.outer(d, d))
     unseen = vectors[:, values <= RANK_TOLERANCE * values.max()][first:first + count]
     involved = np.linalg.norm(unseen, axis=0) > 1e-3
-    return unseen[:, involved] / norms[first:first + count, None]
+    return unseen[:, involved] / d[first:first + count, None]
 
 
 def _full_pi(problem: Problem, beta: np.ndarray) -> np.ndarray:
@@ -308,20 +314,14 @@ class _NormalEquations:
     """
 
     def __init__(self, A: np.ndarray, b: np.ndarray, first_damped: int) -> None:
-        norms = np.sqrt(np.einsum("ij,ij->j", A, A))
-        norms[norms == 0] = 1.0
-        An = A / norms
-        self.N, self.v, self.norms, self.first = An.T @ An, An.T @ b, norms, first_damped
+        self.N, self.v, self.first = A.T @ A, A.T @ b, first_damped
 
     def step(self, damping: float) -> np.ndarray:
         """The damped block's step for damping λ (relative to the normalised diagonal, which is 1)."""
         N = self.N.copy()
         index = np.arange(self.first, len(N))
-        N[index, index] += damping
-        values, vectors = np.linalg.eigh(N)
-        keep = values > RANK_TOLERANCE * values.max()
-        x = (vectors[:, keep] / values[keep]) @ (vectors[:, keep].T @ self.v)
-        return (x / self.norms)[self.first:]
+        N[index, index] *= 1.0 + damping
+        return solve_normal_matrix(N, self.v)[0][self.first:]
 
 
 def fit(problem: Problem, effects: tuple[str, ...], sigma: np.ndarray,
@@ -373,10 +373,10 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
     A, _ = _weighted(problem, np.concatenate([X, S], axis=2), y, sigma)
     whitened = ((problem.wrench - prediction)[problem.rows] / sigma)
     kappa = integrated_autocorrelation_time(whitened)
-    _, inverse = solve_normal(A, np.zeros(len(A)))
-    covariance = kappa * inverse
-    unseen = null_space(A, 0, _n_pi(problem))
+    normal = A.T @ A
+    covariance = kappa * solve_normal_matrix(normal, np.zeros(len(normal)))[1]
     n_pi = _n_pi(problem)
+    unseen = null_space(normal, 0, n_pi)
     pi_cov = np.zeros((N_PARAMETERS, N_PARAMETERS))
     index = np.arange(N_PARAMETERS) if problem.mass is None else np.arange(1, N_PARAMETERS)
     pi_cov[np.ix_(index, index)] = covariance[:n_pi, :n_pi]
@@ -410,8 +410,7 @@ def noise_sigma(fit_: Fit, problem: Problem) -> np.ndarray:
 def pseudo_inertia(pi) -> np.ndarray:
     """4×4 pseudo-inertia J = [[½ tr(I_o) 1 − I_o, m c], [m cᵀ, m]] of π; J ⪰ 0 ⟺ physically consistent."""
     pi = np.asarray(pi, dtype=float)
-    ixx, ixy, iyy, ixz, iyz, izz = pi[4:10]
-    inertia_o = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    inertia_o = inertia_matrix(pi[4:10])
     J = np.zeros((4, 4))
     J[:3, :3] = 0.5 * np.trace(inertia_o) * np.eye(3) - inertia_o
     J[:3, 3] = J[3, :3] = pi[1:4]

@@ -116,12 +116,17 @@ def parameters_from_physical(mass: float, com, inertia_com) -> np.ndarray:
     ])
 
 
+def inertia_matrix(six) -> np.ndarray:
+    """Symmetric (3, 3) from [I_xx, I_xy, I_yy, I_xz, I_yz, I_zz] (the order of π's inertia part)."""
+    ixx, ixy, iyy, ixz, iyz, izz = np.asarray(six, dtype=float).reshape(6)
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
 def physical_from_parameters(pi) -> tuple[float, np.ndarray, np.ndarray]:
     """Inverse of :func:`parameters_from_physical`: (mass, com (3,), inertia about COM (3, 3))."""
     pi = np.asarray(pi, dtype=float).reshape(N_PARAMETERS)
     mass = float(pi[0])
     c = pi[COM_SLICE] / mass
-    ixx, ixy, iyy, ixz, iyz, izz = pi[INERTIA_SLICE]
-    inertia_o = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    inertia_o = inertia_matrix(pi[INERTIA_SLICE])
     inertia_c = inertia_o - mass * (c @ c * np.eye(3) - np.outer(c, c))
     return mass, c, inertia_c
