@@ -444,12 +444,15 @@ def _diagnose(args: argparse.Namespace) -> int:
 
 
 def _holdout_fraction(text: str) -> float:
+    from .diagnose import MAX_HOLDOUT
+
+    expected = f"expected a fraction in (0, {MAX_HOLDOUT:g}) (the part held out), got {text!r}"
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a fraction in (0, 0.9), got {text!r}") from None
-    if not 0.0 < value < 0.9:
-        raise argparse.ArgumentTypeError(f"expected a fraction in (0, 0.9) (the part held out), got {text!r}")
+        raise argparse.ArgumentTypeError(expected) from None
+    if not 0.0 < value < MAX_HOLDOUT:
+        raise argparse.ArgumentTypeError(expected)
     return value
 
 

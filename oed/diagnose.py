@@ -63,6 +63,8 @@ from .residuals import (
 )
 from .wrench import inertia_matrix
 
+#: The largest fraction of a log that may be held out (the rest must still fit the model).
+MAX_HOLDOUT = 0.9
 #: Contiguous blocks of the fitting part for cross-validation (fewer on short logs, see :func:`folds_for`).
 FOLDS = 20
 #: Fewest samples in one cross-validation block.
@@ -84,8 +86,8 @@ class DiagnoseOptions:
     folds: int = FOLDS
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.holdout < 0.9:
-            raise OedError(f"holdout: expected a fraction in (0, 0.9), got {self.holdout!r}")
+        if not 0.0 < self.holdout < MAX_HOLDOUT:
+            raise OedError(f"holdout: expected a fraction in (0, {MAX_HOLDOUT:g}), got {self.holdout!r}")
         unknown = [n for n in self.candidates if n not in EFFECTS]
         if unknown:
             raise OedError(f"candidates: unknown effect {unknown[0]!r}; expected some of "
