@@ -40,14 +40,14 @@ def slsqp(problem: DesignProblem, x0: np.ndarray, max_iter: int) -> tuple[float,
         g = problem.limit_values(x)
         return np.r_[(g - lower)[finite_low], (upper - g)[finite_up]]
 
-    bounds = list(zip(np.where(np.isfinite(problem._x_lower), problem._x_lower, None),
-                      np.where(np.isfinite(problem._x_upper), problem._x_upper, None), strict=True))
+    bounds = list(zip(np.where(np.isfinite(problem.x_lower), problem.x_lower, None),
+                      np.where(np.isfinite(problem.x_upper), problem.x_upper, None), strict=True))
     constraints = [{"type": "ineq", "fun": inequalities}] if lower.size else []
     started = time.perf_counter()
     result = minimize(objective, x0, method="SLSQP", bounds=bounds, constraints=constraints,
                       options={"maxiter": max_iter, "ftol": 1e-8})
     elapsed = time.perf_counter() - started
-    x = np.clip(result.x, problem._x_lower, problem._x_upper)
+    x = np.clip(result.x, problem.x_lower, problem.x_upper)
     return float(np.linalg.eigvalsh(problem.gramian(x))[0]), elapsed, (
         problem.node_violation(x) <= FEASIBILITY_TOLERANCE), str(result.message)
 
@@ -88,36 +88,34 @@ def time_to_reach(problem: DesignProblem, x0: np.ndarray, scale: float, target: 
     Ipopt is deterministic: one run records the iterates, and the time is that of a run
     stopped by max_iter at that iterate (fastest of ``repeats``), without the callback.
     """
-    solver = problem.solver
-    n_w, n_g = solver.size_in("x0")[0], solver.size_in("lbg")[0]
-    sizes = {"x": n_w, "f": 1, "g": n_g, "lam_x": n_w, "lam_g": n_g, "lam_p": solver.size_in("p")[0]}
+    solver = problem.ipopt
+    n_w, n_g = solver.solver.size_in("x0")[0], solver.solver.size_in("lbg")[0]
+    sizes = {"x": n_w, "f": 1, "g": n_g, "lam_x": n_w, "lam_g": n_g, "lam_p": solver.solver.size_in("p")[0]}
     recorder = _Iterates(sizes)
     try:
-        problem.solver = ca.nlpsol("recorded", "ipopt", problem._nlp,
-                                   {**problem._options, "iteration_callback": recorder})
-        problem._run_ipopt(x0, scale, {})
+        problem.ipopt = solver.with_options(iteration_callback=recorder)
+        problem.run_ipopt(x0, scale)
         reached = None
         for k, w in enumerate(recorder.iterates):
-            x = np.clip(w[: problem.n_x], problem._x_lower, problem._x_upper)
+            x = np.clip(w[: problem.n_x], problem.x_lower, problem.x_upper)
             if (problem.node_violation(x) <= FEASIBILITY_TOLERANCE
                     and np.linalg.eigvalsh(problem.gramian(x))[0] >= target):
                 reached = k
                 break
         if reached is None:
             return None
-        problem.solver = ca.nlpsol("stopped", "ipopt", problem._nlp,
-                                   {**problem._options, "ipopt.max_iter": max(reached, 1)})
+        problem.ipopt = solver.with_options(**{"ipopt.max_iter": max(reached, 1)})
 
         def stopped_run():
-            x, _, _, seconds = problem._run_ipopt(x0, scale, {})
+            x, _, _, seconds = problem.run_ipopt(x0, scale)
             return x, seconds
 
         x, seconds = best_of(repeats, stopped_run)
-        assert np.allclose(x, np.clip(recorder.iterates[reached][: problem.n_x], problem._x_lower,
-                                      problem._x_upper)), "the stopped run left the recorded path"
+        assert np.allclose(x, np.clip(recorder.iterates[reached][: problem.n_x], problem.x_lower,
+                                      problem.x_upper)), "the stopped run left the recorded path"
         return seconds
     finally:
-        problem.solver = solver
+        problem.ipopt = solver
 
 
 def best_of(repeats: int, run_once):

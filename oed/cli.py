@@ -19,19 +19,30 @@ Reads a YAML problem spec (see problems/*.yaml and the README), builds the
 Constructibility Gramian G = ∫ Hᵀ R⁻¹ H dt of the spec's phase (com, inertia
 or full) symbolically, and maximises its criterion (E: λ_min, D: log det,
 A: −trace G⁻¹) with Ipopt from several random starts, under the spec's joint
-position, velocity, acceleration, jerk and torque limits.
+position, velocity, acceleration, jerk, torque and torque-rate limits.
+
+With sensor effects to expect (the spec's `nuisance: [bias, delay]`, or the
+effects of an `oed diagnose` report given by --prior), their parameters are
+estimated with the object's and compete for the same information: the design
+then maximises the criterion of the object block after marginalising them
+(the Schur complement G_oo − G_on G_nn⁻¹ G_no). --prior also takes the
+report's identified mass, COM and inertia as the nominal object, and its
+residual noise as the design's noise: design the COM phase, run it, diagnose
+the log, then design the inertia phase from that report.
 
 Writes into DIR:
   trajectory.csv   the trajectory at the spec's output rate
                    (t, q1..q7, dq1..dq7, ddq1..ddq7; or t, wx..wz, dwx..dwz)
   result.json      criterion, phase, lambda_min, eigenvalues, lambda_min_initial,
-                   status, iterations, timings, max_violation per limit
+                   status, iterations, timings, max_violation per limit; with
+                   nuisance effects also nuisance and lambda_min_marginal
   spectrum.png     eigenvalues of G, optimal vs initial, and λ_min of every start
   joints.png       joint trajectories against their limits (joint-space problems)
 
 example:
   oed design problems/panda_com.yaml --out out/panda_com
   oed design problems/paper_com.yaml --out out/paper --starts 4 --seed 1
+  oed design problems/panda_inertia.yaml --prior out/com_log/report.json --out out/inertia
 """
 
 
@@ -47,6 +58,16 @@ def _design(args: argparse.Namespace) -> int:
         overrides["seed"] = args.seed
     if overrides:
         spec = dataclasses.replace(spec, multistart=dataclasses.replace(spec.multistart, **overrides))
+    if args.prior is not None:
+        from .prior import apply_prior, read_prior
+
+        spec, notes = apply_prior(spec, read_prior(args.prior))
+        o = spec.object
+        print(f"prior {args.prior}: mass {o.mass:.4g} kg, com [{', '.join(f'{c:.4g}' for c in o.com)}] m, "
+              f"noise {spec.noise.force:.3g} N / {spec.noise.torque:.3g} N·m, "
+              f"nuisance {', '.join(spec.nuisance) or 'none'}", file=sys.stderr)
+        for note in notes:
+            print(f"prior: {note}", file=sys.stderr)
     from tqdm import tqdm
 
     from .design import DesignProblem, design
@@ -57,7 +78,7 @@ def _design(args: argparse.Namespace) -> int:
     with tqdm(total=spec.multistart.starts, desc="starts", unit="start", file=sys.stderr,
               disable=args.quiet) as bar:
         def progress(result) -> None:
-            bar.set_postfix_str(f"{result.status}, λ_min {result.criteria['lambda_min']:.3g}")
+            bar.set_postfix_str(f"{result.status}, λ_min {result.design_criteria['lambda_min']:.3g}")
             bar.update()
 
         result = design(spec, progress=progress, problem=problem)
@@ -343,6 +364,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="number of random starts (overrides multistart.starts)")
     design.add_argument("--seed", type=_non_negative_int, metavar="S",
                         help="random seed (overrides multistart.seed)")
+    design.add_argument("--prior", metavar="REPORT.json",
+                        help="design for what oed diagnose found: the report's identified mass, COM and "
+                             "inertia become the nominal object, its effects nuisance parameters "
+                             "(marginalised), its residual noise the design's noise")
     design.add_argument("--no-plots", action="store_true", help="write no figures")
     design.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     design.set_defaults(run=_design)

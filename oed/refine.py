@@ -1,15 +1,72 @@
 """The dense-check refinement: where a design exceeds a limit between its nodes, tighten the nodes.
 
-Numeric only. :func:`tighten` moves the bounds of the two nodes around each excess;
+Numeric only. :func:`refine` re-solves while the dense trajectory exceeds a limit;
+:func:`tighten` moves the bounds of the two nodes around each excess;
 :func:`relative_excess` judges progress across limits of different units.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+from .sampling import channel_excess, limit_samples, sample
 
 #: A node's new bound lies this many times the excess inside its current value.
 TIGHTENING_FACTOR = 1.25
+#: A round counts as progress when it lowers the worst relative excess below this share of the last.
+PROGRESS = 0.99
+
+
+@dataclass(frozen=True)
+class Refined:
+    """The outcome of a solve and its refinement rounds."""
+
+    x: np.ndarray  # (n_x,) the kept solution
+    stats: dict  # Ipopt's stats of the run that gave x
+    iterations: int  # over every run
+    rounds: int  # re-solves with tightened node bounds
+    dense_violation: float  # largest excess over a real limit at the output rate (0 when inside)
+    solve_time_s: float  # over every run
+
+
+def refine(problem, x0: np.ndarray, scale: float) -> Refined:
+    """Run Ipopt from x0 (n_x,), then, in joint space, check the solution on the trajectory at
+    the output rate; where a limit is exceeded between nodes, move the bounds of the nodes
+    around the excess inwards (:func:`tighten`) and warm-start Ipopt from the solution (primal
+    and dual), up to ``limits.refinements`` times, while each round lowers the worst relative
+    excess by at least 1 %. A round that makes it worse is undone.
+
+    ``problem`` is a :class:`oed.design.DesignProblem` (``run_ipopt``, ``limit_values``,
+    ``limit_blocks``, ``spec``).
+    """
+    tightening: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    x, solution, stats, elapsed = problem.run_ipopt(x0, scale, tightening)
+    iterations, rounds, worst, previous = int(stats.get("iter_count", -1)), 0, 0.0, np.inf
+    kept = (x, stats, worst)
+    spec = problem.spec
+    if not spec.task_space:
+        while True:
+            trajectory = sample(problem, x, spec.output_rate)
+            samples = limit_samples(problem, trajectory)
+            worst = max((float(e.max()) for e in channel_excess(samples).values()), default=0.0)
+            relative = relative_excess(samples)
+            # Stop when inside, out of rounds, or when tightening no longer helps (progress is
+            # judged on excess relative to each limit's range: the limits have different units).
+            if worst <= 0 or rounds >= spec.limits.refinements or relative >= PROGRESS * previous:
+                if relative > previous:  # the last round made it worse: keep the round before
+                    x, stats, worst = kept
+                break
+            previous, kept = relative, (x, stats, worst)
+            tightening = tighten(problem.limit_values(x), problem.limit_blocks, trajectory.t, samples,
+                                 tightening)
+            x, solution, stats, seconds = problem.run_ipopt(x, scale, tightening, solution)
+            elapsed += seconds
+            iterations += int(stats.get("iter_count", 0))
+            rounds += 1
+    return Refined(x=x, stats=stats, iterations=iterations, rounds=rounds, dense_violation=worst,
+                   solve_time_s=elapsed)
 
 
 def relative_excess(samples: dict) -> float:

@@ -9,9 +9,10 @@ import numpy as np
 
 from .design import DesignProblem, DesignResult
 from .gramian import criteria
+from .nuisance import marginal
 from .output import write_atomically, write_json, write_trajectory_csv
 from .retime import retime
-from .sampling import SampledTrajectory, dense_violations, sample, sampled_gramian
+from .sampling import SampledTrajectory, dense_violations, sample, sampled_gramian, sampled_information
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,9 @@ class DesignReport:
             f"  timing: {p['retime']['applied']} ({p['retime']['duration_s']:.2f} s; λ_min at the designed "
             f"timing {p['lambda_min_designed']:.4g})",
             f"  limit violations on the {p['output_rate']:g} Hz trajectory: {violations}",
-        ])
+        ] + ([f"  nuisance {', '.join(p['nuisance'])}: λ_min of the object block after marginalising "
+              f"them {p['lambda_min_marginal']:.4g} (initial guess {p['lambda_min_marginal_initial']:.4g})"]
+             if p.get("nuisance") else []))
 
 
 def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
@@ -88,6 +91,15 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
             "status": [r.status for r in result.starts],
         },
     }
+    if spec.nuisance:
+        n_nuisance = problem.n_nuisance
+        payload["nuisance"] = list(spec.nuisance)
+        payload["lambda_min_marginal"] = criteria(marginal(sampled_information(problem, trajectory),
+                                                           n_nuisance))["lambda_min"]
+        payload["lambda_min_marginal_initial"] = criteria(marginal(sampled_information(problem, initial),
+                                                                   n_nuisance))["lambda_min"]
+        payload["random_starts"]["lambda_min_marginal"] = [
+            r.criteria_marginal_initial["lambda_min"] for r in result.starts]
     return DesignReport(trajectory=trajectory, trajectory_initial=initial, gramian=G, payload=payload)
 
 

@@ -25,7 +25,7 @@ from .sampling import SampledTrajectory, dense_violations, limit_samples, sample
 log = logging.getLogger("oed")
 
 #: The limits that a new timing of the same path changes.
-TIMING_LIMITS = ("velocity", "acceleration", "jerk", "torque")
+TIMING_LIMITS = ("velocity", "acceleration", "jerk", "torque", "torque_rate")
 
 
 class RetimeMode(enum.Enum):
@@ -140,7 +140,8 @@ def _slow_into_limits(problem, toppra_trajectory, fastest: float, duration: floa
     TOPPRA bounds velocity, acceleration and torque at its grid points only, and not the
     jerk; its spline can exceed them in between. Slowing by k divides velocity by k,
     acceleration by k² and jerk by k³, so each step slows by the largest of those ratios
-    (0.1 % more, as the samples move); torque, whose gravity part does not scale, by 2 %.
+    (0.1 % more, as the samples move); torque, whose gravity part does not scale, by 2 %. The
+    torque rate ``∂τ/∂q dq + ∂τ/∂dq ddq + M dddq`` falls at least as 1/k, so by its ratio.
     """
     limits, spec_limits, keep = problem.robot.limits, problem.spec.limits, 1.0 - problem.spec.limits.margin
     start = duration
@@ -149,6 +150,9 @@ def _slow_into_limits(problem, toppra_trajectory, fastest: float, duration: floa
                   np.sqrt(np.max(np.abs(trajectory.ddq) / (keep * limits.acceleration)))]
         if spec_limits.jerk:
             needed.append(np.cbrt(np.max(np.abs(trajectory.dddq) / (keep * limits.jerk))))
+        if spec_limits.torque_rate is not None:
+            rates, _, bound = limit_samples(problem, trajectory)["torque_rate"]
+            needed.append(np.max(np.abs(rates) / (keep * bound)))
         slowing = float(max(needed))
         if slowing > 1.0:
             slowing *= 1.001

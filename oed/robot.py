@@ -286,6 +286,27 @@ class RobotModel:
                            ["q", "dq", "ddq"], ["position", "omega", "domega", "specific_force", "tau"])
 
     @cached_property
+    def torque_rate_function(self) -> ca.Function:
+        """``(q, dq, ddq, dddq) ↦ dτ/dt`` (nq,) N·m/s: the directional derivative of Newton–Euler
+        along (dq, ddq, dddq), i.e. ∂τ/∂q dq + ∂τ/∂dq ddq + M(q) dddq, SX inside."""
+        q, dq, ddq, dddq = (ca.SX.sym(n, self.nq) for n in ("q", "dq", "ddq", "dddq"))
+        state = ca.vertcat(q, dq, ddq)
+        rate = ca.jtimes(self.inverse_dynamics(q, dq, ddq), state, ca.vertcat(dq, ddq, dddq))
+        return ca.Function("torque_rate", [q, dq, ddq, dddq], [rate], ["q", "dq", "ddq", "dddq"],
+                           ["tau_rate"])
+
+    @cached_property
+    def motion_rate_function(self) -> ca.Function:
+        """``(q, dq, ddq, dddq) ↦ (ω̈, d(a − g)/dt)`` (3,) each, sensor axes: the time derivatives
+        of the sensor's ω̇ and specific-force coordinates (the wrench's rate needs them)."""
+        q, dq, ddq, dddq = (ca.SX.sym(n, self.nq) for n in ("q", "dq", "ddq", "dddq"))
+        _, _, domega, specific_force, _ = self.node_expressions(q, dq, ddq)
+        state, rate = ca.vertcat(q, dq, ddq), ca.vertcat(dq, ddq, dddq)
+        return ca.Function("motion_rate", [q, dq, ddq, dddq],
+                           [ca.jtimes(domega, state, rate), ca.jtimes(specific_force, state, rate)],
+                           ["q", "dq", "ddq", "dddq"], ["ddomega", "specific_force_rate"])
+
+    @cached_property
     def dynamics_function(self) -> ca.Function:
         """``(q, dq, ddq) ↦ tau`` (nq,) N·m, SX inside."""
         q, dq, ddq = (ca.SX.sym(n, self.nq) for n in ("q", "dq", "ddq"))

@@ -20,7 +20,8 @@ class SampledTrajectory:
     """A trajectory at a fixed rate.
 
     Joint space: ``q, dq, ddq, dddq`` (N, nq) rad, rad/s, rad/s², rad/s³.
-    Task space: ``omega, domega`` (N, 3) rad/s, rad/s², body frame; joint arrays are None.
+    Task space: ``omega, domega, ddomega`` (N, 3) rad/s, rad/s², rad/s³, body frame; joint
+    arrays are None.
     """
 
     t: np.ndarray
@@ -30,6 +31,7 @@ class SampledTrajectory:
     dddq: np.ndarray | None = None
     omega: np.ndarray | None = None
     domega: np.ndarray | None = None
+    ddomega: np.ndarray | None = None
 
     @property
     def joint_space(self) -> bool:
@@ -44,7 +46,8 @@ def sample(problem, x: np.ndarray, rate: float) -> SampledTrajectory:
     C = problem.coefficients(x)
     ex = problem.excitation
     if problem.spec.task_space:
-        return SampledTrajectory(t=t, omega=ex.basis(t, 0) @ C, domega=ex.basis(t, 1) @ C)
+        return SampledTrajectory(t=t, omega=ex.basis(t, 0) @ C, domega=ex.basis(t, 1) @ C,
+                                 ddomega=ex.basis(t, 2) @ C)
     q, dq, ddq, dddq = (ex.basis(t, d) @ C for d in range(4))
     return SampledTrajectory(t=t, q=q, dq=dq, ddq=ddq, dddq=dddq)
 
@@ -71,6 +74,31 @@ def sampled_gramian(problem, trajectory: SampledTrajectory) -> np.ndarray:
     return np.asarray(G)
 
 
+def sampled_information(problem, trajectory: SampledTrajectory) -> np.ndarray:
+    """G̃ (n_ν + n, n_ν + n) on the samples with the problem's nuisance effects first (trapezoid
+    rule, whitened by the spec's noise); the plain G when the problem has none."""
+    augmented = problem.augmented
+    if augmented is None:
+        return sampled_gramian(problem, trajectory)
+    omega, domega, specific_force = body_motion(problem, trajectory)
+    n = len(trajectory.t)
+    if trajectory.joint_space:
+        ddomega, rate = (np.asarray(v).T for v in problem.robot.motion_rate_function.map(n)(
+            trajectory.q.T, trajectory.dq.T, trajectory.ddq.T, trajectory.dddq.T))
+    else:
+        ddomega = (trajectory.ddomega if trajectory.ddomega is not None
+                   else np.gradient(trajectory.domega, trajectory.t, axis=0))
+        if problem.spec.phase is Phase.FULL:
+            specific_force = -task_space_gravity(problem, trajectory)
+            rate = -np.cross(omega, specific_force)
+        else:
+            rate = np.zeros_like(omega)
+    weights = np.full(n, trajectory.t[1] - trajectory.t[0])
+    weights[[0, -1]] /= 2
+    return np.asarray(augmented.gramian(omega.T, domega.T, ddomega.T, specific_force.T, rate.T, trajectory.t,
+                                        weights))
+
+
 def task_space_rotations(problem, trajectory: SampledTrajectory) -> np.ndarray:
     """Sensor → world rotations (N, 3, 3) of a task-space trajectory, integrated from ω."""
     start = quaternion_to_rotation(problem.spec.excitation.initial_orientation)
@@ -86,9 +114,9 @@ def task_space_gravity(problem, trajectory: SampledTrajectory, rotations: np.nda
 def limit_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.ndarray, ...]]:
     """Each enforced limit on the samples: name → (values (N, channels), lower, upper (channels,)).
 
-    Joint space: ``position``, ``velocity``, ``acceleration``, ``jerk``, ``torque`` (nq
-    channels) as enabled in the spec, and ``table`` (1 channel, the sensor height, no upper
-    bound); the bounds are the limits themselves, not the margined ones. Task space:
+    Joint space: ``position``, ``velocity``, ``acceleration``, ``jerk``, ``torque``,
+    ``torque_rate`` (nq channels, N·m/s) as enabled in the spec, and ``table`` (1 channel, the
+    sensor height, no upper bound); the bounds are the limits themselves, not the margined ones. Task space:
     ``velocity``, the ω box (3 channels).
     """
     spec_limits = problem.spec.limits
@@ -113,7 +141,17 @@ def limit_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.
         if spec_limits.table_height is not None:
             out["table"] = (np.asarray(position)[2].reshape(-1, 1), np.array([spec_limits.table_height]),
                             np.array([np.inf]))
+    if spec_limits.torque_rate is not None:
+        bound = np.full(problem.robot.nq, spec_limits.torque_rate)
+        out["torque_rate"] = (torque_rates(problem.robot, trajectory), -bound, bound)
     return out
+
+
+def torque_rates(robot, trajectory: SampledTrajectory) -> np.ndarray:
+    """dτ/dt (N, nq) N·m/s on the samples, nominal object included (``robot.torque_rate_function``)."""
+    n = len(trajectory.t)
+    return np.asarray(robot.torque_rate_function.map(n)(
+        trajectory.q.T, trajectory.dq.T, trajectory.ddq.T, trajectory.dddq.T)).T
 
 
 def channel_excess(samples: dict[str, tuple[np.ndarray, ...]]) -> dict[str, np.ndarray]:

@@ -75,6 +75,8 @@ class LimitsSpec:
     acceleration: bool = True
     jerk: bool = True
     torque: bool = True
+    # N·m/s per joint: None off, or the limit (the robot's published one unless the spec gives a number)
+    torque_rate: float | None = None
     table_height: float | None = None  # m, minimum height of the sensor origin (world z)
     grid: int = 0  # evenly spaced times where position…jerk are enforced; 0: at the nodes
     refinements: int = 3  # re-solves that tighten node bounds where the dense check finds excess
@@ -134,6 +136,8 @@ class Spec:
     output_rate: float = 1000.0  # Hz, of trajectory.csv
     retime: RetimeMode = RetimeMode.AUTO  # joint space: how trajectory.csv is timed
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)  # m/s², world
+    # sensor effects whose parameters are estimated with the object's (see oed.nuisance)
+    nuisance: tuple[str, ...] = ()
     source: str = "<spec>"
 
     @property
@@ -278,12 +282,35 @@ def _excitation(sec: _Section) -> ExcitationSpec:
     return spec
 
 
-def _limits(sec: _Section) -> LimitsSpec:
+#: Franka's published limit on the rate of change of a commanded joint torque, N·m/s (every joint).
+PANDA_TORQUE_RATE_LIMIT = 1000.0
+
+
+def _torque_rate(sec: _Section, robot: RobotSpec | None) -> float | None:
+    """``limits.torque_rate``: true (the robot's published limit; the default for the Panda),
+    false, or a number N·m/s."""
+    default = robot is not None and robot.model == "panda"
+    value = sec.raw("torque_rate", default)
+    if isinstance(value, bool):
+        if value and robot is None:
+            raise sec.error("torque_rate", "a task-space problem has no joint torques; remove this key")
+        if value and robot.model != "panda":
+            raise sec.error("torque_rate", f"no published torque-rate limit is known for {robot.model!r}; "
+                            "give the limit in N·m/s, or false")
+        return PANDA_TORQUE_RATE_LIMIT if value else None
+    if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+        raise sec.error("torque_rate", f"expected true, false or a limit in N·m/s (> 0), got {value!r}")
+    if robot is None:
+        raise sec.error("torque_rate", "a task-space problem has no joint torques; remove this key")
+    return float(value)
+
+
+def _limits(sec: _Section, robot: RobotSpec | None = None) -> LimitsSpec:
     d = LimitsSpec()
     spec = LimitsSpec(margin=sec.number("margin", d.margin, low=0, high=0.9),
                       position=sec.flag("position", d.position), velocity=sec.flag("velocity", d.velocity),
                       acceleration=sec.flag("acceleration", d.acceleration), jerk=sec.flag("jerk", d.jerk),
-                      torque=sec.flag("torque", d.torque),
+                      torque=sec.flag("torque", d.torque), torque_rate=_torque_rate(sec, robot),
                       table_height=sec.number("table_height", None),
                       grid=sec.number("grid", d.grid, low=0, integer=True),
                       refinements=sec.number("refinements", d.refinements, low=0, high=20, integer=True))
@@ -291,6 +318,28 @@ def _limits(sec: _Section) -> LimitsSpec:
         raise sec.error("grid", "expected 0 (at the quadrature nodes) or at least 2 times")
     sec.finish()
     return spec
+
+
+def _nuisance(top: _Section, phase: Phase) -> tuple[str, ...]:
+    """``nuisance``: a list of sensor effects whose parameters the design marginalises."""
+    from .nuisance import NUISANCE_EFFECTS
+
+    value = top.raw("nuisance", [])
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
+        raise top.error("nuisance", f"expected a list of effect names ({', '.join(NUISANCE_EFFECTS)}), "
+                        f"got {value!r}")
+    for name in value:
+        if name not in NUISANCE_EFFECTS:
+            hint = (" (a flexible mode is not linear in a parameter the design can marginalise)"
+                    if name == "flexible" else "")
+            raise top.error("nuisance", f"unknown effect {name!r}{hint}; expected some of "
+                            f"{', '.join(NUISANCE_EFFECTS)}")
+    if len(set(value)) != len(value):
+        raise top.error("nuisance", f"an effect is listed twice: {value!r}")
+    # The columns follow one fixed order, whatever the spec's.
+    return tuple(name for name in NUISANCE_EFFECTS if name in value)
 
 
 def parse_spec(data: Any, source: str = "<spec>") -> Spec:
@@ -338,11 +387,11 @@ def parse_spec(data: Any, source: str = "<spec>") -> Spec:
     spec = Spec(
         name=name, phase=phase, criterion=criterion, duration=duration, excitation=excitation,
         robot=robot, object=_object(top.section("object")),
-        limits=_limits(top.section("limits")), noise=noise, quadrature=quadrature, solver=solver,
+        limits=_limits(top.section("limits"), robot), noise=noise, quadrature=quadrature, solver=solver,
         multistart=multistart,
         output_rate=top.number("output_rate", 1000.0, low=0, strict_low=True),
         retime=RetimeMode(top.choice("retime", RetimeMode.AUTO.value, [m.value for m in RetimeMode])),
-        gravity=top.vector("gravity", [0.0, 0.0, -9.81], 3), source=source)
+        gravity=top.vector("gravity", [0.0, 0.0, -9.81], 3), nuisance=_nuisance(top, phase), source=source)
     top.finish()
     return spec
 

@@ -166,11 +166,11 @@ def test_node_by_node_hessian_equals_casadi_hessian(space, criterion, phase):
     problem = _assembled_problem(space, criterion, phase)
     nlp_hessian = problem.solver.get_function("nlp_hess_l")
     rng = np.random.default_rng(7)
-    n_w = problem.n_x + problem._n_z + problem._n_extra
+    n_w = problem.layout.n_w
     n_g = problem.solver.size_in("lbg")[0]
     w = rng.normal(size=n_w) * 0.3
     if criterion == "D":
-        diagonal = problem.n_x + problem._n_z + np.array(problem._slack.diagonal)
+        diagonal = problem.layout.slack.start + np.array(problem.slack.diagonal)
         w[diagonal] = rng.uniform(0.5, 1.5, len(diagonal))
     lam_g = rng.normal(size=n_g)
     mine = np.asarray(ca.densify(nlp_hessian(w, 2.5, 0.7, lam_g)))
@@ -200,7 +200,7 @@ def test_node_by_node_jacobian_equals_casadi_jacobian(space, criterion, phase):
     import casadi as ca
 
     problem = _assembled_problem(space, criterion, phase)
-    n_w = problem.n_x + problem._n_z + problem._n_extra
+    n_w = problem.layout.n_w
     w = np.random.default_rng(11).normal(size=n_w) * 0.3
     values, mine = problem.solver.get_function("nlp_jac_g")(w, 2.5)
     x = ca.MX.sym("x", n_w)
@@ -236,6 +236,7 @@ def test_refinement_removes_excess_between_nodes():
 def test_tightening_moves_only_the_two_nodes_around_an_excess():
     """A torque sample 0.3 N·m over its limit between nodes j and j+1, on joint 2: exactly
     those two node bounds move to 1.25 × 0.3 inside the nodes' current torques."""
+    from oed.refine import tighten
     from oed.sampling import limit_samples
 
     problem = DesignProblem(_spec(JOINT_SPACE))
@@ -247,7 +248,8 @@ def test_tightening_moves_only_the_two_nodes_around_an_excess():
     i = int(np.searchsorted(trajectory.t, 0.5 * (problem.nodes[j] + problem.nodes[j + 1])))
     faked = dense.copy()
     faked[i, joint] = upper[joint] + 0.3
-    shifts = problem._tightening(x, trajectory.t, {**samples, "torque": (faked, lower, upper)}, {})
+    shifts = tighten(problem.limit_values(x), problem.limit_blocks, trajectory.t,
+                     {**samples, "torque": (faked, lower, upper)}, {})
     block = next(b for b in problem.limit_blocks if b.name == "torque")
     new_lower, new_upper = block.tightened(shifts["torque"])
     node_torque = problem.limit_values(x)[block.rows]
@@ -274,7 +276,7 @@ def test_relative_excess_is_unit_free():
 
 def test_tightened_bounds_never_cross():
     """Shifts that would cross a lower and an upper bound leave both at their middle."""
-    from oed.design import LimitBlock
+    from oed.limits import LimitBlock
 
     block = LimitBlock("velocity", slice(0, 3), np.array([-1.0, -2.0, -3.0]), np.array([1.0, 2.0, 3.0]),
                        channels=3, times=np.array([0.0]))

@@ -1,0 +1,197 @@
+"""Nuisance parameters in the design: the Schur-complement criterion, its columns, its derivatives,
+and a design that marginalises a bias beating the plain design at its own criterion."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from test_design import JOINT_SPACE, TASK_SPACE, _spec
+
+from oed import wrench
+from oed.criteria import CriterionSlack
+from oed.design import DesignProblem, design, random_starts
+from oed.errors import SpecError
+from oed.gramian import Criterion
+from oed.nuisance import marginal
+
+
+def _random_information(rng, total: int) -> np.ndarray:
+    A = rng.normal(size=(total, total))
+    return A @ A.T + 0.1 * np.eye(total)
+
+
+def test_marginal_is_the_inverse_of_the_object_block_of_the_inverse():
+    rng = np.random.default_rng(0)
+    for n_nuisance, n_object in ((1, 3), (6, 3), (3, 6), (7, 10)):
+        G = _random_information(rng, n_nuisance + n_object)
+        covariance = np.linalg.inv(G)[n_nuisance:, n_nuisance:]
+        np.testing.assert_allclose(marginal(G, n_nuisance), np.linalg.inv(covariance), rtol=1e-9, atol=1e-9)
+    G = _random_information(rng, 3)
+    np.testing.assert_array_equal(marginal(G, 0), G)
+
+
+def _slack_functions(slack: CriterionSlack):
+    return ca.Function("slack", [slack.variables], [slack.matrix, slack.objective, slack.rows])
+
+
+@pytest.mark.parametrize("n_nuisance", [0, 1, 4])
+def test_slack_formulations_give_the_schur_complement_criteria(n_nuisance):
+    """At a Cholesky point of each formulation, the slack matrix reproduces Gs and the objective
+    is the criterion of the Schur complement S: −λ_min(S), −log det S, trace S⁻¹."""
+    rng = np.random.default_rng(n_nuisance)
+    n = 3
+    total = n + n_nuisance
+    Gs = _random_information(rng, total)
+    S = marginal(Gs, n_nuisance)
+    tril = np.tril_indices(total)
+    shift = np.diag(np.r_[np.zeros(n_nuisance), np.ones(n)])
+    # E: t* = λ_min(S) is the largest t with Gs − t diag(0, I) ⪰ 0 (the Schur-complement lemma).
+    t_star = np.linalg.eigvalsh(S)[0]
+    assert np.linalg.eigvalsh(Gs - t_star * shift)[0] > -1e-9
+    assert np.linalg.eigvalsh(Gs - 1.001 * t_star * shift)[0] < 0
+    slack = CriterionSlack(Criterion.E, n, n_nuisance)
+    L = np.linalg.cholesky(Gs - 0.999 * t_star * shift)
+    matrix, objective, _ = _slack_functions(slack)(np.r_[0.999 * t_star, L[tril]])
+    np.testing.assert_allclose(np.asarray(matrix), Gs, rtol=1e-10, atol=1e-10)
+    assert float(objective) == pytest.approx(-0.999 * t_star)
+    # D: −2 Σ log (L_oo)_ii = −log det S.
+    L = np.linalg.cholesky(Gs)
+    matrix, objective, _ = _slack_functions(CriterionSlack(Criterion.D, n, n_nuisance))(L[tril])
+    np.testing.assert_allclose(np.asarray(matrix), Gs, rtol=1e-10, atol=1e-10)
+    assert float(objective) == pytest.approx(-np.linalg.slogdet(S)[1], rel=1e-10)
+    # A: ‖M‖² with L_oo M = I is trace S⁻¹.
+    slack = CriterionSlack(Criterion.A, n, n_nuisance)
+    M = np.linalg.inv(L[n_nuisance:, n_nuisance:])
+    matrix, objective, rows = _slack_functions(slack)(np.r_[L[tril], M[np.tril_indices(n)]])
+    np.testing.assert_allclose(np.asarray(rows), 0, atol=1e-10)
+    assert float(objective) == pytest.approx(np.trace(np.linalg.inv(S)), rel=1e-10)
+    # The initial guess is consistent with Gs for every criterion.
+    for criterion in Criterion:
+        slack = CriterionSlack(criterion, n, n_nuisance)
+        eigen_min = t_star if criterion is Criterion.E else np.linalg.eigvalsh(Gs)[0]
+        matrix, _, rows = _slack_functions(slack)(slack.initial_guess(Gs, eigen_min))
+        np.testing.assert_allclose(np.asarray(matrix), Gs, rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(np.asarray(rows), 0, atol=1e-8)
+
+
+def _skew(v):
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def test_joint_space_nuisance_columns_match_pinocchio_and_finite_differences():
+    """G̃ at the nodes, rebuilt from Pinocchio's kinematics: bias I, drift t I, delay −ẇ (central
+    differences in time of the nominal wrench), misalignment S(f), scale diag(f)."""
+    import pinocchio as pin
+
+    names = ["bias", "drift", "delay", "misalignment", "scale"]
+    problem = DesignProblem(_spec(JOINT_SPACE, nuisance=names, limits={"margin": 0.1, "table_height": 0.2,
+                                                                        "torque_rate": False}))
+    x = random_starts(problem, 1, 4)[0]
+    robot, C, spec = problem.robot, problem.coefficients(x), problem.spec
+    data = robot.model.createData()
+    pi = problem.object_parameters
+    mass, sigma = spec.object.mass, spec.noise.force
+
+    def motion(t):
+        q, dq, ddq = (problem.excitation.basis(np.array([t]), d)[0] @ C for d in range(3))
+        pin.forwardKinematics(robot.model, data, q, dq, ddq)
+        pin.updateFramePlacements(robot.model, data)
+        omega = pin.getFrameVelocity(robot.model, data, robot.frame_id, pin.LOCAL).angular
+        domega = pin.getFrameAcceleration(robot.model, data, robot.frame_id, pin.LOCAL).angular
+        linear = pin.getFrameClassicalAcceleration(robot.model, data, robot.frame_id, pin.LOCAL).linear
+        gravity = data.oMf[robot.frame_id].rotation.T @ np.asarray(spec.gravity)
+        return omega, domega, linear - gravity
+
+    def force(t):
+        omega, domega, specific_force = motion(t)
+        return (wrench.regressor_samples(omega, domega, specific_force, np.zeros(3))[0] @ pi)[:3]
+
+    h = 1e-5
+    expected = np.zeros((3 + 3 + 1 + 3 + 3 + 3,) * 2)
+    for t, weight in zip(problem.nodes, problem.weights, strict=True):
+        omega, domega, _ = motion(t)
+        f = force(t)
+        rate = (force(t + h) - force(t - h)) / (2 * h)
+        H_object = mass * (_skew(domega) + _skew(omega) @ _skew(omega))
+        H = np.hstack([np.eye(3), t * np.eye(3), -rate[:, None], _skew(f), np.diag(f), H_object])
+        expected += weight * H.T @ H / sigma**2
+    G = problem.full_information(x)
+    scale = np.sqrt(np.outer(np.diag(expected), np.diag(expected)))
+    np.testing.assert_allclose(G / scale, expected / scale, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(problem.gramian(x), expected[-3:, -3:], rtol=1e-9)
+
+
+NUISANCE_CASES = [("joint", "E", "com", ["bias", "delay"]), ("joint", "D", "inertia", ["misalignment"]),
+                  ("task", "E", "com", ["bias", "drift"]), ("task", "A", "inertia", ["delay", "scale"]),
+                  ("task", "D", "full", ["bias"])]
+
+
+def _nuisance_problem(space, criterion, phase, names, **extra) -> DesignProblem:
+    base = {"joint": JOINT_SPACE, "task": TASK_SPACE}[space]
+    return DesignProblem(_spec(base, criterion=criterion, phase=phase, nuisance=names, **extra))
+
+
+@pytest.mark.parametrize(("space", "criterion", "phase", "names"), NUISANCE_CASES)
+def test_nuisance_derivatives_equal_casadi_and_finite_differences(space, criterion, phase, names):
+    """The node-by-node Jacobian and Hessian with nuisance columns (and their scaling) equal
+    CasADi's own; the Jacobian also equals central differences of the constraints."""
+    problem = _nuisance_problem(space, criterion, phase, names)
+    solver = problem.solver
+    rng = np.random.default_rng(5)
+    n_w, n_g = problem.layout.n_w, solver.size_in("lbg")[0]
+    w = rng.normal(size=n_w) * 0.3
+    if criterion == "D":
+        diagonal = problem.layout.slack.start + np.array(problem.slack.diagonal)
+        w[diagonal] = rng.uniform(0.5, 1.5, len(diagonal))
+    p = np.r_[2.5, rng.uniform(0.5, 2.0, problem.n_nuisance)]
+    g = solver.get_function("nlp_g")
+    symbol = ca.MX.sym("w", n_w)
+    g_expression = g(x=symbol, p=p)["g"]
+    reference = ca.Function("reference", [symbol], [ca.jacobian(g_expression, symbol)])
+    expected = np.asarray(ca.densify(reference(w)))
+    hand_built = not (space == "task" and phase == "full")  # task-space full: CasADi's own derivatives
+    if hand_built:
+        mine = np.asarray(ca.densify(solver.get_function("nlp_jac_g")(w, p)[1]))
+        np.testing.assert_allclose(mine, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+    direction = rng.normal(size=n_w)
+    step = 1e-6
+    difference = (np.asarray(g(x=w + step * direction, p=p)["g"])
+                  - np.asarray(g(x=w - step * direction, p=p)["g"]))
+    np.testing.assert_allclose(difference.ravel() / (2 * step), expected @ direction, rtol=1e-5,
+                               atol=1e-6 * np.abs(expected @ direction).max())
+    lam_g = rng.normal(size=n_g)
+    f = solver.get_function("nlp_f")(x=symbol, p=p)["f"]
+    lagrangian = 0.7 * f + ca.dot(ca.DM(lam_g), g_expression)
+    expected = np.triu(np.asarray(ca.Function("reference", [symbol], [ca.hessian(lagrangian, symbol)[0]])(w)))
+    if hand_built:
+        mine = np.asarray(ca.densify(solver.get_function("nlp_hess_l")(w, p, 0.7, lam_g)))
+        np.testing.assert_allclose(mine, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
+def test_bias_aware_design_beats_the_plain_design_at_the_marginal_criterion():
+    """Designed with ``nuisance: [bias]``, the motion leaves the COM more information once the
+    bias is estimated too than the plain design does, evaluated the same way."""
+    aware = DesignProblem(_spec(TASK_SPACE, nuisance=["bias"]))
+    plain = DesignProblem(_spec(TASK_SPACE))
+    aware_result, plain_result = design(aware.spec, problem=aware), design(plain.spec, problem=plain)
+    aware_marginal = np.linalg.eigvalsh(aware.marginal_gramian(aware_result.best.x))[0]
+    plain_marginal = np.linalg.eigvalsh(aware.marginal_gramian(plain_result.best.x))[0]
+    assert aware_result.best.criteria_marginal["lambda_min"] == pytest.approx(aware_marginal, rel=1e-9)
+    assert aware_marginal > 1.02 * plain_marginal
+    # the marginal never exceeds the plain information (marginalising only loses information)
+    assert aware_marginal <= aware_result.best.criteria["lambda_min"] * (1 + 1e-9)
+
+
+@pytest.mark.parametrize(("value", "pattern"), [
+    (["bias", "wobble"], "unknown effect 'wobble'"), (["flexible"], "flexible mode"),
+    (["bias", "bias"], "listed twice"), (3, "expected a list of effect names")])
+def test_bad_nuisance_key_is_named(value, pattern):
+    with pytest.raises(SpecError, match=pattern) as error:
+        _spec(TASK_SPACE, nuisance=value)
+    assert error.value.key == "nuisance"
+
+
+def test_nuisance_columns_follow_one_order():
+    spec = _spec(TASK_SPACE, nuisance=["delay", "bias"])
+    assert spec.nuisance == ("bias", "delay")
