@@ -141,7 +141,8 @@ def _slow_into_limits(problem, toppra_trajectory, fastest: float, duration: floa
     jerk; its spline can exceed them in between. Slowing by k divides velocity by k,
     acceleration by k² and jerk by k³, so each step slows by the largest of those ratios
     (0.1 % more, as the samples move); torque, whose gravity part does not scale, by 2 %. The
-    torque rate ``∂τ/∂q dq + ∂τ/∂dq ddq + M dddq`` falls at least as 1/k, so by its ratio.
+    torque rate ``∂τ/∂q dq + ∂τ/∂dq ddq + M dddq`` falls as 1/k to 1/k³, so by the cube root of
+    its ratio (never further than needed; the loop repeats until it is inside).
     """
     limits, spec_limits, keep = problem.robot.limits, problem.spec.limits, 1.0 - problem.spec.limits.margin
     start = duration
@@ -152,7 +153,7 @@ def _slow_into_limits(problem, toppra_trajectory, fastest: float, duration: floa
             needed.append(np.cbrt(np.max(np.abs(trajectory.dddq) / (keep * limits.jerk))))
         if spec_limits.torque_rate is not None:
             rates, _, bound = limit_samples(problem, trajectory)["torque_rate"]
-            needed.append(np.max(np.abs(rates) / (keep * bound)))
+            needed.append(np.cbrt(np.max(np.abs(rates) / (keep * bound))))
         slowing = float(max(needed))
         if slowing > 1.0:
             slowing *= 1.001

@@ -75,8 +75,9 @@ def test_auto_keeps_a_feasible_design(designed):
 
 
 def test_time_optimal_keeps_every_margined_timing_limit_densely(designed, fastest):
-    """TOPPRA bounds velocity, acceleration and torque at its grid points and not the jerk;
-    the output is slowed just enough to keep all four on every sample."""
+    """TOPPRA bounds velocity, acceleration and torque at its grid points and neither the jerk nor
+    the torque rate; the output is slowed just enough to keep all five on every sample (the torque
+    rate checked by central differences of Pinocchio's rnea, to their accuracy)."""
     problem, _ = designed
     limits, keep = problem.robot.limits, 1.0 - problem.spec.limits.margin
     traj = fastest.trajectory
@@ -90,5 +91,8 @@ def test_time_optimal_keeps_every_margined_timing_limit_densely(designed, fastes
               "jerk": np.max(np.abs(jerk) / (keep * limits.jerk)),
               "torque": np.max(np.abs(tau) / (keep * limits.effort))}
     assert max(ratios.values()) <= 1.0 + 1e-9, ratios
+    torque_rate = np.gradient(tau, traj.t, axis=0)
+    ratios["torque_rate"] = np.max(np.abs(torque_rate) / (keep * problem.spec.limits.torque_rate))
+    assert ratios["torque_rate"] <= 1.01, ratios
     if fastest.duration_s > fastest.time_optimal_duration_s * 1.001:  # slowed: no slower than needed
         assert max(ratios.values()) > 0.9, ratios
