@@ -114,11 +114,15 @@ class DesignProblem:
         self.object_parameters = wrench.parameters_from_physical(
             spec.object.mass, spec.object.com, spec.object.inertia)
         whitening = noise_whitening(spec.phase, spec.noise.force, spec.noise.torque)
-        self.information = InformationTerm.build(spec.phase, whitening, spec.object.mass)
+        # The criterion compares like with like: G of the parameters over their magnitudes
+        # (the full phase mixes kg, kg·m and kg·m²; see oed.gramian.parameter_scales).
+        self.scales = spec.scales
+        scales = None if np.all(self.scales == 1.0) else self.scales
+        self.information = InformationTerm.build(spec.phase, whitening, spec.object.mass, scales)
         self.augmented = None
         if spec.nuisance:
             self.augmented = AugmentedInformation.build(spec.phase, whitening, spec.object.mass,
-                                                        self.object_parameters, spec.nuisance)
+                                                        self.object_parameters, spec.nuisance, scales)
         self.n_nuisance = 0 if self.augmented is None else self.augmented.n_nuisance
         if spec.task_space:
             self.space = TaskSpace(spec, self.information, self.nodes, self.weights, self.augmented)
@@ -189,8 +193,13 @@ class DesignProblem:
                                                   order="F")
 
     def gramian(self, x: np.ndarray) -> np.ndarray:
-        """G (n, n) at the nodes for decision vector x: the object's (plain) Gramian."""
+        """G (n, n) at the nodes for decision vector x: the object's (plain) Gramian, of the
+        parameters over their magnitudes :attr:`scales` (1 but in the full phase)."""
         return np.asarray(self.gramian_function(x))
+
+    def raw(self, G: np.ndarray) -> np.ndarray:
+        """A Gramian of the scaled parameters back in SI units: ``D⁻¹ G D⁻¹``, D = diag(scales)."""
+        return np.asarray(G) / np.outer(self.scales, self.scales)
 
     def full_information(self, x: np.ndarray) -> np.ndarray:
         """G̃ (n_ν + n, n_ν + n) at the nodes: nuisance parameters first, then the object's."""
@@ -339,5 +348,31 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
     # Prefer optima that keep every limit on the dense trajectory too, then converged ones.
     best = max(feasible, key=lambda r: (r.dense_violation <= 0, r.success,
                                         criterion_value(spec.criterion, r.design_criteria)))
+    pinned = pinned_parameter(problem, results, best.x)
+    if pinned is not None:
+        log.warning("%s: λ_min hardly changes from the random starts to the optima (under %g %%): "
+                    "it is pinned by %s, which no motion here can change; set parameter_scales or "
+                    "object.size so the criterion compares like with like, or choose criterion D",
+                    spec.source, 100 * PINNED_SPREAD, pinned)
     return DesignResult(spec=spec, best=best, starts=results, build_time_s=problem.build_time_s,
                         gramian=problem.gramian(best.x))
+
+
+#: λ_min counts as pinned when it spreads less than this (relative) over every start and optimum.
+PINNED_SPREAD = 0.01
+
+
+def pinned_parameter(problem: DesignProblem, results: list[StartResult], x: np.ndarray) -> str | None:
+    """The parameter that pins λ_min, when no motion changes it, or None.
+
+    Pinned: λ_min spreads less than 1 % over every random start and every optimum, so the
+    criterion cannot rank motions (for example the mass in raw SI units, whose information
+    T g²/σ_f² is the same for every motion). The parameter is the one with the largest weight
+    in the eigenvector of λ_min at x.
+    """
+    values = [v for r in results for v in (r.design_criteria_initial["lambda_min"],
+                                           r.design_criteria["lambda_min"])]
+    if len(values) < 2 or min(values) <= 0 or max(values) > (1 + PINNED_SPREAD) * min(values):
+        return None
+    _, vectors = np.linalg.eigh(problem.marginal_gramian(x))
+    return problem.phase.parameter_names[int(np.argmax(np.abs(vectors[:, 0])))]

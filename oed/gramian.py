@@ -101,6 +101,23 @@ def output_matrix(phase: Phase, omega, domega, acc, gravity, mass: float):
     return wrench.body_regressor(omega, domega, acc, gravity)
 
 
+def characteristic_size(mass: float, inertia_com) -> float:
+    """L (m): the nominal object's radius of gyration, ``sqrt(trace(I_c) / m)``, so m L² = trace I_c."""
+    return float(np.sqrt(np.trace(np.asarray(inertia_com, dtype=float)) / mass))
+
+
+def parameter_scales(phase: Phase, mass: float, size: float) -> np.ndarray:
+    """Characteristic magnitudes of the full phase's parameters: [m, m L ×3, m L² ×6] (kg, kg·m,
+    kg·m²), so that λ_min of the scaled information is the worst *relative* precision.
+
+    Only the full phase mixes units; com (all m) and inertia (all kg·m²) keep scale 1, where a
+    common factor would change the reported numbers but not the design.
+    """
+    if phase is not Phase.FULL:
+        return np.ones(phase.n_parameters)
+    return np.r_[mass, np.full(3, mass * size), np.full(6, mass * size**2)]
+
+
 def triangle_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Row and column indices of the lower triangle of an n×n matrix, row by row."""
     return np.tril_indices(n)
@@ -120,9 +137,15 @@ class InformationTerm:
     function: ca.Function
 
     @classmethod
-    def build(cls, phase: Phase, whitening: np.ndarray, mass: float) -> InformationTerm:
+    def build(cls, phase: Phase, whitening: np.ndarray, mass: float,
+              scales: np.ndarray | None = None) -> InformationTerm:
+        """``scales`` (n,): the parameters' characteristic magnitudes; the term is then that of
+        the scaled parameters θ/scales, ``diag(scales) Hᵀ R⁻¹ H diag(scales)`` (see
+        :func:`parameter_scales`)."""
         w, dw, a, g = (ca.SX.sym(n, 3) for n in ("omega", "domega", "acc", "gravity"))
         H = output_matrix(phase, w, dw, a, g, mass)
+        if scales is not None:
+            H = H @ ca.diag(ca.DM(np.asarray(scales, dtype=float)))
         info = H.T @ ca.diag(ca.DM(whitening)) @ H
         fn = ca.Function("information_term", [w, dw, a, g], [vech(info)],
                          ["omega", "domega", "acc", "gravity"], ["vech"])

@@ -117,11 +117,14 @@ class AugmentedInformation:
 
     @classmethod
     def build(cls, phase: Phase, whitening: np.ndarray, mass: float, nominal_parameters: np.ndarray,
-              names: tuple[str, ...]) -> AugmentedInformation:
+              names: tuple[str, ...], scales: np.ndarray | None = None) -> AugmentedInformation:
+        """``scales``: the object parameters' magnitudes, as in :meth:`InformationTerm.build`."""
         w, dw, ddw, s, ds = (ca.SX.sym(n, 3) for n in ("omega", "domega", "ddomega", "sf", "dsf"))
         t = ca.SX.sym("t")
         zero = ca.DM.zeros(3)
         H_object = output_matrix(phase, w, dw, s, zero, mass)
+        if scales is not None:
+            H_object = H_object @ ca.diag(ca.DM(np.asarray(scales, dtype=float)))
         nominal = wrench.body_regressor(w, dw, s, zero) @ ca.DM(nominal_parameters)
         rate = ca.jtimes(nominal, ca.vertcat(w, dw, s), ca.vertcat(dw, ddw, ds))
         H = ca.horzcat(nuisance_columns(names, phase, nominal, rate, t), H_object)

@@ -28,7 +28,7 @@ class DesignReport:
         p = self.payload
         ratio = p["lambda_min"] / p["lambda_min_initial"] if p["lambda_min_initial"] > 0 else float("inf")
         violations = ", ".join(f"{k} {v:.3g}" for k, v in p["max_violation"].items() if v > 0) or "none"
-        return "\n".join([
+        lines = [
             f"{p['name']}: phase {p['phase']}, criterion {p['criterion']}, solver {p['status']} "
             f"after {p['iterations']} iterations",
             f"  λ_min(G) {p['lambda_min']:.4g} (initial guess {p['lambda_min_initial']:.4g}, ×{ratio:.1f}; "
@@ -40,9 +40,17 @@ class DesignReport:
             f"  timing: {p['retime']['applied']} ({p['retime']['duration_s']:.2f} s; λ_min at the designed "
             f"timing {p['lambda_min_designed']:.4g})",
             f"  limit violations on the {p['output_rate']:g} Hz trajectory: {violations}",
-        ] + ([f"  nuisance {', '.join(p['nuisance'])}: λ_min of the object block after marginalising "
-              f"them {p['lambda_min_marginal']:.4g} (initial guess {p['lambda_min_marginal_initial']:.4g})"]
-             if p.get("nuisance") else []))
+        ]
+        if any(v != 1 for v in p["parameter_scales"]):
+            lines.append("  parameters over their magnitudes ("
+                         + ", ".join(f"{v:.3g}" for v in p["parameter_scales"])
+                         + f"); in SI units λ_min {p['lambda_min_raw']:.4g}, eigenvalues "
+                         + " ".join(f"{v:.3g}" for v in p["eigenvalues_raw"]))
+        if p.get("nuisance"):
+            lines.append(f"  nuisance {', '.join(p['nuisance'])}: λ_min of the object block after "
+                         f"marginalising them {p['lambda_min_marginal']:.4g} (initial guess "
+                         f"{p['lambda_min_marginal_initial']:.4g})")
+        return "\n".join(lines)
 
 
 def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
@@ -91,6 +99,9 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
             "status": [r.status for r in result.starts],
         },
     }
+    raw = criteria(problem.raw(G))
+    payload["parameter_scales"] = problem.scales.tolist()
+    payload["lambda_min_raw"], payload["eigenvalues_raw"] = raw["lambda_min"], raw["eigenvalues"]
     if spec.nuisance:
         n_nuisance = problem.n_nuisance
         payload["nuisance"] = list(spec.nuisance)

@@ -38,6 +38,9 @@ class ObjectSpec:
     mass: float = 1.0
     com: tuple[float, float, float] = (0.0, 0.0, 0.05)
     inertia: tuple[tuple[float, ...], ...] = ((0.002, 0, 0), (0, 0.002, 0), (0, 0, 0.002))
+    # m: the object's characteristic size L for the full phase's parameter scales (m, m L, m L²);
+    # None: the radius of gyration sqrt(trace(I_c)/m)
+    size: float | None = None
 
 
 @dataclass(frozen=True)
@@ -138,11 +141,24 @@ class Spec:
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)  # m/s², world
     # sensor effects whose parameters are estimated with the object's (see oed.nuisance)
     nuisance: tuple[str, ...] = ()
+    # the parameters' characteristic magnitudes (n,), overriding the phase's defaults
+    parameter_scales: tuple[float, ...] | None = None
     source: str = "<spec>"
 
     @property
     def task_space(self) -> bool:
         return self.excitation.kind == "segments"
+
+    @property
+    def scales(self):
+        """The parameters' characteristic magnitudes (n,): ``parameter_scales``, or the phase's
+        defaults from the nominal object (:func:`oed.gramian.parameter_scales`)."""
+        from .gramian import characteristic_size, parameter_scales
+
+        if self.parameter_scales is not None:
+            return np.asarray(self.parameter_scales, dtype=float)
+        size = self.object.size or characteristic_size(self.object.mass, self.object.inertia)
+        return parameter_scales(self.phase, self.object.mass, size)
 
 
 class _Section:
@@ -252,8 +268,9 @@ def _object(sec: _Section) -> ObjectSpec:
     if eig[0] <= 0 or eig[2] > eig[0] + eig[1] + 1e-12:
         raise sec.error("inertia", f"expected a physical inertia (positive, triangle inequality); "
                         f"eigenvalues {eig.round(6).tolist()}")
+    size = sec.number("size", None, low=0, strict_low=True)
     sec.finish()
-    return ObjectSpec(mass=mass, com=com, inertia=tuple(tuple(r) for r in inertia.tolist()))
+    return ObjectSpec(mass=mass, com=com, inertia=tuple(tuple(r) for r in inertia.tolist()), size=size)
 
 
 def _excitation(sec: _Section) -> ExcitationSpec:
@@ -318,6 +335,15 @@ def _limits(sec: _Section, robot: RobotSpec | None = None) -> LimitsSpec:
         raise sec.error("grid", "expected 0 (at the quadrature nodes) or at least 2 times")
     sec.finish()
     return spec
+
+
+def _parameter_scales(top: _Section, phase: Phase) -> tuple[float, ...] | None:
+    """``parameter_scales``: n positive magnitudes, one per parameter of the phase, in its order."""
+    value = top.vector("parameter_scales", None, phase.n_parameters)
+    if value is not None and min(value) <= 0:
+        raise top.error("parameter_scales", f"expected {phase.n_parameters} positive magnitudes "
+                        f"({', '.join(phase.parameter_names)}), got {list(value)}")
+    return value
 
 
 def _nuisance(top: _Section, phase: Phase) -> tuple[str, ...]:
@@ -391,7 +417,8 @@ def parse_spec(data: Any, source: str = "<spec>") -> Spec:
         multistart=multistart,
         output_rate=top.number("output_rate", 1000.0, low=0, strict_low=True),
         retime=RetimeMode(top.choice("retime", RetimeMode.AUTO.value, [m.value for m in RetimeMode])),
-        gravity=top.vector("gravity", [0.0, 0.0, -9.81], 3), nuisance=_nuisance(top, phase), source=source)
+        gravity=top.vector("gravity", [0.0, 0.0, -9.81], 3), nuisance=_nuisance(top, phase),
+        parameter_scales=_parameter_scales(top, phase), source=source)
     top.finish()
     return spec
 
