@@ -174,7 +174,7 @@ class DesignProblem:
                              n_residual=total * (total + 1) // 2 + int(slack.rows.numel()))
         nlp = {"x": ca.vertcat(x, z, slack.variables), "p": parameter, "f": slack.objective,
                "g": ca.densify(ca.vertcat(residual_vech, slack.rows, z - self.lift @ x, rows))}
-        options = ipopt_options(self.spec.solver, space.barrier, space.expand)
+        options = {**ipopt_options(self.spec.solver, space.barrier, space.expand), **space.solver_options}
         options.update(space.derivatives(slack, parameter, nlp["g"], constraint_blocks,
                                          hessian=self.spec.solver.hessian == "exact",
                                          entry_factor=entry_factor))

@@ -65,8 +65,22 @@ def random_starts(problem, count: int, seed: int) -> list[np.ndarray]:
     return [random_start(problem, np.random.default_rng([seed, k])) for k in range(count)]
 
 
+#: Below this λ_min / (trace/n) at the starts, the Gramian is scaled by λ_min instead of trace/n.
+WIDE_SPECTRUM = 1e-3
+
+
 def gramian_scale(problem, starts: list[np.ndarray]) -> float:
-    """A fixed scale s for G: the median of trace(G)/n over the starts."""
+    """A fixed scale s for G that brings the criterion's variables to order one.
+
+    The median of trace(G)/n over the starts; but where the spectrum spans many decades (the
+    median λ_min below 1e-3 trace/n, as in the full phase, whose mass is known 1e5 times better
+    relative to its size than the products of inertia are), the median λ_min: with trace/n the
+    epigraph variable t would sit near Ipopt's tolerance and Ipopt would stop at points no
+    better than the start.
+    """
     n = problem.phase.n_parameters
-    traces = [np.trace(problem.gramian(x)) / n for x in starts]
-    return float(max(np.median(traces), 1e-12))
+    matrices = [problem.gramian(x) for x in starts]
+    traces = np.median([np.trace(G) / n for G in matrices])
+    smallest = np.median([np.linalg.eigvalsh(0.5 * (G + G.T))[0] for G in matrices])
+    scale = traces if smallest >= WIDE_SPECTRUM * traces else max(smallest, 1e-9 * traces)
+    return float(max(scale, 1e-12))
