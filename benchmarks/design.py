@@ -1,10 +1,13 @@
 """Benchmark of `oed design`: build and solve times, λ_min optimal vs random, and SLSQP baseline.
 
-For each spec (default: problems/panda_com.yaml and problems/paper_com.yaml) it prints, in one
-run: the symbolic build time, the Ipopt solve time per start (median over --starts), λ_min of
-the optimum vs the median random start, and the same problem (same nodes, limits and starts)
-solved by scipy.optimize.minimize(method="SLSQP") with finite-difference gradients, as time and
-λ_min ratios. Every time is the fastest of --repeats runs of the same solve.
+For each spec (default: every Panda spec and problems/paper_com.yaml) it prints, in one run:
+the symbolic build time, the Ipopt solve time per start (median over --starts), λ_min of the
+optimum vs the median random start, and, for the specs in --baseline (default panda_com and
+paper_com), the same problem (same nodes, limits and starts) solved by
+scipy.optimize.minimize(method="SLSQP") with finite-difference gradients, as time and λ_min
+ratios. Every time is the fastest of --repeats runs of the same solve. A last table puts every
+spec's time per start beside panda_com's, and, for panda_full, the same spec with its
+parameters in raw SI units (parameter_scales all 1: the criterion before issue 8).
 
     python benchmarks/design.py [--starts 8] [--baseline-starts 8] [SPEC ...]
 """
@@ -123,9 +126,15 @@ def best_of(repeats: int, run_once):
     return min((run_once() for _ in range(repeats)), key=lambda result: result[1])
 
 
-def run(spec_path: Path, starts: int, baseline_starts: int, max_iter: int, repeats: int) -> None:
+def run(spec_path: Path, starts: int, baseline_starts: int, max_iter: int, repeats: int,
+        raw: bool = False) -> dict:
+    """One spec's figures (printed), returned for the summary table. ``raw``: the parameters in
+    SI units (parameter_scales all 1)."""
     spec = load_spec(spec_path)
     spec = dataclasses.replace(spec, multistart=dataclasses.replace(spec.multistart, starts=starts))
+    if raw:
+        spec = dataclasses.replace(spec, name=f"{spec.name} (raw SI units)",
+                                   parameter_scales=(1.0,) * spec.phase.n_parameters)
     problem = DesignProblem(spec)
     initial = random_starts(problem, starts, spec.multistart.seed)
     scale = problem.gramian_scale(initial)
@@ -147,6 +156,11 @@ def run(spec_path: Path, starts: int, baseline_starts: int, max_iter: int, repea
     print(f"λ_min optimal median       {np.median(optimal_lambda):10.4g}   "
           f"feasible {sum(feasible)}/{starts}, "
           f"statuses {sorted({r.status for r in results})}")
+    figures = {"name": spec.name, "build": problem.build_time_s, "solve": float(np.median(solve_times)),
+               "best": float(optimal_lambda.max()), "random": float(np.median(random_lambda)),
+               "feasible": sum(feasible), "starts": starts}
+    if baseline_starts == 0:
+        return figures
     print(f"-- SLSQP baseline (finite differences), first {baseline_starts} starts --")
     # Two comparisons. Whole solves: where SLSQP converged inside the limits to a λ_min ≤
     # Ipopt's, both times are times to an optimum and Ipopt's is at least as good. Time to
@@ -174,21 +188,40 @@ def run(spec_path: Path, starts: int, baseline_starts: int, max_iter: int, repea
                   f"median {np.median(ratios):.1f}×, min {min(ratios):.1f}×, max {max(ratios):.1f}×")
         else:
             print(f"Ipopt vs SLSQP, {label}: no start to compare")
+    return figures
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    names = ("panda_com", "panda_inertia", "panda_full", "paper_com")
     parser.add_argument("specs", nargs="*", type=Path,
-                        default=[ROOT / "problems" / "panda_com.yaml", ROOT / "problems" / "paper_com.yaml"])
+                        default=[ROOT / "problems" / f"{n}.yaml" for n in names])
+    parser.add_argument("--baseline", nargs="*", default=["panda_com", "paper_com"],
+                        help="specs (by name) that also get the SLSQP baseline")
+    parser.add_argument("--no-raw-full", action="store_true",
+                        help="skip panda_full in raw SI units (the criterion before issue 8)")
     parser.add_argument("--starts", type=int, default=8)
     parser.add_argument("--baseline-starts", type=int, default=8)
     parser.add_argument("--slsqp-max-iter", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=3,
                         help="time each solve (both methods) as the fastest of this many runs")
     args = parser.parse_args()
+    rows = []
     for spec in args.specs:
-        run(spec, args.starts, args.baseline_starts, args.slsqp_max_iter, args.repeats)
+        baseline = args.baseline_starts if spec.stem in args.baseline else 0
+        rows.append(run(spec, args.starts, baseline, args.slsqp_max_iter, args.repeats))
+        if spec.stem == "panda_full" and not args.no_raw_full:
+            rows.append(run(spec, args.starts, 0, args.slsqp_max_iter, args.repeats, raw=True))
+    com = next((r for r in rows if r["name"] == "panda_com"), None)
+    print("\n| spec | build | solve / start (median) | vs panda_com per start | λ_min best / median random "
+          "| feasible |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for r in rows:
+        versus = f"{r['solve'] / com['solve']:.1f}×" if com else "–"
+        print(f"| {r['name']} | {r['build']:.2f} s | {r['solve']:.2f} s | {versus} | "
+              f"{r['best']:.4g} / {r['random']:.4g} = {r['best'] / r['random']:.3g}× | "
+              f"{r['feasible']}/{r['starts']} |")
 
 
 if __name__ == "__main__":
