@@ -195,3 +195,40 @@ def test_bad_nuisance_key_is_named(value, pattern):
 def test_nuisance_columns_follow_one_order():
     spec = _spec(TASK_SPACE, nuisance=["delay", "bias"])
     assert spec.nuisance == ("bias", "delay")
+
+
+def test_motion_rates_equal_finite_differences_in_time(robot):
+    """ω̈ and d(a − g)/dt of the sensor (sensor axes) = central differences in time of ω̇ and a − g."""
+    rng = np.random.default_rng(8)
+    nq = robot.nq
+    amplitude, frequency, phase = rng.uniform(0.2, 0.6, nq), rng.uniform(0.3, 1.2, nq), rng.uniform(0, 6, nq)
+
+    def joints(t, order):
+        w = 2 * np.pi * frequency
+        return amplitude * w**order * np.sin(w * t + phase + order * np.pi / 2) + (order == 0) * 0.3
+
+    def motion(t):
+        _, _, domega, specific_force, _ = robot.node_function(*(joints(t, d) for d in range(3)))
+        return np.asarray(domega).ravel(), np.asarray(specific_force).ravel()
+
+    h = 1e-5
+    for t in np.linspace(0.2, 2.5, 5):
+        ddomega, rate = (np.asarray(v).ravel() for v in robot.motion_rate_function(*(joints(t, d) for d in range(4))))
+        (d_plus, s_plus), (d_minus, s_minus) = motion(t + h), motion(t - h)
+        np.testing.assert_allclose(ddomega, (d_plus - d_minus) / (2 * h), rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(rate, (s_plus - s_minus) / (2 * h), rtol=1e-6, atol=1e-6)
+
+
+def test_marginal_on_samples_matches_the_nodes():
+    """The dense G̃ of the written trajectory (trapezoid at 1 kHz, rates from the CasADi motion
+    rates) agrees with the node quadrature the NLP uses."""
+    from oed.sampling import sample, sampled_information
+
+    problem = DesignProblem(_spec(JOINT_SPACE, nuisance=["bias", "delay"],
+                                  quadrature={"rule": "trapezoid", "nodes": 161}))
+    x = random_starts(problem, 1, 2)[0]
+    dense = sampled_information(problem, sample(problem, x, 1000.0))
+    nodes = problem.full_information(x)
+    assert np.linalg.norm(dense - nodes) / np.linalg.norm(dense) < 0.02
+    np.testing.assert_allclose(np.linalg.eigvalsh(marginal(dense, 4))[0],
+                               np.linalg.eigvalsh(problem.marginal_gramian(x))[0], rtol=0.05)
