@@ -47,6 +47,7 @@ example:
 
 
 def _design(args: argparse.Namespace) -> int:
+    replacing = _check_out(args, "design")
     from .report import design_report, write_design
     from .spec import load_spec
 
@@ -85,7 +86,7 @@ def _design(args: argparse.Namespace) -> int:
     report = design_report(problem, result)
     write_design(Path(args.out), problem, result, report, plots=not args.no_plots)
     print(report.summary())
-    print(f"wrote {args.out}/", file=sys.stderr)
+    _wrote(args, replacing)
     return 0
 
 
@@ -111,6 +112,17 @@ example:
 """
 
 
+def _check_out(args: argparse.Namespace, command: str) -> str | None:
+    """--out checked before any work (see :func:`oed.output.check_output_folder`)."""
+    from .output import check_output_folder
+
+    return check_output_folder(Path(args.out), command, args.force)
+
+
+def _wrote(args: argparse.Namespace, replacing: str | None) -> None:
+    print(f"wrote {args.out}/" + (f" ({replacing})" if replacing else ""), file=sys.stderr)
+
+
 def _compare(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -121,6 +133,7 @@ def _compare(args: argparse.Namespace) -> int:
 
     if args.executor == "dask" and not args.scheduler:
         raise OedError("--executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
+    replacing = _check_out(args, "compare")
     spec = load_spec(args.spec)
     if args.seed is not None:
         spec = dataclasses.replace(spec, multistart=dataclasses.replace(spec.multistart, seed=args.seed))
@@ -141,7 +154,7 @@ def _compare(args: argparse.Namespace) -> int:
         time = "never" if m["convergence_time_s"] is None else f"{m['convergence_time_s']:.2f} s"
         print(f"{name:8s} median λ_min {m['lambda_min']:10.4g}  λ_max(P_T) {m['lambda_max_P_final']:.3g}  "
               f"final ‖error‖ {m['error_norm_final']:.3g}  time to stay < {threshold:g}: {time}")
-    print(f"wrote {args.out}/", file=sys.stderr)
+    _wrote(args, replacing)
     return 0
 
 
@@ -347,6 +360,18 @@ def _option_numbers(option: str, text: str, counts: tuple[int, ...]) -> tuple[fl
     return values
 
 
+OUT_HELP = "output folder (created; an earlier output of the same command there is replaced whole)"
+
+
+def _common() -> argparse.ArgumentParser:
+    """Options every subcommand takes after its name too: -v (SUPPRESS keeps the global value
+    when it is not given there)."""
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                        help="log each solver start")
+    return common
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="oed",
@@ -355,11 +380,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"oed {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log each solver start")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    design = commands.add_parser("design", help="design an optimal excitation trajectory",
+    design = commands.add_parser("design", parents=[_common()],
+                                 help="design an optimal excitation trajectory",
                                  description=DESIGN_HELP,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     design.add_argument("spec", metavar="SPEC", help="problem spec, YAML (e.g. problems/panda_com.yaml)")
-    design.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    design.add_argument("--out", metavar="DIR", required=True, help=OUT_HELP)
+    design.add_argument("--force", action="store_true",
+                        help="replace an existing --out folder whole, even one not written by oed")
     design.add_argument("--starts", type=_positive_int, metavar="N",
                         help="number of random starts (overrides multistart.starts)")
     design.add_argument("--seed", type=_non_negative_int, metavar="S",
@@ -371,13 +399,16 @@ def build_parser() -> argparse.ArgumentParser:
     design.add_argument("--no-plots", action="store_true", help="write no figures")
     design.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     design.set_defaults(run=_design)
-    compare = commands.add_parser("compare", help="random vs optimal movements through the EKF (Fig. 1)",
+    compare = commands.add_parser("compare", parents=[_common()],
+                                  help="random vs optimal movements through the EKF (Fig. 1)",
                                   description=COMPARE_HELP,
                                   formatter_class=argparse.RawDescriptionHelpFormatter)
     compare.add_argument("spec", metavar="SPEC", help="problem spec, YAML")
     compare.add_argument("--random", type=_positive_int, metavar="N", required=True,
                          help="number of random movements (and of optimal ones)")
-    compare.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    compare.add_argument("--out", metavar="DIR", required=True, help=OUT_HELP)
+    compare.add_argument("--force", action="store_true",
+                         help="replace an existing --out folder whole, even one not written by oed")
     compare.add_argument("--threshold", type=_positive_float, metavar="E",
                          help="error norm for the convergence time (default 0.005 m for com)")
     compare.add_argument("--jobs", type=_non_negative_int, default=0, metavar="J",
@@ -445,6 +476,7 @@ def _diagnose(args: argparse.Namespace) -> int:
     from .logs import read_log
 
     start = time.perf_counter()
+    replacing = _check_out(args, "diagnose")
     log = read_log(args.log)
     options = DiagnoseOptions(holdout=args.holdout, candidates=args.effects, mass=args.mass)
 
@@ -464,7 +496,7 @@ def _diagnose(args: argparse.Namespace) -> int:
           f"{before['residual_rms_holdout']['force']:.3g} → {after['residual_rms_holdout']['force']:.3g} N, "
           f"torque {before['residual_rms_holdout']['torque']:.3g} → "
           f"{after['residual_rms_holdout']['torque']:.3g} N·m")
-    print(f"wrote {args.out}/", file=sys.stderr)
+    _wrote(args, replacing)
     return 0
 
 
@@ -493,11 +525,14 @@ def _effect_list(text: str) -> tuple[str, ...]:
 def _add_diagnose(commands) -> None:
     from .effects import EFFECTS
 
-    diagnose = commands.add_parser("diagnose", help="estimate the object from a measured log and find "
+    diagnose = commands.add_parser("diagnose", parents=[_common()],
+                                   help="estimate the object from a measured log and find "
                                    "the effects the model lacks", description=DIAGNOSE_HELP,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     diagnose.add_argument("log", metavar="LOG", help="measured log: LOG.csv with LOG.yaml beside it")
-    diagnose.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    diagnose.add_argument("--out", metavar="DIR", required=True, help=OUT_HELP)
+    diagnose.add_argument("--force", action="store_true",
+                          help="replace an existing --out folder whole, even one not written by oed")
     diagnose.add_argument("--holdout", type=_holdout_fraction, default=0.2, metavar="F",
                           help="fraction of the duration at the end held out for scoring (default 0.2)")
     diagnose.add_argument("--effects", type=_effect_list, default=tuple(EFFECTS), metavar="LIST",
@@ -513,7 +548,8 @@ def _add_diagnose(commands) -> None:
 def _add_simulate(commands) -> None:
     """The ``simulate`` subcommand. Values are parsed in :func:`_simulate`, so that a bad one
     is one line naming the option (exit 2) rather than argparse's usage text."""
-    simulate = commands.add_parser("simulate", help="simulate a measured log with injected sensor effects",
+    simulate = commands.add_parser("simulate", parents=[_common()],
+                                   help="simulate a measured log with injected sensor effects",
                                    description=SIMULATE_HELP,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     simulate.add_argument("source", metavar="SOURCE",
@@ -553,9 +589,12 @@ def _add_simulate(commands) -> None:
 
 
 def _positive_int(text: str) -> int:
-    value = _non_negative_int(text)
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}") from None
     if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}")
     return value
 
 

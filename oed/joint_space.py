@@ -13,15 +13,29 @@ import casadi as ca
 import numpy as np
 
 from .criteria import CriterionSlack
+from .errors import SpecError
 from .excitation import BSplineJoints, FourierJoints
 from .gramian import InformationTerm, unvech, vech
 from .limits import LimitBlock, LimitRows
 from .nuisance import AugmentedInformation
-from .robot import PANDA_HOME, RobotModel, load_model
+from .robot import PANDA_HOME, RobotModel, closest_frames, load_model
 from .spec import Spec
 
 #: Limits whose rows are functions of one node's state, with per-node derivative blocks.
 NODE_LIMITS = ("torque", "torque_rate", "table")
+
+
+def _check_home(spec: Spec, model, home: np.ndarray) -> None:
+    """``robot.home`` has one angle per joint, each inside the joint's range."""
+    if home.size != model.nq:
+        raise SpecError(spec.source, "robot.home", f"expected {model.nq} joint angles (rad), got {home.size}")
+    lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+    outside = np.flatnonzero((home < lower) | (home > upper))
+    if outside.size:
+        j = int(outside[0])
+        name = model.names[j + 1]  # joint 0 is the universe
+        raise SpecError(spec.source, "robot.home", f"{name} = {home[j]:.4g} rad is outside its range "
+                        f"[{lower[j]:.4g}, {upper[j]:.4g}] rad")
 
 
 class JointSpace:
@@ -56,9 +70,14 @@ class JointSpace:
         needs_jerk = self.torque_rate_rows or (augmented is not None and augmented.needs_rates)
         self.orders = 4 if needs_jerk else 3
         rs = spec.robot
-        self.robot = RobotModel(load_model(rs.model, rs.locked_joints), rs.sensor_frame,
-                                object_parameters, spec.gravity)
+        model = load_model(rs.model, rs.locked_joints)
+        if not model.existFrame(rs.sensor_frame):
+            raise SpecError(spec.source, "robot.sensor_frame", f"the {rs.model} model has no frame named "
+                            f"{rs.sensor_frame!r}{closest_frames(model, rs.sensor_frame)}")
+        self.robot = RobotModel(model, rs.sensor_frame, object_parameters, spec.gravity)
         nq = self.robot.nq
+        if rs.home is not None:
+            _check_home(spec, model, np.asarray(rs.home, dtype=float))
         if spec.excitation.kind == "bspline":
             self.excitation = BSplineJoints(nq, spec.excitation.control_points, spec.duration)
         else:

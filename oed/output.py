@@ -16,7 +16,46 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import OedError
 from .sampling import SampledTrajectory
+
+#: The files each command writes into its --out folder: a folder holding only these (and at
+#: least one of them) is an earlier output of that command, which a new run replaces whole.
+OUTPUT_FILES = {
+    "design": {"trajectory.csv", "result.json", "spectrum.png", "joints.png", "omega.png"},
+    "compare": {"summary.json", "figure.png", "figure.svg"},
+    "diagnose": {"report.json", "report.md", "residual.png", "spectrum.png", "autocorrelation.png"},
+}
+
+
+def check_output_folder(out_dir: Path, command: str, force: bool = False) -> str | None:
+    """Check ``--out`` before any work: one :class:`OedError` naming the path when it cannot be
+    written, or when it is a non-empty folder that is not an earlier output of ``command``
+    (unless ``force``). Returns a note when an existing folder will be replaced whole."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise OedError(f"--out {out_dir}: exists and is not a folder; choose a folder name")
+    ancestor = out_dir.absolute()
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise OedError(f"--out {out_dir}: {ancestor} is a file, so no folder can be made under it")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise OedError(f"--out {out_dir}: {ancestor} is not writable")
+    if not out_dir.exists():
+        return None
+    present = {p.name for p in out_dir.iterdir()}
+    if not present:
+        return None
+    known = OUTPUT_FILES[command]
+    if present <= known:
+        return f"replacing the earlier oed {command} output in {out_dir}"
+    if force:
+        return f"--force: replacing {out_dir} whole"
+    foreign = sorted(present - known)
+    raise OedError(f"--out {out_dir}: the folder holds files that oed {command} does not write "
+                   f"({', '.join(foreign[:3])}{', …' if len(foreign) > 3 else ''}); choose another folder, "
+                   "or pass --force to replace it whole")
 
 
 def trajectory_columns(trajectory: SampledTrajectory) -> tuple[list[str], np.ndarray]:
@@ -55,7 +94,8 @@ def _plain(value):
 
 
 def write_atomically(out_dir: Path, writers: dict) -> None:
-    """Run each writer into a temporary folder, then move the files into out_dir.
+    """Run each writer into a temporary folder, then put it in place of out_dir whole (an
+    earlier out_dir is removed, so two runs' files never mix).
 
     ``writers`` maps a file name to ``writer(path)``, or a tuple of names to
     ``writer(*paths)`` for one piece of work that writes several files.
@@ -65,13 +105,22 @@ def write_atomically(out_dir: Path, writers: dict) -> None:
     parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=parent))
     try:
-        names: list[str] = []
         for key, writer in writers.items():
             group = (key,) if isinstance(key, str) else tuple(key)
             writer(*(staging / name for name in group))
-            names += group
-        out_dir.mkdir(parents=True, exist_ok=True)
-        for name in names:
-            os.replace(staging / name, out_dir / name)
+        if out_dir.is_dir():
+            retired = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=parent))
+            os.replace(out_dir, retired / out_dir.name)
+            os.replace(staging, out_dir)
+            shutil.rmtree(retired, ignore_errors=True)
+        else:
+            os.replace(staging, out_dir)
+        os.chmod(out_dir, 0o777 & ~_umask())
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

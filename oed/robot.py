@@ -103,6 +103,14 @@ def _inertia_times(inertia: pin.Inertia, linear, angular):
     return force, torque
 
 
+def closest_frames(model: pin.Model, name: str) -> str:
+    """``"; closest: a, b, c"`` for the frames of ``model`` nearest to ``name`` (or "")."""
+    import difflib
+
+    close = difflib.get_close_matches(name, [f.name for f in model.frames], n=3)
+    return f"; closest: {', '.join(close)}" if close else ""
+
+
 @dataclass(frozen=True)
 class JointLimits:
     """Limits of the actuated joints, each (nq,): rad, rad/s, rad/s², rad/s³, N·m."""
@@ -130,7 +138,8 @@ class RobotModel:
                  object_parameters: np.ndarray | None = None,
                  gravity=(0.0, 0.0, -9.81)) -> None:
         if not model.existFrame(sensor_frame):
-            raise ModelError(f"the robot model has no frame named {sensor_frame!r}")
+            raise ModelError(f"the robot model has no frame named {sensor_frame!r}"
+                             f"{closest_frames(model, sensor_frame)}")
         self.bare_model = model
         self.sensor_frame = sensor_frame
         self.frame_id = model.getFrameId(sensor_frame)

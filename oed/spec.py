@@ -9,6 +9,7 @@ README for the format.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -420,7 +421,50 @@ def parse_spec(data: Any, source: str = "<spec>") -> Spec:
         gravity=top.vector("gravity", [0.0, 0.0, -9.81], 3), nuisance=_nuisance(top, phase),
         parameter_scales=_parameter_scales(top, phase), source=source)
     top.finish()
+    _check_output_size(top, spec)
     return spec
+
+
+#: Bytes that one output sample takes through sampling, checks and writing (about 100 doubles).
+BYTES_PER_SAMPLE = 800
+
+
+def _physical_memory() -> int:
+    """This machine's memory in bytes (a generous 64 GiB where the OS does not tell)."""
+    import os
+
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return 64 << 30
+
+
+def _check_output_size(top: _Section, spec: Spec) -> None:
+    """``output_rate`` × duration samples must fit in half of this machine's memory."""
+    samples = spec.output_rate * spec.duration
+    memory = _physical_memory()
+    if samples * BYTES_PER_SAMPLE > memory / 2:
+        highest = memory / 2 / BYTES_PER_SAMPLE / spec.duration
+        raise top.error("output_rate", f"{spec.output_rate:g} Hz × {spec.duration:g} s = {samples:.3g} "
+                        f"samples would need about {samples * BYTES_PER_SAMPLE / 2**30:.3g} GiB, more than "
+                        f"half of this machine's {memory / 2**30:.0f} GiB; expected at most {highest:.3g} Hz")
+
+
+class NumberLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2's floats: ``1e3`` and ``1.0e9`` are numbers (YAML 1.1
+    needs the exponent's sign, so PyYAML reads them as strings)."""
+
+
+NumberLoader.yaml_implicit_resolvers = {
+    key: list(value) for key, value in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+NumberLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                  |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                  |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                  |[-+]?\.(?:inf|Inf|INF)
+                  |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
 
 
 def load_spec(path: str | Path) -> Spec:
@@ -434,7 +478,7 @@ def load_spec(path: str | Path) -> Spec:
     except UnicodeDecodeError as exc:
         raise SpecError(source, "", f"not UTF-8 text (byte {exc.start}); expected a YAML file") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=NumberLoader)  # noqa: S506 (a SafeLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -93,7 +93,7 @@ def test_bad_option_exits_non_zero(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["design", str(spec), "--out", str(tmp_path / "o"), "--starts", "0"])
     assert exit_info.value.code == 2
-    assert "expected a positive integer" in capsys.readouterr().err
+    assert "expected an integer ≥ 1" in capsys.readouterr().err
 
 
 def test_help_teaches(capsys):

@@ -1,0 +1,99 @@
+"""The commands as a user meets them: --out checked before any work, replaced whole, global options
+after the subcommand, one message per rule, and spec values as people write them."""
+
+from __future__ import annotations
+
+import pytest
+import yaml
+from test_cli import TINY_PAPER, _write
+from test_design import JOINT_SPACE, _spec
+
+from oed.cli import main
+from oed.design import DesignProblem
+from oed.errors import SpecError
+from oed.spec import load_spec
+
+
+@pytest.mark.parametrize("where", ["file", "under_file", "foreign"])
+def test_bad_out_is_one_line_before_any_work(tmp_path, capsys, monkeypatch, where):
+    spec = _write(tmp_path, TINY_PAPER)
+    (tmp_path / "afile").write_text("x")
+    foreign = tmp_path / "notes"
+    foreign.mkdir()
+    (foreign / "thesis.tex").write_text("x")
+    out = {"file": tmp_path / "afile", "under_file": tmp_path / "afile" / "out", "foreign": foreign}[where]
+    import oed.design
+
+    def never(*args, **kwargs):
+        raise AssertionError("the problem was built before --out was checked")
+
+    monkeypatch.setattr(oed.design.DesignProblem, "__init__", never)
+    assert main(["design", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"--out {out}" in err and "Traceback" not in err
+    assert (tmp_path / "afile").read_text() == "x" and (foreign / "thesis.tex").exists()
+
+
+def test_an_earlier_output_is_replaced_whole_and_force_replaces_any(tmp_path, capsys):
+    spec = _write(tmp_path, TINY_PAPER)
+    out = tmp_path / "out"
+    assert main(["design", str(spec), "--out", str(out), "--quiet"]) == 0
+    (out / "joints.png").write_text("from an earlier joint-space run")  # a name design writes
+    assert main(["design", str(spec), "--out", str(out), "--quiet"]) == 0
+    assert "replacing the earlier oed design output" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["omega.png", "result.json", "spectrum.png",
+                                                      "trajectory.csv"]
+    (out / "thesis.tex").write_text("x")
+    assert main(["design", str(spec), "--out", str(out), "--quiet", "--force", "--no-plots"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["result.json", "trajectory.csv"]
+
+
+def test_verbose_works_before_and_after_the_subcommand():
+    from oed.cli import build_parser
+
+    parse = build_parser().parse_args
+    for command in (["design", "spec.yaml", "--out", "o"], ["diagnose", "log.csv", "--out", "o"],
+                    ["compare", "spec.yaml", "--random", "2", "--out", "o"]):
+        assert parse(command).verbose is False
+        assert parse(["-v", *command]).verbose is True
+        assert parse([command[0], "-v", *command[1:]]).verbose is True
+
+
+def test_one_message_for_the_starts_rule(tmp_path, capsys):
+    spec = _write(tmp_path, TINY_PAPER)
+    messages = []
+    for value in ("0", "-2", "two"):
+        with pytest.raises(SystemExit) as exit_:
+            main(["design", str(spec), "--out", str(tmp_path / "out"), "--starts", value])
+        assert exit_.value.code == 2
+        messages.append(capsys.readouterr().err.strip().splitlines()[-1].replace(repr(value), "V"))
+    assert len(set(messages)) == 1 and "expected an integer ≥ 1" in messages[0]
+
+
+def test_numbers_as_people_write_them(tmp_path):
+    path = tmp_path / "spec.yaml"
+    text = yaml.safe_dump({**TINY_PAPER, "output_rate": "RATE"}).replace("RATE", "1e3").replace("'", "")
+    path.write_text(text.replace("duration: 2.0", "duration: 2.0e0"))
+    spec = load_spec(path)
+    assert spec.output_rate == 1000.0 and spec.duration == 2.0
+
+
+def test_an_output_rate_the_machine_cannot_hold_is_refused_with_the_reason(tmp_path):
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(TINY_PAPER).replace("output_rate: 500", "output_rate: 1.0e+9"))
+    with pytest.raises(SpecError, match=r"GiB.*expected at most") as error:
+        load_spec(path)
+    assert error.value.key == "output_rate"
+
+
+def test_a_mistyped_sensor_frame_names_the_key_and_suggests_frames():
+    with pytest.raises(SpecError, match="closest: panda_hand") as error:
+        DesignProblem(_spec(JOINT_SPACE, robot={"model": "panda", "sensor_frame": "panda_hnd"}))
+    assert error.value.key == "robot.sensor_frame"
+
+
+def test_a_home_outside_the_joint_range_names_the_joint():
+    home = [0.0, -0.785, 0.0, -3.5, 0.0, 1.571, 0.785]
+    with pytest.raises(SpecError, match=r"panda_joint4 = -3.5 rad is outside its range") as error:
+        DesignProblem(_spec(JOINT_SPACE, robot={"model": "panda", "sensor_frame": "panda_hand_tcp", "home": home}))
+    assert error.value.key == "robot.home"
