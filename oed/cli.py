@@ -73,8 +73,9 @@ def _design(args: argparse.Namespace) -> int:
 
     from .design import DesignProblem, design
 
+    starts = spec.multistart.starts
     print(f"building {spec.name}: phase {spec.phase.value}, criterion {spec.criterion.value}, "
-          f"{spec.multistart.starts} starts", file=sys.stderr)
+          f"{starts} start{'s' if starts != 1 else ''}", file=sys.stderr)
     problem = DesignProblem(spec)
     with tqdm(total=spec.multistart.starts, desc="starts", unit="start", file=sys.stderr,
               disable=args.quiet) as bar:
@@ -83,6 +84,9 @@ def _design(args: argparse.Namespace) -> int:
             bar.update()
 
         result = design(spec, progress=progress, problem=problem)
+    if not args.quiet:
+        print(f"checking the best design on its {spec.output_rate:g} Hz trajectory"
+              + ("" if spec.task_space else f" and timing it ({spec.retime.value})") + " …", file=sys.stderr)
     report = design_report(problem, result)
     write_design(Path(args.out), problem, result, report, plots=not args.no_plots)
     print(report.summary())

@@ -7,12 +7,18 @@ from pathlib import Path
 
 import numpy as np
 
+from . import __version__
 from .design import DesignProblem, DesignResult
 from .gramian import criteria
 from .nuisance import marginal
 from .output import write_atomically, write_json, write_trajectory_csv
 from .retime import retime
 from .sampling import SampledTrajectory, dense_violations, sample, sampled_gramian, sampled_information
+from .spec import spec_to_dict
+
+#: The unit of each limit's excess in result.json's max_violation.
+LIMIT_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s²", "jerk": "rad/s³",
+               "torque": "N·m", "torque_rate": "N·m/s", "table": "m"}
 
 
 @dataclass(frozen=True)
@@ -31,7 +37,7 @@ class DesignReport:
         lines = [
             f"{p['name']}: phase {p['phase']}, criterion {p['criterion']}, solver {p['status']} "
             f"after {p['iterations']} iterations",
-            f"  λ_min(G) {p['lambda_min']:.4g} (initial guess {p['lambda_min_initial']:.4g}, ×{ratio:.1f}; "
+            f"  λ_min(G) {p['lambda_min']:.4g} (initial guess {p['lambda_min_initial']:.4g}, ×{ratio:.3g}; "
             f"median random start {p['random_starts']['lambda_min_median']:.4g})",
             f"  condition number {p['condition_number']:.3g}, eigenvalues "
             + " ".join(f"{v:.3g}" for v in p["eigenvalues"]),
@@ -66,7 +72,11 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
     values_initial = criteria(sampled_gramian(problem, initial))
     random_lambdas = [r.criteria_initial["lambda_min"] for r in result.starts]
     payload = {
+        "version": __version__,
         "name": spec.name,
+        "seed": spec.multistart.seed,
+        "spec_source": spec.source,
+        "spec": spec_to_dict(spec),
         "criterion": spec.criterion.value,
         "phase": spec.phase.value,
         "parameters": list(spec.phase.parameter_names),
@@ -84,7 +94,8 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
         "build_time_s": result.build_time_s,
         "solve_time_s": best.solve_time_s,
         "solve_time_median_s": float(np.median([r.solve_time_s for r in result.starts])),
-        "max_violation": dense_violations(problem, trajectory),
+        "max_violation": (violations := dense_violations(problem, trajectory)),
+        "max_violation_units": {name: LIMIT_UNITS[name] for name in violations},
         "lambda_min_designed": criteria(sampled_gramian(problem, designed))["lambda_min"],
         "retime": {"requested": spec.retime.value, "applied": retimed.mode.value,
                    "duration_s": retimed.duration_s,

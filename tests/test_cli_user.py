@@ -97,3 +97,25 @@ def test_a_home_outside_the_joint_range_names_the_joint():
     with pytest.raises(SpecError, match=r"panda_joint4 = -3.5 rad is outside its range") as error:
         DesignProblem(_spec(JOINT_SPACE, robot={"model": "panda", "sensor_frame": "panda_hand_tcp", "home": home}))
     assert error.value.key == "robot.home"
+
+
+def test_a_run_is_reproducible_from_its_own_folder(tmp_path):
+    """result.json carries the version, the seed and the spec it solved (overrides applied); that
+    spec, written back as YAML, gives the same design."""
+    import json
+
+    from oed import __version__
+    from oed.spec import parse_spec
+
+    spec_path = _write(tmp_path, TINY_PAPER)
+    first = tmp_path / "first"
+    assert main(["design", str(spec_path), "--out", str(first), "--seed", "4", "--quiet", "--no-plots"]) == 0
+    result = json.loads((first / "result.json").read_text())
+    assert result["version"] == __version__ and result["seed"] == 4
+    assert parse_spec(result["spec"], str(spec_path)) == parse_spec({**TINY_PAPER, "multistart": {
+        "starts": 2, "seed": 4}}, str(spec_path))
+    assert set(result["max_violation_units"]) == set(result["max_violation"])
+    again = _write(tmp_path, result["spec"], "again.yaml")
+    second = tmp_path / "second"
+    assert main(["design", str(again), "--out", str(second), "--quiet", "--no-plots"]) == 0
+    assert json.loads((second / "result.json").read_text())["coefficients"] == result["coefficients"]
