@@ -67,9 +67,12 @@ def run(spec_path: Path, count: int, jobs: int) -> None:
     horizon = spec.duration
 
     def median_time(name):
-        times = [horizon if v is None else v for v in s[name]["convergence_time_s"]]
+        """summary.json's median (a movement that never stays under counts as never: +∞)."""
         never = sum(v is None for v in s[name]["convergence_time_s"])
-        return float(np.median(times)), never
+        return s[name]["median"]["convergence_time_s"], never
+
+    def shown(value):
+        return "never" if value is None else f"{value:.3g} s"
 
     print(f"\n== {spec.name}: {count} random vs {count} optimal, {spec.duration:g} s, wall {wall:.1f} s ==")
     for key, label in (("lambda_min", "λ_min(G)"), ("lambda_max_P_final", "λ_max(P(T))")):
@@ -81,8 +84,10 @@ def run(spec_path: Path, count: int, jobs: int) -> None:
         print(f"final error {label} [m]      median random {r:10.4g} | optimal {o:10.4g} "
               f"| ratio {r / o:8.2f}")
     (tr, nr), (to, no) = median_time("random"), median_time("optimal")
-    print(f"time to stay < 5 mm [s] median random {tr:10.3g} | optimal {to:10.3g} | ratio {tr / to:8.2f} "
-          f"(never within {horizon:g} s: random {nr}, optimal {no}; counted as {horizon:g} s)")
+    ratio = "–" if tr is None or to is None else f"{tr / to:.2f}"
+    bound = f" (≥ {horizon / to:.2f}: random's median is beyond {horizon:g} s)" if tr is None and to else ""
+    print(f"time to stay < 5 mm median random {shown(tr)} | optimal {shown(to)} | ratio {ratio}{bound} "
+          f"(never within {horizon:g} s: random {nr}, optimal {no}; counted as never)")
 
 
 def main() -> None:

@@ -13,6 +13,8 @@ for both designs of a row (paired: same effect, same noise draw, only the motion
 Beside them, the design-side figure: λ_min of the object's marginal information (Schur
 complement after the effect's parameters), both designs evaluated with the nuisance-aware
 problem. Issue's target: aware lower in every row, ≥ 2× lower where the effect is large.
+Also printed: the standard deviations the loop reports for its estimates (a steadier figure
+than a few seeds' errors), and the errors per seed.
 
 Designs are computed once per (effect, design kind) in this process; nothing is cached on
 disk.
@@ -42,7 +44,13 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 from oed.design import FEASIBILITY_TOLERANCE, DesignProblem, design  # noqa: E402
 from oed.diagnose import diagnose, report_payload  # noqa: E402
 from oed.errors import OedError  # noqa: E402
-from oed.simulate import Acquisition, GroundTruth, motion_from_problem, parse_effects, simulate_measurements  # noqa: E402
+from oed.simulate import (  # noqa: E402
+    Acquisition,
+    GroundTruth,
+    motion_from_problem,
+    parse_effects,
+    simulate_measurements,
+)
 from oed.spec import load_spec  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -88,6 +96,14 @@ def errors(estimate: dict) -> tuple[float, float, float]:
     inertia = float(np.linalg.norm(np.asarray(estimate["inertia"], dtype=float) - true_inertia)
                     / np.linalg.norm(true_inertia))
     return mass, com, inertia
+
+
+def reported_sigma(estimate: dict) -> tuple[float, float]:
+    """(mass σ g, COM ‖σ‖ mm) the loop reports for its estimate (nan where unbounded)."""
+    std = estimate["std"]
+    mass = np.nan if std["mass"] is None else std["mass"] * 1e3
+    com = np.nan if any(v is None for v in std["com"]) else float(np.linalg.norm(std["com"])) * 1e3
+    return mass, com
 
 
 def table(header: list[str], rows: list[list[str]]) -> None:
@@ -203,7 +219,7 @@ def main() -> None:
            "best start's status", "best node violation", "best dense violation"], design_rows)
 
     # --- design side: marginal λ_min of both designs under each aware problem -----------------
-    plain_problem, plain_x, _ = designs["plain"] if "plain" in designs else (None, None, None)
+    plain_problem, plain_x, _ = designs.get("plain", (None, None, None))
     gains = {}
     for effect in EFFECTS:
         if effect not in designs or plain_problem is None:
@@ -211,16 +227,18 @@ def main() -> None:
         aware_problem, aware_x, _ = designs[effect]
         gains[effect] = (lambda_min(aware_problem.marginal_gramian(plain_x)),
                          lambda_min(aware_problem.marginal_gramian(aware_x)),
-                         lambda_min(plain_problem.gramian(plain_x)), lambda_min(plain_problem.gramian(aware_x)))
+                         lambda_min(plain_problem.gramian(plain_x)),
+                         lambda_min(plain_problem.gramian(aware_x)))
 
     # --- estimation side ------------------------------------------------------------------------
     motions = {kind: motion_from_problem(problem, x) for kind, (problem, x, _) in designs.items()}
-    results, seed_rows, diagnose_times = [], [], []
+    results, seed_rows, diagnose_times, sigmas = [], [], [], {}
     for effect, size, large, text in rows:
         if effect not in designs or "plain" not in designs:
             continue
         effects = parse_effects([text])
         per = {"plain": [], "aware": []}
+        sigmas[(effect, size)] = {"plain": [], "aware": []}
         for seed in seeds:
             cells = {}
             for label, kind in (("plain", "plain"), ("aware", effect)):
@@ -235,6 +253,7 @@ def main() -> None:
                 found = tuple(e["name"] for e in payload["effects"])
                 e = errors(payload["after"])
                 per[label].append((found, *e))
+                sigmas[(effect, size)][label].append(reported_sigma(payload["after"]))
                 cells[label] = (found, e)
             if len(cells) == 2:
                 (fp, ep), (fa, ea) = cells["plain"], cells["aware"]
@@ -273,11 +292,41 @@ def main() -> None:
     print(f"\nTarget (aware lower in every row, ≥ 2× where large, on all three errors): "
           f"{'met' if met else 'not met'} ({sum(verdicts)}/{len(rows)} rows).")
 
+    print("\n## Reported 1σ after `oed diagnose` (its own covariance), medians over the seeds\n")
+    print("What the loop says its estimate is worth on each design's log: nearly independent of the "
+          "noise draw, so a steadier comparison of the designs than the errors of a few seeds. "
+          "Mass σ g; COM ‖σ‖ mm (norm of the three standard deviations).\n")
+    sigma_rows = []
+    for effect, size, _, _per in results:
+        got = sigmas[(effect, size)]
+        if not got["plain"] or not got["aware"]:
+            continue
+        medians = {k: np.nanmedian(np.array(v, dtype=float), axis=0) for k, v in got.items()}
+        cells = [effect, size]
+        for j in range(2):
+            cells += [f"{medians['plain'][j]:.3g}", f"{medians['aware'][j]:.3g}",
+                      f"{ratio(medians['plain'][j], medians['aware'][j]):.2f}×"]
+        sigma_rows.append(cells)
+    table(["effect", "size", "mass σ g plain", "aware", "ratio", "COM ‖σ‖ mm plain", "aware", "ratio"],
+          sigma_rows)
+
     print("\n## Design side: λ_min per design\n")
     table(["effect", "marginal λ_min, plain design", "marginal λ_min, aware design", "gain",
            "plain λ_min (no nuisance), plain design", "plain λ_min, aware design"],
           [[effect, f"{a:.4g}", f"{b:.4g}", f"{ratio(b, a):.2f}×", f"{c:.4g}", f"{d:.4g}"]
            for effect, (a, b, c, d) in gains.items()])
+    for effect, (a, b, c, d) in gains.items():
+        if d > c:  # the multistart found only a local optimum of the plain criterion
+            print(f"\nNote: the [{effect}]-aware design has a higher plain λ_min ({d:.4g}) than the plain "
+                  f"design ({c:.4g}): with {starts} start(s) the plain design is a local optimum, so the "
+                  "two designs differ by more than the nuisance term.")
+        if b < a:
+            status = summaries[effect]["status"]
+            why = ("a local optimum" if status == "Solve_Succeeded" else
+                   f"its best start ended with {status} ({summaries[effect]['converged']}/"
+                   f"{summaries[effect]['starts']} starts converged), so the design is not an optimum")
+            print(f"\nNote: the [{effect}]-aware design has a lower marginal λ_min ({b:.4g}) than the plain "
+                  f"design ({a:.4g}), the quantity it maximises: {why}.")
 
     print("\n## Per seed: found (plain, aware) and errors plain / aware\n")
     table(["effect", "size", "seed", "found, plain", "found, aware", "mass g", "COM mm", "inertia rel"],

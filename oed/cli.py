@@ -151,7 +151,8 @@ def _compare(args: argparse.Namespace) -> int:
     write_atomically(Path(args.out), {
         "summary.json": lambda path: write_json(path, payload),
         ("figure.png", "figure.svg"): lambda *paths: plots.campaign_figure(
-            list(paths), result.random, result.optimal, threshold, unit),
+            list(paths), result.random, result.optimal, threshold, unit,
+            {name: payload[name]["median"]["convergence_time_s"] for name in ("random", "optimal")}),
     })
     for name in ("random", "optimal"):
         m = payload[name]["median"]

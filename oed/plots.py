@@ -20,59 +20,85 @@ def gramian_spectrum(path: Path, optimal: list[float], initial: list[float], nam
                      random_lambda_min: list[float]) -> None:
     """Eigenvalues of G, optimal vs its initial guess, and λ_min of every start (log scale)."""
     plt = _pyplot()
-    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
     index = np.arange(len(optimal))
-    left.bar(index - 0.2, initial, 0.4, label="initial guess")
+    left.bar(index - 0.2, np.maximum(initial, 1e-300), 0.4, label="initial guess")
     left.bar(index + 0.2, optimal, 0.4, label="optimal")
     left.set_yscale("log")
     left.set_xticks(index, [f"λ{i + 1}" for i in index])
     left.set_ylabel("eigenvalue of G (whitened)")
     left.set_title("Gramian spectrum, ascending")
-    left.legend()
-    right.scatter(np.arange(len(random_lambda_min)), random_lambda_min, label="random start", marker="o")
+    positive = [v for v in (*initial, *optimal) if v > 0]
+    if positive:  # room above the bars for the legend
+        left.set_ylim(min(positive) / 3, max(positive) * 30)
+    left.legend(loc="upper left", fontsize=8, ncol=2)
+    starts = np.arange(len(random_lambda_min))
+    right.scatter(starts, np.maximum(random_lambda_min, 1e-300), label="random start", marker="o")
     right.axhline(optimal[0], color="C1", label="optimal λ_min")
     right.set_yscale("log")
+    values = [v for v in (*random_lambda_min, optimal[0]) if v > 0]
+    if values:  # a log axis around every value, even with one start
+        right.set_ylim(min(values) / 3, max(values) * 3)
+    right.set_xticks(starts)
     right.set_xlabel("start")
     right.set_ylabel("λ_min(G)")
-    right.set_title(f"λ_min: optimal vs random starts ({', '.join(names)})")
-    right.legend()
+    right.set_title("λ_min: optimal vs each random start")
+    right.legend(loc="center right", fontsize=8)
+    fig.suptitle(f"parameters: {', '.join(names)}", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def joint_trajectories(path: Path, t: np.ndarray, series: dict[str, np.ndarray],
-                       limits: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
-    """One row per quantity (position, velocity, …), one column per joint, limits dashed."""
+                       limits: dict[str, tuple[np.ndarray, np.ndarray]],
+                       margined: dict[str, tuple[np.ndarray, np.ndarray]] | None = None,
+                       channels: list[str] | None = None) -> None:
+    """One row per quantity (position, velocity, …), one column per channel (joint, or ωx, ωy, ωz):
+    the limit dashed, the margined limit the design keeps dotted. A quantity with one channel
+    (the sensor height) is drawn in the first column of its row."""
     plt = _pyplot()
+    margined = margined or {}
     rows = list(series)
-    n_joints = next(iter(series.values())).shape[1]
-    fig, axes = plt.subplots(len(rows), n_joints, figsize=(2.2 * n_joints, 1.8 * len(rows)),
+    n_channels = max(values.shape[1] for values in series.values())
+    channels = channels or [f"joint {j + 1}" for j in range(n_channels)]
+    fig, axes = plt.subplots(len(rows), n_channels, figsize=(2.2 * n_channels, 1.8 * len(rows) + 0.5),
                              sharex=True, squeeze=False)
     for r, name in enumerate(rows):
-        for j in range(n_joints):
+        for j in range(n_channels):
             ax = axes[r, j]
+            if j >= series[name].shape[1]:
+                ax.axis("off")
+                continue
             ax.plot(t, series[name][:, j], lw=1)
-            if name in limits:
-                lower, upper = limits[name]
-                for bound in (lower[j], upper[j]):
-                    ax.axhline(bound, color="k", ls="--", lw=0.8)
+            for bounds, style in ((limits.get(name), "--"), (margined.get(name), ":")):
+                if bounds is not None:
+                    for bound in (bounds[0][j], bounds[1][j]):
+                        if np.isfinite(bound):
+                            ax.axhline(bound, color="k", ls=style, lw=0.8)
             if r == 0:
-                ax.set_title(f"joint {j + 1}", fontsize=9)
+                ax.set_title(channels[j], fontsize=9)
             if j == 0:
                 ax.set_ylabel(name, fontsize=9)
             ax.tick_params(labelsize=7)
-        axes[-1, n_joints // 2].set_xlabel("t [s]")
-    fig.tight_layout()
+    axes[-1, n_channels // 2].set_xlabel("t [s]")
+    handles = [plt.Line2D([], [], color="k", ls="--", lw=0.8, label="limit")]
+    if margined:
+        handles.append(plt.Line2D([], [], color="k", ls=":", lw=0.8, label="limit with the design's margin"))
+    fig.legend(handles=handles, loc="upper right", fontsize=8, ncol=len(handles))
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
-def campaign_figure(paths: list[Path], random, optimal, threshold: float, unit: str) -> None:
+def campaign_figure(paths: list[Path], random, optimal, threshold: float, unit: str,
+                    convergence_medians: dict[str, float | None] | None = None) -> None:
     """The seed paper's Fig. 1: λ_max(P) over time, final error per axis, error norm over time.
 
-    ``random``/``optimal``: lists of :class:`oed.campaign.MovementOutcome`; bands are the
-    interquartile range across movements, lines the mean.
+    ``random``/``optimal``: lists of :class:`oed.campaign.MovementOutcome`; lines are medians
+    across movements and bands the interquartile range, as in summary.json.
+    ``convergence_medians``: summary.json's median convergence times (None: never), drawn as
+    vertical lines; a movement that never stays under the threshold counts as never.
     """
     plt = _pyplot()
     fig, (left, middle, right) = plt.subplots(1, 3, figsize=(15, 4.2))
@@ -82,38 +108,47 @@ def campaign_figure(paths: list[Path], random, optimal, threshold: float, unit: 
         for ax, field in ((left, "lambda_max_P"), (right, "error_norm")):
             series = np.array([getattr(o, field) for o in outcomes])
             low, high = np.percentile(series, [25, 75], axis=0)
-            ax.plot(t, series.mean(axis=0), color=colours[name], label=name)
+            ax.plot(t, np.median(series, axis=0), color=colours[name], label=f"{name} (median, IQR)")
             ax.fill_between(t, low, high, color=colours[name], alpha=0.25)
-        times = [o.convergence_time_s for o in outcomes if o.convergence_time_s is not None]
-        if times:
-            right.axvline(float(np.median(times)), color=colours[name], ls=":",
-                          label=f"{name}: median time to stay < {threshold:g} {unit}")
+        never = sum(o.convergence_time_s is None for o in outcomes)
+        median = (convergence_medians or {}).get(name)
+        suffix = f", {never} of {len(outcomes)} never" if never else ""
+        if median is not None:
+            right.axvline(median, color=colours[name], ls=":",
+                          label=f"{name}: median time to stay < {threshold:g} {unit}: {median:.2f} s{suffix}")
+        elif convergence_medians is not None:
+            right.plot([], [], color=colours[name], ls=":",
+                       label=f"{name}: the median movement never stays < {threshold:g} {unit}{suffix}")
     left.set_yscale("log")
     left.set_xlabel("t [s]")
     left.set_ylabel("λ_max(P)")
     left.set_title("largest posterior variance")
-    left.legend()
+    left.legend(fontsize=8)
     errors = {name: np.array([o.error_final for o in outcomes]) for name, outcomes in
               (("random", random), ("optimal", optimal))}
     n_axes = errors["random"].shape[1]
     index = np.arange(n_axes)
     for offset, name in ((-0.2, "random"), (0.2, "optimal")):
-        values = errors[name]
-        mean = values.mean(axis=0)
+        values = np.abs(errors[name])
+        median = np.median(values, axis=0)
         low, high = np.percentile(values, [25, 75], axis=0)
-        middle.bar(index + offset, mean, 0.4, color=colours[name], label=name,
-                   yerr=[np.maximum(mean - low, 0), np.maximum(high - mean, 0)], capsize=3)
+        middle.bar(index + offset, median, 0.4, color=colours[name], label=name,
+                   yerr=[np.maximum(median - low, 0), np.maximum(high - median, 0)], capsize=3)
+    medians = np.r_[np.median(np.abs(errors["random"]), axis=0), np.median(np.abs(errors["optimal"]), axis=0)]
+    positive = medians[medians > 0]
+    if positive.size and positive.max() > 10 * positive.min():  # both designs' bars stay visible
+        middle.set_yscale("log")
     labels = ["x", "y", "z"] if n_axes == 3 else [str(i + 1) for i in index]
     middle.set_xticks(index, labels)
     middle.set_ylabel(f"final |error| [{unit}]")
-    middle.set_title("final error per axis (mean, IQR)")
-    middle.legend()
-    right.axhline(threshold, color="k", lw=0.8)
+    middle.set_title("final error per axis (median, IQR)")
+    middle.legend(fontsize=8)
+    right.axhline(threshold, color="k", lw=0.8, label=f"threshold {threshold:g} {unit}")
     right.set_yscale("log")
     right.set_xlabel("t [s]")
     right.set_ylabel(f"‖error‖ [{unit}]")
     right.set_title("convergence")
-    right.legend(fontsize=8)
+    right.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=1)
     fig.tight_layout()
     for path in paths:
         fig.savefig(path, dpi=110)

@@ -13,7 +13,14 @@ from .gramian import criteria
 from .nuisance import marginal
 from .output import write_atomically, write_json, write_trajectory_csv
 from .retime import retime
-from .sampling import SampledTrajectory, dense_violations, sample, sampled_gramian, sampled_information
+from .sampling import (
+    SampledTrajectory,
+    dense_violations,
+    limit_samples,
+    sample,
+    sampled_gramian,
+    sampled_information,
+)
 from .spec import spec_to_dict
 
 #: The unit of each limit's excess in result.json's max_violation.
@@ -144,17 +151,37 @@ def write_design(out_dir: Path, problem: DesignProblem, result: DesignResult, re
     write_atomically(out_dir, writers)
 
 
+#: Row labels of joints.png / omega.png, one per limit of :func:`oed.sampling.limit_samples`.
+FIGURE_ROWS = {"position": "q [rad]", "velocity": "dq [rad/s]", "acceleration": "ddq [rad/s²]",
+               "jerk": "dddq [rad/s³]", "torque": "τ [N·m]", "torque_rate": "dτ/dt [N·m/s]",
+               "table": "sensor z [m]"}
+
+
 def _trajectory_figure(path: Path, problem: DesignProblem, trajectory: SampledTrajectory) -> None:
+    """Every limited quantity of the written trajectory against its limit and the design's
+    margined limit (joints.png), or ω and ω̇ with the ω box (omega.png)."""
     from . import plots as figures
 
-    if trajectory.joint_space:
+    spec = problem.spec
+    if not trajectory.joint_space:
+        bound = np.full(3, spec.excitation.omega_max)
+        figures.joint_trajectories(path, trajectory.t, {"ω [rad/s]": trajectory.omega,
+                                                        "ω̇ [rad/s²]": trajectory.domega},
+                                   {"ω [rad/s]": (-bound, bound)}, channels=["ωx", "ωy", "ωz"])
+        return
+    samples = limit_samples(problem, trajectory)
+    if "position" not in samples:
         limits = problem.robot.limits
-        series = {"q [rad]": trajectory.q, "dq [rad/s]": trajectory.dq, "ddq [rad/s²]": trajectory.ddq}
-        bounds = {"q [rad]": (limits.lower, limits.upper),
-                  "dq [rad/s]": (-limits.velocity, limits.velocity),
-                  "ddq [rad/s²]": (-limits.acceleration, limits.acceleration)}
-    else:
-        bound = np.full(3, problem.spec.excitation.omega_max)
-        series = {"ω [rad/s]": trajectory.omega, "ω̇ [rad/s²]": trajectory.domega}
-        bounds = {"ω [rad/s]": (-bound, bound)}
-    figures.joint_trajectories(path, trajectory.t, series, bounds)
+        samples = {"position": (trajectory.q, limits.lower, limits.upper), **samples}
+    keep, half = 1.0 - spec.limits.margin, spec.limits.margin / 2
+    series, bounds, margined = {}, {}, {}
+    for name in (n for n in FIGURE_ROWS if n in samples):
+        values, lower, upper = samples[name]
+        label = FIGURE_ROWS[name]
+        series[label], bounds[label] = values, (lower, upper)
+        if name == "position":
+            width = upper - lower
+            margined[label] = (lower + half * width, upper - half * width)
+        elif name != "table":
+            margined[label] = (keep * lower, keep * upper)
+    figures.joint_trajectories(path, trajectory.t, series, bounds, margined)
