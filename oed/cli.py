@@ -37,7 +37,13 @@ Writes into DIR:
                    status, iterations, timings, max_violation per limit; with
                    nuisance effects also nuisance and lambda_min_marginal
   spectrum.png     eigenvalues of G, optimal vs initial, and λ_min of every start
-  joints.png       joint trajectories against their limits (joint-space problems)
+  joints.png       joint space: q, dq, ddq, dddq, τ, dτ/dt and the sensor height
+                   against their limits (dashed) and the design's margin (dotted)
+  omega.png        task space: ω and ω̇ against the ω box
+
+An existing DIR that holds an earlier oed design output is replaced whole;
+any other non-empty DIR is refused unless --force. docs/outputs.md gives
+every key of result.json.
 
 example:
   oed design problems/panda_com.yaml --out out/panda_com
