@@ -4,9 +4,11 @@ namespace, without a Jupyter kernel; matplotlib draws off-screen."""
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 NOTEBOOK = Path(__file__).parent.parent / "notebooks" / "paper_replica.ipynb"
 
@@ -44,3 +46,25 @@ def test_closing_the_loop_notebook_runs(tmp_path, monkeypatch):
     assert not namespace["payload"]["unexplained"]
     for name in ("residual", "spectrum", "autocorrelation"):
         assert (tmp_path / f"closing_the_loop_{name}.png").stat().st_size > 0
+
+
+NEXT_EXPERIMENT = NOTEBOOK.parent / "next_experiment.ipynb"
+
+
+def test_next_experiment_notebook_runs(tmp_path, monkeypatch):
+    namespace = _run(NEXT_EXPERIMENT, tmp_path, monkeypatch)
+    try:
+        # the COM log's diagnosis is the prior: its effects become the inertia design's nuisance
+        assert set(namespace["prior_spec"].nuisance) == {"bias", "delay"}
+        assert namespace["payload"]["lambda_min_marginal"] > 0
+        # both inertia designs were measured and diagnosed; which one wins is not asserted
+        final = namespace["final"]
+        assert set(final) == {"prior-aware", "ideal model"}
+        for row in final.values():
+            for key in ("inertia_error", "inertia_sigma", "mass_error", "com_error"):
+                assert np.isfinite(row[key]) and row[key] >= 0
+            assert row["inertia_error"] < 1e-3  # kg·m², against a truth of 3–5e-3
+        # the notebook writes only into its own temporary folder
+        assert not any(tmp_path.iterdir())
+    finally:
+        shutil.rmtree(namespace["OUT"], ignore_errors=True)
