@@ -11,9 +11,10 @@ optimal movement k, and replayed through the EKF. Movement k depends only on
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
 import os
+import signal
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 
 import numpy as np
@@ -127,6 +128,15 @@ def _pair(spec: Spec, index: int, x0: np.ndarray, scale: float, threshold: float
     return random, dataclasses.replace(optimal, status=solved.status)
 
 
+def _ignore_interrupts() -> None:
+    """Worker initializer: Ctrl-C goes to the parent, which stops the pool."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _indexed_pair(task: tuple) -> tuple[int, tuple]:
+    return task[1], _pair(*task)
+
+
 def run_campaign(spec: Spec, count: int, threshold: float = 0.005, jobs: int = 1,
                  progress: Callable[[MovementOutcome, MovementOutcome], None] | None = None,
                  scheduler: str | None = None) -> CampaignResult:
@@ -148,14 +158,27 @@ def run_campaign(spec: Spec, count: int, threshold: float = 0.005, jobs: int = 1
             if progress:
                 progress(*pairs[k])
     else:
-        with ProcessPoolExecutor(max_workers=min(jobs, count)) as pool:
-            futures = {pool.submit(_pair, spec, k, x0, scale, threshold): k for k, x0 in enumerate(starts)}
-            for future in as_completed(futures):
-                pairs[futures[future]] = future.result()
+        # Workers ignore Ctrl-C; on Ctrl-C (KeyboardInterrupt here) or any error the pool is
+        # terminated at once, so no worker runs on after the command has stopped.
+        pool = multiprocessing.get_context().Pool(min(jobs, count), initializer=_ignore_interrupts)
+        try:
+            tasks = [(spec, k, x0, scale, threshold) for k, x0 in enumerate(starts)]
+            for k, pair in pool.imap_unordered(_indexed_pair, tasks):
+                pairs[k] = pair
                 if progress:
-                    progress(*pairs[futures[future]])
+                    progress(*pair)
+            pool.close()
+        except BaseException:
+            pool.terminate()
+            raise
+        finally:
+            pool.join()
     return CampaignResult(spec=spec, random=[p[0] for p in pairs], optimal=[p[1] for p in pairs],
                           threshold=threshold, seed=spec.multistart.seed)
+
+
+#: s to wait for a Dask scheduler to answer.
+SCHEDULER_TIMEOUT_S = 10.0
 
 
 def _run_on_dask(scheduler, spec: Spec, starts: list[np.ndarray], scale: float, threshold: float,
@@ -167,7 +190,15 @@ def _run_on_dask(scheduler, spec: Spec, starts: list[np.ndarray], scale: float, 
     except ImportError:
         raise OedError("the Dask executor needs the 'distributed' package: "
                        "pip install 'oed[dask]'") from None
-    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    if isinstance(scheduler, Client):
+        client = scheduler
+    else:
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, TimeoutError) as exc:
+            raise OedError(f"--scheduler {scheduler}: no Dask scheduler answered within "
+                           f"{SCHEDULER_TIMEOUT_S:g} s ({type(exc).__name__}); start one with "
+                           "'dask scheduler' or check the address") from None
     try:
         futures = [client.submit(_pair, spec, k, x0, scale, threshold, pure=False)
                    for k, x0 in enumerate(starts)]

@@ -7,6 +7,7 @@ import dataclasses
 import logging
 import math
 import sys
+import threading
 from pathlib import Path
 
 from . import __version__
@@ -630,7 +631,11 @@ def _non_negative_int(text: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from . import interrupt
+
     args = build_parser().parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        interrupt.install()
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
@@ -639,8 +644,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"oed: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("oed: interrupted", file=sys.stderr)
+        print("oed: interrupted; nothing was written", file=sys.stderr)
         return 130
+    except RuntimeError as exc:  # CasADi wraps a Ctrl-C that arrives inside its own code
+        if interrupt.requested() or "KeyboardInterrupt" in str(exc):
+            print("oed: interrupted; nothing was written", file=sys.stderr)
+            return 130
+        raise
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from . import wrench
+from . import interrupt, wrench
 from .criteria import CriterionSlack, criterion_value
 from .errors import InfeasibleDesignError, SolverFailureError
 from .gramian import InformationTerm, criteria, noise_whitening, quadrature, vech
@@ -267,6 +267,7 @@ class DesignProblem:
                 slack0 = self.slack.initial_guess(Gs, np.linalg.eigvalsh(0.5 * (Gs + Gs.T))[0])
             w0 = np.r_[x0, np.asarray(self.lift @ x0).reshape(-1), slack0]
         solution, stats, elapsed = self.ipopt.run(w0, bounds, previous)
+        interrupt.check()  # Ipopt ends a run on Ctrl-C and returns; stop here instead of going on
         # Ipopt relaxes bounds by ~1e-8; the box bounds on x are exact, so clip onto them.
         x = np.clip(np.asarray(solution["x"]).reshape(-1)[layout.x], self.x_lower, self.x_upper)
         return x, solution, stats, elapsed

@@ -119,3 +119,16 @@ def test_a_run_is_reproducible_from_its_own_folder(tmp_path):
     second = tmp_path / "second"
     assert main(["design", str(again), "--out", str(second), "--quiet", "--no-plots"]) == 0
     assert json.loads((second / "result.json").read_text())["coefficients"] == result["coefficients"]
+
+
+def test_an_unreachable_dask_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("distributed")
+    import oed.campaign
+
+    monkeypatch.setattr(oed.campaign, "SCHEDULER_TIMEOUT_S", 1.0)
+    spec = _write(tmp_path, TINY_PAPER)
+    assert main(["compare", str(spec), "--random", "2", "--executor", "dask", "--scheduler",
+                 "tcp://127.0.0.1:9", "--out", str(tmp_path / "out"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "--scheduler tcp://127.0.0.1:9: no Dask scheduler answered" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
