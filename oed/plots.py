@@ -1,26 +1,39 @@
-"""Every figure of oed. matplotlib is imported lazily, with a file-only backend."""
+"""Every figure of oed. matplotlib is imported lazily.
+
+Figures are ``matplotlib.figure.Figure`` objects made without pyplot, so drawing one neither
+switches the backend nor touches pyplot's global state: a notebook keeps its inline backend
+and can show the returned figure. Each function writes its file(s) and returns the figure.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-def _pyplot():
-    import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def _subplots(*args, figsize, **kwargs):
+    """A pyplot-free ``Figure`` and its axes (as ``plt.subplots`` returns them)."""
+    from matplotlib.figure import Figure
 
-    return plt
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*args, **kwargs)
+
+
+def _line(**kwargs):
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], **kwargs)
 
 
 def gramian_spectrum(path: Path, optimal: list[float], initial: list[float], names: list[str],
-                     random_lambda_min: list[float]) -> None:
+                     random_lambda_min: list[float]) -> Figure:
     """Eigenvalues of G, optimal vs its initial guess, and λ_min of every start (log scale)."""
-    plt = _pyplot()
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, (left, right) = _subplots(1, 2, figsize=(11, 4.2))
     index = np.arange(len(optimal))
     left.bar(index - 0.2, np.maximum(initial, 1e-300), 0.4, label="initial guess")
     left.bar(index + 0.2, optimal, 0.4, label="optimal")
@@ -47,22 +60,21 @@ def gramian_spectrum(path: Path, optimal: list[float], initial: list[float], nam
     fig.suptitle(f"parameters: {', '.join(names)}", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def joint_trajectories(path: Path, t: np.ndarray, series: dict[str, np.ndarray],
                        limits: dict[str, tuple[np.ndarray, np.ndarray]],
                        margined: dict[str, tuple[np.ndarray, np.ndarray]] | None = None,
-                       channels: list[str] | None = None) -> None:
+                       channels: list[str] | None = None) -> Figure:
     """One row per quantity (position, velocity, …), one column per channel (joint, or ωx, ωy, ωz):
     the limit dashed, the margined limit the design keeps dotted. A quantity with one channel
     (the sensor height) is drawn in the first column of its row."""
-    plt = _pyplot()
     margined = margined or {}
     rows = list(series)
     n_channels = max(values.shape[1] for values in series.values())
     channels = channels or [f"joint {j + 1}" for j in range(n_channels)]
-    fig, axes = plt.subplots(len(rows), n_channels, figsize=(2.2 * n_channels, 1.8 * len(rows) + 0.5),
+    fig, axes = _subplots(len(rows), n_channels, figsize=(2.2 * n_channels, 1.8 * len(rows) + 0.5),
                              sharex=True, squeeze=False)
     for r, name in enumerate(rows):
         for j in range(n_channels):
@@ -82,17 +94,17 @@ def joint_trajectories(path: Path, t: np.ndarray, series: dict[str, np.ndarray],
                 ax.set_ylabel(name, fontsize=9)
             ax.tick_params(labelsize=7)
     axes[-1, n_channels // 2].set_xlabel("t [s]")
-    handles = [plt.Line2D([], [], color="k", ls="--", lw=0.8, label="limit")]
+    handles = [_line(color="k", ls="--", lw=0.8, label="limit")]
     if margined:
-        handles.append(plt.Line2D([], [], color="k", ls=":", lw=0.8, label="limit with the design's margin"))
+        handles.append(_line(color="k", ls=":", lw=0.8, label="limit with the design's margin"))
     fig.legend(handles=handles, loc="upper right", fontsize=8, ncol=len(handles))
     fig.tight_layout(rect=(0, 0, 1, 0.97))
     fig.savefig(path, dpi=100)
-    plt.close(fig)
+    return fig
 
 
 def campaign_figure(paths: list[Path], random, optimal, threshold: float, unit: str,
-                    convergence_medians: dict[str, float | None] | None = None) -> None:
+                    convergence_medians: dict[str, float | None] | None = None) -> Figure:
     """The seed paper's Fig. 1: λ_max(P) over time, final error per axis, error norm over time.
 
     ``random``/``optimal``: lists of :class:`oed.campaign.MovementOutcome`; lines are medians
@@ -100,8 +112,7 @@ def campaign_figure(paths: list[Path], random, optimal, threshold: float, unit: 
     ``convergence_medians``: summary.json's median convergence times (None: never), drawn as
     vertical lines; a movement that never stays under the threshold counts as never.
     """
-    plt = _pyplot()
-    fig, (left, middle, right) = plt.subplots(1, 3, figsize=(15, 4.2))
+    fig, (left, middle, right) = _subplots(1, 3, figsize=(15, 4.2))
     colours = {"random": "C0", "optimal": "C1"}
     for name, outcomes in (("random", random), ("optimal", optimal)):
         t = outcomes[0].t
@@ -152,14 +163,13 @@ def campaign_figure(paths: list[Path], random, optimal, threshold: float, unit: 
     fig.tight_layout()
     for path in paths:
         fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def diagnosis_residuals(path: Path, t: np.ndarray, before: np.ndarray, after: np.ndarray,
-                        holdout_start: float) -> None:
+                        holdout_start: float) -> Figure:
     """Residual wrench (M, 6) over time, rigid body alone vs with the effects found; hold-out shaded."""
-    plt = _pyplot()
-    fig, axes = plt.subplots(2, 2, figsize=(12, 6), sharex=True, sharey="row")
+    fig, axes = _subplots(2, 2, figsize=(12, 6), sharex=True, sharey="row")
     labels = (("fx", "fy", "fz"), ("τx", "τy", "τz"))
     panels = ((before, "rigid body alone"), (after, "with the effects found"))
     for column, (residual, title) in enumerate(panels):
@@ -176,14 +186,13 @@ def diagnosis_residuals(path: Path, t: np.ndarray, before: np.ndarray, after: np
             ax.legend(loc="upper right", fontsize=7, ncol=4)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def diagnosis_spectrum(path: Path, freqs: np.ndarray, before: np.ndarray, after: np.ndarray,
-                       motion_band_hz: float) -> None:
+                       motion_band_hz: float) -> Figure:
     """PSD of the whitened residual (summed over the six axes), before vs after; the motion band marked."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = _subplots(figsize=(8, 4))
     ax.loglog(freqs[1:], before[1:], lw=0.7, label="rigid body alone")
     ax.loglog(freqs[1:], after[1:], lw=0.7, label="with the effects found")
     ax.axvline(motion_band_hz, color="0.4", ls="--", label=f"motion band {motion_band_hz:.2g} Hz")
@@ -193,14 +202,13 @@ def diagnosis_spectrum(path: Path, freqs: np.ndarray, before: np.ndarray, after:
     ax.legend(loc="lower left")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def diagnosis_autocorrelation(path: Path, lags: np.ndarray, before: np.ndarray, after: np.ndarray,
-                              samples: int) -> None:
+                              samples: int) -> Figure:
     """Autocorrelation (L, 6) of the whitened residual per axis, before vs after, with the ±2/√N band."""
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(12, 3.8), sharey=True)
+    fig, axes = _subplots(1, 2, figsize=(12, 3.8), sharey=True)
     names = ("fx", "fy", "fz", "τx", "τy", "τz")
     for ax, acf, title in ((axes[0], before, "rigid body alone"), (axes[1], after, "with the effects found")):
         for k, name in enumerate(names):
@@ -213,4 +221,4 @@ def diagnosis_autocorrelation(path: Path, lags: np.ndarray, before: np.ndarray, 
     axes[0].set_ylabel("autocorrelation")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
