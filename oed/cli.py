@@ -34,6 +34,9 @@ the log, then design the inertia phase from that report.
 Writes into DIR:
   trajectory.csv   the trajectory at the spec's output rate
                    (t, q1..q7, dq1..dq7, ddq1..ddq7; or t, wx..wz, dwx..dwz)
+  execute.csv      joint space: the run to execute, approach from robot.approach_from
+                   (default robot.home), trajectory, return, rest to rest inside every
+                   limit, with the nominal object's torques tau1..tau7 and a segment column
   result.json      criterion, phase, lambda_min, eigenvalues, lambda_min_initial,
                    status, iterations, timings, max_violation per limit; with
                    nuisance effects also nuisance and lambda_min_marginal

@@ -25,16 +25,17 @@ from .spec import Spec
 NODE_LIMITS = ("torque", "torque_rate", "table")
 
 
-def _check_home(spec: Spec, model, home: np.ndarray) -> None:
-    """``robot.home`` has one angle per joint, each inside the joint's range."""
+def _check_home(spec: Spec, model, home: np.ndarray, key: str = "home") -> None:
+    """``robot.home`` (or ``robot.approach_from``) has one angle per joint, each inside its range."""
     if home.size != model.nq:
-        raise SpecError(spec.source, "robot.home", f"expected {model.nq} joint angles (rad), got {home.size}")
+        raise SpecError(spec.source, f"robot.{key}",
+                        f"expected {model.nq} joint angles (rad), got {home.size}")
     lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
     outside = np.flatnonzero((home < lower) | (home > upper))
     if outside.size:
         j = int(outside[0])
         name = model.names[j + 1]  # joint 0 is the universe
-        raise SpecError(spec.source, "robot.home", f"{name} = {home[j]:.4g} rad is outside its range "
+        raise SpecError(spec.source, f"robot.{key}", f"{name} = {home[j]:.4g} rad is outside its range "
                         f"[{lower[j]:.4g}, {upper[j]:.4g}] rad")
 
 
@@ -76,8 +77,9 @@ class JointSpace:
                             f"{rs.sensor_frame!r}{closest_frames(model, rs.sensor_frame)}")
         self.robot = RobotModel(model, rs.sensor_frame, object_parameters, spec.gravity)
         nq = self.robot.nq
-        if rs.home is not None:
-            _check_home(spec, model, np.asarray(rs.home, dtype=float))
+        for key, value in (("home", rs.home), ("approach_from", rs.approach_from)):
+            if value is not None:
+                _check_home(spec, model, np.asarray(value, dtype=float), key)
         if spec.excitation.kind == "bspline":
             self.excitation = BSplineJoints(nq, spec.excitation.control_points, spec.duration)
         else:

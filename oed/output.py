@@ -22,7 +22,7 @@ from .sampling import SampledTrajectory
 #: The files each command writes into its --out folder: a folder holding only these (and at
 #: least one of them) is an earlier output of that command, which a new run replaces whole.
 OUTPUT_FILES = {
-    "design": {"trajectory.csv", "result.json", "spectrum.png", "joints.png", "omega.png"},
+    "design": {"trajectory.csv", "execute.csv", "result.json", "spectrum.png", "joints.png", "omega.png"},
     "compare": {"summary.json", "figure.png", "figure.svg"},
     "diagnose": {"report.json", "report.md", "residual.png", "spectrum.png", "autocorrelation.png"},
 }
@@ -77,6 +77,20 @@ def write_trajectory_csv(path: Path, trajectory: SampledTrajectory) -> None:
         writer = csv.writer(handle)
         writer.writerow(header)
         writer.writerows([f"{v:.10g}" for v in row] for row in rows)
+
+
+def write_execute_csv(path: Path, trajectory: SampledTrajectory, segment: np.ndarray,
+                      tau: np.ndarray) -> None:
+    """``execute.csv``: t, q, dq, ddq of the whole run, the nominal object's joint torques
+    tau1..tau7 (N·m) and the segment (0 approach, 1 excitation, 2 return)."""
+    header, rows = trajectory_columns(trajectory)
+    n = tau.shape[1]
+    header = [*header, *(f"tau{i + 1}" for i in range(n)), "segment"]
+    rows = np.column_stack([rows, tau, segment])
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        writer.writerows([*(f"{v:.10g}" for v in row[:-1]), str(int(row[-1]))] for row in rows)
 
 
 def write_json(path: Path, payload: dict) -> None:

@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .approach import Executed, executable
 from .design import DesignProblem, DesignResult
 from .gramian import criteria
 from .nuisance import marginal
-from .output import write_atomically, write_json, write_trajectory_csv
+from .output import write_atomically, write_execute_csv, write_json, write_trajectory_csv
 from .retime import retime
 from .sampling import (
     SampledTrajectory,
@@ -20,6 +21,7 @@ from .sampling import (
     sample,
     sampled_gramian,
     sampled_information,
+    torques,
 )
 from .spec import spec_to_dict
 
@@ -36,6 +38,7 @@ class DesignReport:
     trajectory_initial: SampledTrajectory
     gramian: np.ndarray
     payload: dict
+    executed: Executed | None = None  # joint space: approach, excitation and return
 
     def summary(self) -> str:
         p = self.payload
@@ -129,7 +132,18 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
                                                                    n_nuisance))["lambda_min"]
         payload["random_starts"]["lambda_min_marginal"] = [
             r.criteria_marginal_initial["lambda_min"] for r in result.starts]
-    return DesignReport(trajectory=trajectory, trajectory_initial=initial, gramian=G, payload=payload)
+    executed = None
+    if trajectory.joint_space:
+        robot_spec = spec.robot
+        start = (robot_spec.approach_from or robot_spec.home)
+        start = problem.home if start is None else np.asarray(start, dtype=float)
+        executed = executable(problem, trajectory, start, spec.output_rate)
+        whole = dense_violations(problem, executed.trajectory)
+        payload["execute"] = {"file": "execute.csv", "from": start.tolist(),
+                              "approach_s": executed.approach_s, "return_s": executed.return_s,
+                              "duration_s": float(executed.trajectory.t[-1]), "max_violation": whole}
+    return DesignReport(trajectory=trajectory, trajectory_initial=initial, gramian=G, payload=payload,
+                        executed=executed)
 
 
 def write_design(out_dir: Path, problem: DesignProblem, result: DesignResult, report: DesignReport,
@@ -141,6 +155,10 @@ def write_design(out_dir: Path, problem: DesignProblem, result: DesignResult, re
         "trajectory.csv": lambda path: write_trajectory_csv(path, report.trajectory),
         "result.json": lambda path: write_json(path, report.payload),
     }
+    if report.executed is not None:
+        executed = report.executed
+        writers["execute.csv"] = lambda path: write_execute_csv(
+            path, executed.trajectory, executed.segment, torques(problem.robot, executed.trajectory))
     if plots:
         p = report.payload
         writers["spectrum.png"] = lambda path: figures.gramian_spectrum(

@@ -147,6 +147,13 @@ def limit_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.
     return out
 
 
+def torques(robot, trajectory: SampledTrajectory) -> np.ndarray:
+    """τ (N, nq) N·m on the samples: Newton–Euler with the nominal object (``robot.node_function``)."""
+    n = len(trajectory.t)
+    tau = robot.node_function.map(n)(trajectory.q.T, trajectory.dq.T, trajectory.ddq.T)[4]
+    return np.asarray(tau).T
+
+
 def torque_rates(robot, trajectory: SampledTrajectory) -> np.ndarray:
     """dτ/dt (N, nq) N·m/s on the samples, nominal object included (``robot.torque_rate_function``)."""
     n = len(trajectory.t)

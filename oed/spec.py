@@ -30,6 +30,8 @@ class RobotSpec:
     sensor_frame: str = "panda_hand_tcp"  # frame in which the object is held
     locked_joints: tuple[str, ...] = ("panda_finger_joint1", "panda_finger_joint2")
     home: tuple[float, ...] | None = None  # rad; the Panda's ready pose when None
+    # rad: where execute.csv's approach starts and its return ends; robot.home when None
+    approach_from: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -246,7 +248,8 @@ def _robot(sec: _Section) -> RobotSpec:
         raise sec.error("locked_joints", f"expected a list of joint names, got {locked!r}")
     spec = RobotSpec(model=sec.choice("model", d.model, ["panda"]),
                      sensor_frame=sec.text("sensor_frame", d.sensor_frame),
-                     locked_joints=tuple(locked), home=sec.vector("home", None, 7))
+                     locked_joints=tuple(locked), home=sec.vector("home", None, 7),
+                     approach_from=sec.vector("approach_from", None, 7))
     sec.finish()
     return spec
 
@@ -486,7 +489,9 @@ def spec_to_dict(spec: Spec) -> dict:
     if spec.robot is not None:
         data["robot"] = {"model": spec.robot.model, "sensor_frame": spec.robot.sensor_frame,
                          "locked_joints": list(spec.robot.locked_joints),
-                         **({"home": list(spec.robot.home)} if spec.robot.home is not None else {})}
+                         **({"home": list(spec.robot.home)} if spec.robot.home is not None else {}),
+                         **({"approach_from": list(spec.robot.approach_from)}
+                            if spec.robot.approach_from is not None else {})}
     if spec.parameter_scales is not None:
         data["parameter_scales"] = list(spec.parameter_scales)
     return data

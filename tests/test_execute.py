@@ -1,0 +1,89 @@
+"""execute.csv: a run a controller can execute, from the approach configuration to the design's
+start, the design, and back, rest to rest and inside every limit, checked independently."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import yaml
+from test_design import JOINT_SPACE
+
+from oed.approach import minimum_jerk
+from oed.cli import main
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("execute")
+    approach_from = [0.3, -0.5, 0.2, -2.0, 0.1, 1.8, 0.5]
+    spec = folder / "spec.yaml"
+    spec.write_text(yaml.safe_dump({**JOINT_SPACE, "multistart": {"starts": 1, "seed": 0},
+                                    "robot": {**JOINT_SPACE["robot"], "approach_from": approach_from}}))
+    assert main(["design", str(spec), "--out", str(folder / "out"), "--quiet", "--no-plots"]) == 0
+    with open(folder / "out" / "execute.csv") as handle:
+        rows = list(csv.reader(handle))
+    header, table = rows[0], np.array(rows[1:], dtype=float)
+    with open(folder / "out" / "trajectory.csv") as handle:
+        designed = np.array(list(csv.reader(handle))[1:], dtype=float)
+    result = json.loads((folder / "out" / "result.json").read_text())
+    return header, table, designed, result, np.array(approach_from)
+
+
+def test_the_run_starts_and_ends_at_rest_at_the_approach_configuration(written):
+    header, table, designed, result, start = written
+    assert header == ["t", *(f"{p}{i}" for p in ("q", "dq", "ddq", "tau") for i in range(1, 8)), "segment"]
+    q, dq, ddq = table[:, 1:8], table[:, 8:15], table[:, 15:22]
+    for row in (0, -1):
+        np.testing.assert_allclose(q[row], start, atol=1e-9)
+        np.testing.assert_allclose(dq[row], 0, atol=1e-9)
+        np.testing.assert_allclose(ddq[row], 0, atol=1e-9)
+    segment = table[:, -1]
+    assert list(np.unique(segment)) == [0, 1, 2] and np.all(np.diff(segment) >= 0)
+    excitation = table[segment == 1]
+    np.testing.assert_allclose(excitation[:, 1:22], designed[1:, 1:22], rtol=0, atol=1e-9)
+    assert np.all(np.diff(table[:, 0]) > 0)
+    assert result["execute"]["duration_s"] == pytest.approx(table[-1, 0])
+
+
+def test_every_limit_holds_on_the_whole_file(written, robot):
+    """Independent checks: finite differences for jerk and torque rate, Pinocchio's rnea for the
+    torques (which also match the file's columns), its forward kinematics for the sensor height."""
+    import pinocchio as pin
+
+    _, table, _, _, _ = written
+    from oed.design import DesignProblem
+    from oed.spec import parse_spec
+
+    problem = DesignProblem(parse_spec({**JOINT_SPACE, "multistart": {"starts": 1, "seed": 0}}, "<t>"))
+    limits, model = problem.robot.limits, problem.robot.model
+    data = model.createData()
+    t, q, dq, ddq, tau = table[:, 0], table[:, 1:8], table[:, 8:15], table[:, 15:22], table[:, 22:29]
+    assert np.all((q >= limits.lower) & (q <= limits.upper))
+    assert np.all(np.abs(dq) <= limits.velocity) and np.all(np.abs(ddq) <= limits.acceleration)
+    assert np.all(np.abs(np.gradient(ddq, t, axis=0)) <= limits.jerk)
+    reference = np.array([pin.rnea(model, data, a, b, c) for a, b, c in zip(q, dq, ddq, strict=True)])
+    np.testing.assert_allclose(tau, reference, rtol=1e-6, atol=1e-6)
+    assert np.all(np.abs(reference) <= limits.effort)
+    assert np.all(np.abs(np.gradient(reference, t, axis=0)) <= 1000.0 * 1.01)
+    heights = []
+    for configuration in q[::5]:
+        pin.framesForwardKinematics(model, data, configuration)
+        heights.append(data.oMf[problem.robot.frame_id].translation[2])
+    assert min(heights) >= JOINT_SPACE["limits"]["table_height"] - 1e-9
+
+
+def test_minimum_jerk_is_rest_to_rest_with_its_documented_peaks():
+    q_from, q_to, duration = np.zeros(2), np.array([1.0, -2.0]), 2.0
+    t = np.linspace(0, duration, 20001)
+    q, dq, ddq, dddq = minimum_jerk(q_from, q_to, duration, t)
+    np.testing.assert_allclose(q[[0, -1]], [q_from, q_to], atol=1e-12)
+    np.testing.assert_allclose(dq[[0, -1]], 0, atol=1e-12)
+    np.testing.assert_allclose(ddq[[0, -1]], 0, atol=1e-12)
+    np.testing.assert_allclose(np.gradient(q, t, axis=0)[1:-1], dq[1:-1], atol=1e-6)
+    np.testing.assert_allclose(np.gradient(dq, t, axis=0)[1:-1], ddq[1:-1], atol=1e-5)
+    np.testing.assert_allclose(np.abs(dq).max(0), 1.875 * np.abs(q_to) / duration, rtol=1e-6)
+    np.testing.assert_allclose(np.abs(ddq).max(0), 10 / np.sqrt(3) * np.abs(q_to) / duration**2, rtol=1e-4)
+    np.testing.assert_allclose(np.abs(dddq).max(0), 60 * np.abs(q_to) / duration**3, rtol=1e-9)
