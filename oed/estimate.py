@@ -28,6 +28,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
+from . import interrupt
 from .effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context, apply_transforms
 from .residuals import integrated_autocorrelation_time
 from .wrench import N_PARAMETERS, inertia_matrix, physical_from_parameters, regressor_samples
@@ -489,6 +490,7 @@ def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
     solution = solver(x0=_cholesky_start(pi_hat, mass_floor), p=parameters,
                       lbx=np.r_[np.full(4, -30.0), np.full(6, -np.inf)],
                       ubx=np.r_[np.full(4, 30.0), np.full(6, np.inf)], **bounds)
+    interrupt.check()  # Ipopt ends its run on Ctrl-C and returns: stop here
     status = solver.stats()["return_status"]
     if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small"):
         logging.getLogger("oed").warning("consistent projection stopped with %s: the body is physical, "
