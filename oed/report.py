@@ -9,6 +9,7 @@ import numpy as np
 
 from . import __version__
 from .approach import Executed, executable
+from .collision import for_spec
 from .design import DesignProblem, DesignResult
 from .gramian import criteria
 from .nuisance import marginal
@@ -27,7 +28,7 @@ from .spec import spec_to_dict
 
 #: The unit of each limit's excess in result.json's max_violation.
 LIMIT_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s²", "jerk": "rad/s³",
-               "torque": "N·m", "torque_rate": "N·m/s", "table": "m"}
+               "torque": "N·m", "torque_rate": "N·m/s", "table": "m", "collision": "m"}
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,11 @@ class DesignReport:
             f"timing {p['lambda_min_designed']:.4g})",
             f"  limit violations on the {p['output_rate']:g} Hz trajectory: {violations}",
         ]
+        if "collision" in p:
+            c = p["collision"]
+            lines.append(f"  closest approach: {c['pair'][0]} – {c['pair'][1]} at {c['time_s']:.2f} s, "
+                         f"{c['distance_m'] * 1e3:.1f} mm (safety distance {c['margin_m'] * 1e3:.0f} mm)"
+                         + (" — COLLISION" if c["distance_m"] < c["margin_m"] else ""))
         if any(v != 1 for v in p["parameter_scales"]):
             lines.append("  parameters over their magnitudes ("
                          + ", ".join(f"{v:.3g}" for v in p["parameter_scales"])
@@ -132,6 +138,12 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
                                                                    n_nuisance))["lambda_min"]
         payload["random_starts"]["lambda_min_marginal"] = [
             r.criteria_marginal_initial["lambda_min"] for r in result.starts]
+    collisions = for_spec(spec)
+    if collisions is not None:
+        closest = collisions.closest(trajectory.t, trajectory.q)
+        payload["max_violation"]["collision"] = closest.violation_m
+        payload["max_violation_units"]["collision"] = "m"
+        payload["collision"] = _approach_payload(closest)
     executed = None
     if trajectory.joint_space:
         robot_spec = spec.robot
@@ -139,9 +151,13 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
         start = problem.home if start is None else np.asarray(start, dtype=float)
         executed = executable(problem, trajectory, start, spec.output_rate)
         whole = dense_violations(problem, executed.trajectory)
+        if collisions is not None:
+            closest = collisions.closest(executed.trajectory.t, executed.trajectory.q)
+            whole["collision"] = closest.violation_m
         payload["execute"] = {"file": "execute.csv", "from": start.tolist(),
                               "approach_s": executed.approach_s, "return_s": executed.return_s,
-                              "duration_s": float(executed.trajectory.t[-1]), "max_violation": whole}
+                              "duration_s": float(executed.trajectory.t[-1]), "max_violation": whole,
+                              **({"collision": _approach_payload(closest)} if collisions is not None else {})}
     return DesignReport(trajectory=trajectory, trajectory_initial=initial, gramian=G, payload=payload,
                         executed=executed)
 
@@ -167,6 +183,11 @@ def write_design(out_dir: Path, problem: DesignProblem, result: DesignResult, re
         writers["joints.png" if report.trajectory.joint_space else "omega.png"] = (
             lambda path: _trajectory_figure(path, problem, report.trajectory))
     write_atomically(out_dir, writers)
+
+
+def _approach_payload(closest) -> dict:
+    return {"pair": list(closest.pair), "time_s": closest.time_s, "distance_m": closest.distance_m,
+            "margin_m": closest.margin_m}
 
 
 #: Row labels of joints.png / omega.png, one per limit of :func:`oed.sampling.limit_samples`.

@@ -44,6 +44,57 @@ class ObjectSpec:
     # m: the object's characteristic size L for the full phase's parameter scales (m, m L, m L²);
     # None: the radius of gyration sqrt(trace(I_c)/m)
     size: float | None = None
+    shape: ShapeSpec | None = None  # its solid, for the collision checks (sensor frame)
+
+
+@dataclass(frozen=True)
+class ShapeSpec:
+    """A simple solid (see :class:`oed.collision.Shape`): box (full edges x, y, z m), cylinder
+    (radius, length along z, m) or sphere (radius m), placed by position m and rpy rad."""
+
+    kind: str
+    size: tuple[float, ...]
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def inertia_about_centre(self, mass: float) -> np.ndarray:
+        """(3, 3) kg·m² of a uniform solid of ``mass`` about its centre, in the placing frame."""
+        if self.kind == "box":
+            x, y, z = self.size
+            local = mass / 12 * np.diag([y**2 + z**2, x**2 + z**2, x**2 + y**2])
+        elif self.kind == "cylinder":
+            r, h = self.size
+            side = mass * (3 * r**2 + h**2) / 12
+            local = np.diag([side, side, mass * r**2 / 2])
+        else:
+            local = np.eye(3) * 2 / 5 * mass * self.size[0] ** 2
+        rotation = rpy_matrix(*self.rpy)
+        return rotation @ local @ rotation.T
+
+
+def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) (3, 3), the URDF convention."""
+    def about(axis: int, angle: float) -> np.ndarray:
+        c, s = np.cos(angle), np.sin(angle)
+        i, j = [k for k in range(3) if k != axis]
+        R = np.eye(3)
+        R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+        return R if axis != 1 else R.T  # about y the signs of the sines swap
+
+    return about(2, yaw) @ about(1, pitch) @ about(0, roll)
+
+
+#: The number of size entries of each shape kind.
+SHAPE_SIZES = {"box": 3, "cylinder": 2, "sphere": 1}
+
+
+@dataclass(frozen=True)
+class CollisionSpec:
+    """Collision checks of the written trajectories (joint space)."""
+
+    check: bool = True
+    margin: float = 0.01  # m, the safety distance every pair must keep
+    obstacles: tuple[ShapeSpec, ...] = ()  # world frame; a plane is a box whose top is at its height
 
 
 @dataclass(frozen=True)
@@ -146,6 +197,7 @@ class Spec:
     nuisance: tuple[str, ...] = ()
     # the parameters' characteristic magnitudes (n,), overriding the phase's defaults
     parameter_scales: tuple[float, ...] | None = None
+    collision: CollisionSpec = field(default_factory=CollisionSpec)
     source: str = "<spec>"
 
     @property
@@ -254,11 +306,56 @@ def _robot(sec: _Section) -> RobotSpec:
     return spec
 
 
+def _shape(sec: _Section, plane: bool = False) -> ShapeSpec:
+    """One solid: kind, size, position, rpy (or, for an obstacle, a plane at a height)."""
+    kinds = [*SHAPE_SIZES, *(["plane"] if plane else [])]
+    kind = sec.choice("kind", "box", kinds)
+    if kind == "plane":
+        height = sec.number("height", 0.0)
+        sec.finish()
+        from .collision import PLANE_EXTENT, PLANE_THICKNESS
+
+        return ShapeSpec("box", (PLANE_EXTENT, PLANE_EXTENT, PLANE_THICKNESS),
+                         (0.0, 0.0, height - PLANE_THICKNESS / 2))
+    count = SHAPE_SIZES[kind]
+    what = {"box": "edge lengths x, y, z", "cylinder": "radius and length", "sphere": "radius"}[kind]
+    if not sec.has("size"):
+        raise sec.error("size", f"missing; a {kind} needs {count} positive "
+                        f"number{'s' if count > 1 else ''} ({what}, m)")
+    size = sec.vector("size", None, count)
+    if min(size) <= 0:
+        raise sec.error("size", f"expected {count} positive numbers ({what}, m), got {list(size)}")
+    shape = ShapeSpec(kind, size, sec.vector("position", [0.0, 0.0, 0.0], 3),
+                      sec.vector("rpy", [0.0, 0.0, 0.0], 3))
+    sec.finish()
+    return shape
+
+
+def _collision(sec: _Section, robot: RobotSpec | None) -> CollisionSpec:
+    d = CollisionSpec()
+    check = sec.flag("check", robot is not None)
+    if check and robot is None and sec.has("check"):
+        raise sec.error("check", "a task-space problem has no arm to collide; remove this key")
+    margin = sec.number("margin", d.margin, low=0)
+    raw = sec.raw("obstacles", [])
+    if not isinstance(raw, list):
+        raise sec.error("obstacles", f"expected a list of obstacles, got {raw!r}")
+    obstacles = tuple(_shape(_Section(item, sec.source, sec.key(f"obstacles[{k}]")), plane=True)
+                      for k, item in enumerate(raw))
+    sec.finish()
+    return CollisionSpec(check=check and robot is not None, margin=margin, obstacles=obstacles)
+
+
 def _object(sec: _Section) -> ObjectSpec:
     d = ObjectSpec()
     mass = sec.number("mass", d.mass, low=0, strict_low=True)
-    com = sec.vector("com", list(d.com), 3)
-    inertia_raw = sec.raw("inertia", [list(r) for r in d.inertia])
+    shape = _shape(sec.section("shape")) if sec.has("shape") else None
+    sec.used.add("shape")
+    com_default = list(shape.position) if shape is not None else list(d.com)
+    com = sec.vector("com", com_default, 3)
+    inertia_default = ([list(r) for r in shape.inertia_about_centre(mass)] if shape is not None
+                       else [list(r) for r in d.inertia])
+    inertia_raw = sec.raw("inertia", inertia_default)
     try:
         inertia = np.array(inertia_raw, dtype=float)
         if inertia.shape == (3,):
@@ -274,7 +371,8 @@ def _object(sec: _Section) -> ObjectSpec:
                         f"eigenvalues {eig.round(6).tolist()}")
     size = sec.number("size", None, low=0, strict_low=True)
     sec.finish()
-    return ObjectSpec(mass=mass, com=com, inertia=tuple(tuple(r) for r in inertia.tolist()), size=size)
+    return ObjectSpec(mass=mass, com=com, inertia=tuple(tuple(r) for r in inertia.tolist()), size=size,
+                      shape=shape)
 
 
 def _excitation(sec: _Section) -> ExcitationSpec:
@@ -422,7 +520,8 @@ def parse_spec(data: Any, source: str = "<spec>") -> Spec:
         output_rate=top.number("output_rate", 1000.0, low=0, strict_low=True),
         retime=RetimeMode(top.choice("retime", RetimeMode.AUTO.value, [m.value for m in RetimeMode])),
         gravity=top.vector("gravity", [0.0, 0.0, -9.81], 3), nuisance=_nuisance(top, phase),
-        parameter_scales=_parameter_scales(top, phase), source=source)
+        parameter_scales=_parameter_scales(top, phase), collision=_collision(top.section("collision"), robot),
+        source=source)
     top.finish()
     _check_output_size(top, spec)
     return spec
@@ -469,7 +568,8 @@ def spec_to_dict(spec: Spec) -> dict:
         "duration": spec.duration, "excitation": excitation,
         "object": {"mass": spec.object.mass, "com": list(spec.object.com),
                    "inertia": [list(row) for row in spec.object.inertia],
-                   **({"size": spec.object.size} if spec.object.size is not None else {})},
+                   **({"size": spec.object.size} if spec.object.size is not None else {}),
+                   **({"shape": _shape_dict(spec.object.shape)} if spec.object.shape is not None else {})},
         "limits": {"margin": limits.margin, "position": limits.position, "velocity": limits.velocity,
                    "acceleration": limits.acceleration, "jerk": limits.jerk, "torque": limits.torque,
                    **({} if spec.robot is None else
@@ -494,7 +594,15 @@ def spec_to_dict(spec: Spec) -> dict:
                             if spec.robot.approach_from is not None else {})}
     if spec.parameter_scales is not None:
         data["parameter_scales"] = list(spec.parameter_scales)
+    if spec.robot is not None:
+        data["collision"] = {"check": spec.collision.check, "margin": spec.collision.margin,
+                             "obstacles": [_shape_dict(o) for o in spec.collision.obstacles]}
     return data
+
+
+def _shape_dict(shape: ShapeSpec) -> dict:
+    return {"kind": shape.kind, "size": list(shape.size), "position": list(shape.position),
+            "rpy": list(shape.rpy)}
 
 
 class NumberLoader(yaml.SafeLoader):

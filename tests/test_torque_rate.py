@@ -77,5 +77,5 @@ def test_a_low_torque_rate_limit_is_kept_on_the_dense_trajectory():
     result = design(limited, problem=problem)
     rates = torque_rates(problem.robot, sample(problem, result.best.x, limited.output_rate))
     assert np.abs(rates).max() <= 60 * (1 + 1e-6)
-    assert result.best.dense_violation == 0.0
+    assert result.best.dense_violation <= 1e-6 * 60  # rounding-level excess at most
     assert result.best.criteria["lambda_min"] > result.best.criteria_initial["lambda_min"]

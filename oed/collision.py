@@ -1,0 +1,170 @@
+"""Collision checks of a joint trajectory: the arm's meshes, the held object and the workspace.
+
+The arm's collision meshes and the pairs its SRDF leaves enabled come from example-robot-data
+through Pinocchio's collision support (the ``coal`` library the ``pin`` wheels ship). The held
+object is a simple shape in the sensor frame (``object.shape``) and the workspace a list of
+obstacles (``collision.obstacles``: a horizontal plane, boxes), both from the spec. Pairs:
+
+* self: every pair of arm geometries the SRDF does not disable;
+* object: the object against every arm geometry on another joint than the one that carries
+  it (the hand, the fingers and link 7 move with it, so their distance never changes);
+* workspace: every obstacle against the object and every arm geometry not fixed to the base.
+
+:class:`CollisionModel` checks samples with coal's collision test inflated by the safety
+distance ``collision.margin`` (cheap: about 0.1 ms per configuration for the Panda), and
+measures distances (about 6 ms per configuration) only where that test fires, and on a coarse
+grid for the closest approach. Numeric only.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import ModelError
+from .robot import find_urdf
+
+#: A plane obstacle is a box this wide (m) and this thick below its top.
+PLANE_EXTENT, PLANE_THICKNESS = 20.0, 1.0
+#: Samples between two closest-approach distance evaluations.
+DISTANCE_STRIDE = 50
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A simple solid: ``box`` (size = full edge lengths x, y, z), ``cylinder`` (size = radius,
+    length along z) or ``sphere`` (size = radius); placed by position (3,) m and roll-pitch-yaw
+    rpy (3,) rad in its frame (the sensor frame for the object, the world for an obstacle)."""
+
+    kind: str
+    size: tuple[float, ...]
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def geometry(self):
+        import coal
+
+        if self.kind == "box":
+            return coal.Box(*self.size)
+        if self.kind == "cylinder":
+            return coal.Cylinder(*self.size)
+        return coal.Sphere(*self.size)
+
+    def placement(self) -> pin.SE3:
+        return pin.SE3(pin.rpy.rpyToMatrix(*self.rpy), np.asarray(self.position, dtype=float))
+
+
+def plane(height: float) -> Shape:
+    """The half-space z ≤ height (world), as a wide box whose top is at ``height``."""
+    return Shape("box", (PLANE_EXTENT, PLANE_EXTENT, PLANE_THICKNESS),
+                 (0.0, 0.0, height - PLANE_THICKNESS / 2))
+
+
+@dataclass(frozen=True)
+class Approach:
+    """The closest approach of a trajectory: its pair, time and distance (m; < 0: penetration)."""
+
+    pair: tuple[str, str]
+    time_s: float
+    distance_m: float
+    margin_m: float
+
+    @property
+    def violation_m(self) -> float:
+        """How far inside the safety distance the pair came (0 when it kept it)."""
+        return max(0.0, self.margin_m - self.distance_m)
+
+
+def _package_dirs(urdf: str) -> list[str]:
+    """Folders that resolve the URDF's ``package://example-robot-data/...`` mesh paths."""
+    robots = urdf.split(os.sep + "panda_description")[0]
+    share = os.path.dirname(os.path.dirname(robots))
+    return [share, os.path.dirname(robots)]
+
+
+def for_spec(spec) -> CollisionModel | None:
+    """The collision model of a joint-space spec with ``collision.check`` (else None)."""
+    if spec.robot is None or not spec.collision.check:
+        return None
+
+    def shape(s) -> Shape:
+        return Shape(s.kind, tuple(s.size), tuple(s.position), tuple(s.rpy))
+
+    rs = spec.robot
+    return CollisionModel(rs.model, rs.locked_joints, rs.sensor_frame,
+                          shape(spec.object.shape) if spec.object.shape is not None else None,
+                          tuple(shape(o) for o in spec.collision.obstacles), spec.collision.margin)
+
+
+class CollisionModel:
+    """The collision geometry of one spec (see the module doc)."""
+
+    def __init__(self, robot_model: str, locked_joints: tuple[str, ...], sensor_frame: str,
+                 object_shape: Shape | None, obstacles: tuple[Shape, ...], margin: float) -> None:
+        urdf = find_urdf(robot_model)
+        full = pin.buildModelFromUrdf(urdf)
+        geometry = pin.buildGeomFromUrdf(full, urdf, pin.GeometryType.COLLISION,
+                                         package_dirs=_package_dirs(urdf))
+        ids = [full.getJointId(name) for name in locked_joints if full.existJointName(name)]
+        if ids:
+            model, (geometry,) = pin.buildReducedModel(full, [geometry], ids, pin.neutral(full))
+        else:
+            model = full
+        geometry.addAllCollisionPairs()
+        srdf = os.path.join(os.path.dirname(os.path.dirname(urdf)), "srdf", f"{robot_model}.srdf")
+        if not os.path.isfile(srdf):
+            raise ModelError(f"cannot find the SRDF {srdf} that lists the pairs that cannot collide")
+        pin.removeCollisionPairs(model, geometry, srdf)
+        arm = list(range(geometry.ngeoms))
+        frame = model.frames[model.getFrameId(sensor_frame)]
+        carrier = frame.parentJoint
+        self.object_index = None
+        if object_shape is not None:
+            self.object_index = geometry.addGeometryObject(pin.GeometryObject(
+                "object", carrier, model.getFrameId(sensor_frame), frame.placement * object_shape.placement(),
+                object_shape.geometry()))
+            for k in arm:
+                if geometry.geometryObjects[k].parentJoint != carrier:
+                    geometry.addCollisionPair(pin.CollisionPair(k, self.object_index))
+        movers = [k for k in arm if geometry.geometryObjects[k].parentJoint != 0]
+        if self.object_index is not None:
+            movers.append(self.object_index)
+        for number, shape in enumerate(obstacles):
+            index = geometry.addGeometryObject(pin.GeometryObject(
+                f"obstacle{number}", 0, 0, shape.placement(), shape.geometry()))
+            for k in movers:
+                geometry.addCollisionPair(pin.CollisionPair(k, index))
+        self.model, self.geometry, self.margin = model, geometry, margin
+        self.data, self.geometry_data = model.createData(), pin.GeometryData(geometry)
+        for request in self.geometry_data.collisionRequests:
+            request.security_margin = margin
+        self.names = [(geometry.geometryObjects[p.first].name, geometry.geometryObjects[p.second].name)
+                      for p in geometry.collisionPairs]
+
+    def within_margin(self, q: np.ndarray) -> np.ndarray:
+        """(pairs,) bool: which pairs come closer than the safety distance at configuration q."""
+        pin.computeCollisions(self.model, self.data, self.geometry, self.geometry_data, q, False)
+        return np.array([r.isCollision() for r in self.geometry_data.collisionResults])
+
+    def distances(self, q: np.ndarray) -> np.ndarray:
+        """(pairs,) m: each pair's distance at q (negative inside, where coal measures it)."""
+        pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
+        return np.array([r.min_distance for r in self.geometry_data.distanceResults])
+
+    def closest(self, t: np.ndarray, q: np.ndarray) -> Approach:
+        """The closest approach over the samples q (N, nq) at times t (N,): every sample is tested
+        against the safety distance, distances are measured where the test fires and on every
+        DISTANCE_STRIDE-th sample."""
+        flagged = [k for k in range(len(t)) if self.within_margin(q[k]).any()]
+        samples = sorted(set(flagged) | set(range(0, len(t), DISTANCE_STRIDE)) | {len(t) - 1})
+        best = (np.inf, 0, 0)
+        for k in samples:
+            d = self.distances(q[k])
+            pair = int(np.argmin(d))
+            if d[pair] < best[0]:
+                best = (float(d[pair]), k, pair)
+        distance, k, pair = best
+        return Approach(self.names[pair], float(t[k]), distance, self.margin)

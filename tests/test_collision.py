@@ -1,0 +1,110 @@
+"""Collision checks of written trajectories: the arm's meshes (SRDF-pruned pairs), the held object
+and the workspace, against Pinocchio's own collision algorithms; the spec's shapes and their errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from test_design import JOINT_SPACE, TASK_SPACE, _spec
+
+from oed.collision import CollisionModel, Shape, for_spec, plane
+from oed.errors import SpecError
+from oed.robot import PANDA_HOME
+from oed.spec import ShapeSpec
+
+LOCKED = ("panda_finger_joint1", "panda_finger_joint2")
+
+
+@pytest.fixture(scope="module")
+def arm_only():
+    return CollisionModel("panda", LOCKED, "panda_hand_tcp", None, (), 0.01)
+
+
+def test_pairs_are_the_srdf_pruned_pairs_plus_object_and_obstacles(arm_only):
+    names = {frozenset(pair) for pair in arm_only.names}
+    assert frozenset(("panda_link0_0", "panda_link1_0")) not in names  # adjacent links: disabled
+    assert frozenset(("panda_link1_0", "panda_hand_0")) in names
+    with_object = CollisionModel("panda", LOCKED, "panda_hand_tcp", Shape("sphere", (0.05,)), (plane(0.0),), 0.01)
+    extra = [pair for pair in with_object.names if "object" in pair or "obstacle0" in pair]
+    assert ("object", "obstacle0") in extra
+    # nothing that moves with the object is paired with it; the base (on the universe) not with the table
+    for first, second in extra:
+        other = first if second in ("object", "obstacle0") else second
+        assert not (second == "object" and other in ("panda_hand_0", "panda_link7_0"))
+        assert not (second == "obstacle0" and other == "panda_link0_0")
+
+
+def test_the_margin_test_agrees_with_pinocchio_distances(arm_only):
+    """Over random configurations, coal's inflated collision test fires exactly where some pair's
+    distance (pin.computeDistances) is below the safety distance (up to a thin band at the edge)."""
+    model = arm_only.model
+    pin.seed(3)
+    agree, total = 0, 0
+    for _ in range(150):
+        q = pin.randomConfiguration(model)
+        flagged = arm_only.within_margin(q)
+        distances = arm_only.distances(q)
+        clear = np.abs(distances - arm_only.margin) > 1e-3
+        agree += int(np.all(flagged[clear] == (distances[clear] < arm_only.margin)))
+        total += 1
+    assert agree == total
+
+
+def test_a_long_object_into_the_table_is_found_with_its_pair_and_time(arm_only):
+    """The hand pointing down at home: a 0.6 m rod below the TCP reaches through a table at z = 0.2 m."""
+    rod = Shape("cylinder", (0.02, 0.6), (0.0, 0.0, 0.3))
+    model = CollisionModel("panda", LOCKED, "panda_hand_tcp", rod, (plane(0.2),), 0.01)
+    t = np.linspace(0, 1, 11)
+    q = np.tile(PANDA_HOME, (11, 1))
+    q[:, 3] += np.linspace(0, 0.6, 11)  # the elbow opens: the hand goes down
+    closest = model.closest(t, q)
+    assert closest.pair == ("object", "obstacle0") and closest.violation_m > 0
+    pin.framesForwardKinematics(model.model, model.data, q[np.searchsorted(t, closest.time_s)])
+    tcp = model.data.oMf[model.model.getFrameId("panda_hand_tcp")]
+    tip = tcp.act(np.array([0.0, 0.0, 0.6]))
+    np.testing.assert_allclose(closest.distance_m, tip[2] - 0.2, atol=0.02)  # the rod's tip against the top
+
+
+def test_the_spec_builds_the_model_and_the_task_space_has_none():
+    spec = _spec(JOINT_SPACE, object={"mass": 1.0, "shape": {"kind": "box", "size": [0.05, 0.05, 0.25],
+                                                             "position": [0, 0, 0.125]}},
+                 collision={"margin": 0.02, "obstacles": [{"kind": "plane", "height": 0.0},
+                                                         {"kind": "box", "size": [0.3, 0.3, 0.3],
+                                                          "position": [0.6, 0, 0.15]}]})
+    model = for_spec(spec)
+    assert model.margin == 0.02 and sum("obstacle1" in pair for pair in model.names) > 0
+    assert for_spec(_spec(TASK_SPACE)) is None
+
+
+def test_the_nominal_inertia_defaults_from_the_shape():
+    """A uniform box about its centre, m/12 (b² + c², …), rotated by rpy; the COM at its centre."""
+    spec = _spec(JOINT_SPACE, object={"mass": 2.0, "shape": {"kind": "box", "size": [0.1, 0.2, 0.3],
+                                                             "position": [0.01, 0.0, 0.15],
+                                                             "rpy": [0.0, 0.0, np.pi / 2]}})
+    expected = 2.0 / 12 * np.diag([0.1**2 + 0.3**2, 0.2**2 + 0.3**2, 0.1**2 + 0.2**2])  # x and y swapped
+    np.testing.assert_allclose(np.asarray(spec.object.inertia), expected, atol=1e-12)
+    assert spec.object.com == (0.01, 0.0, 0.15)
+    cylinder = ShapeSpec("cylinder", (0.05, 0.4)).inertia_about_centre(3.0)
+    np.testing.assert_allclose(np.diag(cylinder), [3 * (3 * 0.05**2 + 0.4**2) / 12] * 2 + [3 * 0.05**2 / 2])
+
+
+@pytest.mark.parametrize(("shape", "key", "pattern"), [
+    ({"kind": "cone", "size": [1]}, "object.shape.kind", "expected one of box, cylinder, sphere"),
+    ({"kind": "box", "size": [0.1, 0.2]}, "object.shape.size", "expected a list of 3 numbers"),
+    ({"kind": "cylinder", "size": [0.1, -0.2]}, "object.shape.size", "radius and length"),
+    ({"kind": "sphere"}, "object.shape.size", "missing; a sphere needs 1 positive number"),
+    ({"kind": "box", "size": [0.1, 0.1, 0.1], "colour": "red"}, "object.shape.colour", "unknown key")])
+def test_bad_shapes_are_named(shape, key, pattern):
+    with pytest.raises(SpecError, match=pattern) as error:
+        _spec(JOINT_SPACE, object={"mass": 1.0, "shape": shape})
+    assert error.value.key == key
+
+
+def test_bad_obstacles_and_collision_keys_are_named():
+    with pytest.raises(SpecError, match="expected one of box, cylinder, sphere, plane") as error:
+        _spec(JOINT_SPACE, collision={"obstacles": [{"kind": "wall"}]})
+    assert error.value.key == "collision.obstacles[0].kind"
+    with pytest.raises(SpecError, match="task-space problem has no arm") as error:
+        _spec(TASK_SPACE, collision={"check": True})
+    assert error.value.key == "collision.check"
