@@ -637,8 +637,16 @@ def main(argv: list[str] | None = None) -> int:
     from . import interrupt
 
     args = build_parser().parse_args(argv)
-    if threading.current_thread() is threading.main_thread():
-        interrupt.install()
+    previous = interrupt.install() if threading.current_thread() is threading.main_thread() else None
+    try:
+        return _run(args)
+    finally:
+        interrupt.restore(previous)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from . import interrupt
+
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:

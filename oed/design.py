@@ -27,7 +27,7 @@ import numpy as np
 from . import interrupt, wrench
 from .criteria import CriterionSlack, criterion_value
 from .errors import InfeasibleDesignError, SolverFailureError
-from .gramian import InformationTerm, criteria, noise_whitening, quadrature, vech
+from .gramian import Criterion, InformationTerm, criteria, noise_whitening, quadrature, vech
 from .ipopt import Ipopt, Layout, ipopt_options
 from .joint_space import JointSpace
 from .limits import FEASIBILITY_TOLERANCE, LimitBlock, limit_excess, node_bounds
@@ -353,7 +353,7 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
     if pinned is not None:
         log.warning("%s: λ_min hardly changes from the random starts to the optima (under %g %%): "
                     "it is pinned by %s, which no motion here can change; set parameter_scales or "
-                    "object.size so the criterion compares like with like, or choose criterion D",
+                    "object.size so the criterion compares like with like",
                     spec.source, 100 * PINNED_SPREAD, pinned)
     return DesignResult(spec=spec, best=best, starts=results, build_time_s=problem.build_time_s,
                         gramian=problem.gramian(best.x))
@@ -366,14 +366,17 @@ PINNED_SPREAD = 0.01
 def pinned_parameter(problem: DesignProblem, results: list[StartResult], x: np.ndarray) -> str | None:
     """The parameter that pins λ_min, when no motion changes it, or None.
 
-    Pinned: λ_min spreads less than 1 % over every random start and every optimum, so the
+    Pinned (criterion E, two starts or more): λ_min spreads less than 1 % over every random
+    start and every optimum, so the
     criterion cannot rank motions (for example the mass in raw SI units, whose information
     T g²/σ_f² is the same for every motion). The parameter is the one with the largest weight
     in the eigenvector of λ_min at x.
     """
+    if problem.spec.criterion is not Criterion.E or len(results) < 2:
+        return None  # λ_min is E's criterion; one start cannot tell a pinned λ_min from a stuck start
     values = [v for r in results for v in (r.design_criteria_initial["lambda_min"],
                                            r.design_criteria["lambda_min"])]
-    if len(values) < 2 or min(values) <= 0 or max(values) > (1 + PINNED_SPREAD) * min(values):
+    if min(values) <= 0 or max(values) > (1 + PINNED_SPREAD) * min(values):
         return None
     _, vectors = np.linalg.eigh(problem.marginal_gramian(x))
     return problem.phase.parameter_names[int(np.argmax(np.abs(vectors[:, 0])))]

@@ -14,15 +14,26 @@ import signal
 _REQUESTED = False
 
 
-def install() -> None:
-    """Record SIGINT (and still raise KeyboardInterrupt, as Python's default handler does)."""
+def install():
+    """Record SIGINT (and still raise KeyboardInterrupt, as Python's default handler does), from
+    a clean flag; returns the previous handler, for :func:`restore`."""
+    global _REQUESTED
+    _REQUESTED = False
 
     def handler(signum, frame):
         global _REQUESTED
         _REQUESTED = True
         raise KeyboardInterrupt
 
-    signal.signal(signal.SIGINT, handler)
+    return signal.signal(signal.SIGINT, handler)
+
+
+def restore(previous) -> None:
+    """Put back the handler :func:`install` replaced, and clear the flag."""
+    global _REQUESTED
+    _REQUESTED = False
+    if previous is not None:
+        signal.signal(signal.SIGINT, previous)
 
 
 def requested() -> bool:

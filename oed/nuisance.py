@@ -16,7 +16,8 @@ The columns ``H_n`` at one node, for the outputs of the phase (forces, torques o
   ≈ w − d ẇ;
 * ``misalignment``: S(f) and S(τ), the rotated wrench's first-order change (rad): Rᵀ w ≈
   w + S(w) φ;
-* ``scale``: diag(w), the per-axis log gains.
+* ``scale``: diag(w), the per-axis log gains (in the full phase with the force gains' geometric
+  mean at 1, see :func:`scale_gauge`).
 
 The effects that enter nonlinearly (delay, misalignment, scale) are linearised about no
 effect. About a prior value instead, the information is the same to first order: a delay
@@ -41,6 +42,30 @@ from .gramian import Phase, output_matrix, vech
 NUISANCE_EFFECTS = ("bias", "drift", "delay", "misalignment", "scale")
 #: Effects that need the wrench's time derivative (and so third joint derivatives at the nodes).
 NEEDS_RATES = ("delay",)
+#: Effects whose columns are made of the nominal wrench itself (gravity included).
+NEEDS_WRENCH = ("delay", "misalignment", "scale")
+
+
+def needs_wrench(names: tuple[str, ...]) -> bool:
+    """Whether any of ``names`` has columns made of the nominal wrench (so of gravity too)."""
+    return any(name in NEEDS_WRENCH for name in names)
+
+
+def scale_gauge(phase: Phase):
+    """The gains the design marginalises, as a basis (n_out, k) of log-gain directions.
+
+    In the full phase the wrench is linear in all ten parameters, so a gain common to all six
+    axes is a heavier object (Σ diag(w) e_i = w = Y π): the force gains are taken with their
+    geometric mean at 1, as ``oed diagnose`` reports them (5 directions). In com and inertia
+    the known part of the wrench (m (a − g), or m c × (a − g)) tells every gain (3 directions).
+    """
+    if phase is not Phase.FULL:
+        return ca.DM.eye(3)
+    basis = np.zeros((6, 5))
+    basis[0, 0], basis[2, 0] = 1.0, -1.0
+    basis[1, 1], basis[2, 1] = 1.0, -1.0
+    basis[3:, 2:] = np.eye(3)
+    return ca.DM(basis)
 
 
 def output_rows(phase: Phase) -> slice:
@@ -51,7 +76,8 @@ def output_rows(phase: Phase) -> slice:
 def nuisance_size(name: str, phase: Phase) -> int:
     """Number of parameters of effect ``name`` in a design of ``phase``."""
     outputs = output_rows(phase).stop - output_rows(phase).start
-    return {"bias": outputs, "drift": outputs, "delay": 1, "misalignment": 3, "scale": outputs}[name]
+    scale = 5 if phase is Phase.FULL else outputs  # see scale_gauge
+    return {"bias": outputs, "drift": outputs, "delay": 1, "misalignment": 3, "scale": scale}[name]
 
 
 def nuisance_parameter_names(names: tuple[str, ...], phase: Phase) -> list[str]:
@@ -81,7 +107,7 @@ def nuisance_columns(names: tuple[str, ...], phase: Phase, nominal_wrench, wrenc
         elif name == "misalignment":
             blocks.append(ca.vertcat(*[wrench.skew(w[k:k + 3]) for k in range(0, n_out, 3)]))
         elif name == "scale":
-            blocks.append(ca.diag(w))
+            blocks.append(ca.diag(w) @ scale_gauge(phase))
         else:
             raise ValueError(f"unknown nuisance effect {name!r}; "
                              f"expected one of {', '.join(NUISANCE_EFFECTS)}")

@@ -7,6 +7,7 @@ output.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -31,25 +32,35 @@ OUTPUT_FILES = {
 def check_output_folder(out_dir: Path, command: str, force: bool = False) -> str | None:
     """Check ``--out`` before any work: one :class:`OedError` naming the path when it cannot be
     written, or when it is a non-empty folder that is not an earlier output of ``command``
-    (unless ``force``). Returns a note when an existing folder will be replaced whole."""
-    out_dir = Path(out_dir)
+    (unless ``force``). Returns a note when an existing folder will be replaced whole.
+
+    The output is made beside the folder and swapped in, so it is the folder's parent that must
+    be writable. ``--force`` never replaces a folder holding subfolders (no oed output has one),
+    the working folder or one of its ancestors.
+    """
+    out_dir = Path(out_dir).expanduser()
     if out_dir.exists() and not out_dir.is_dir():
         raise OedError(f"--out {out_dir}: exists and is not a folder; choose a folder name")
-    ancestor = out_dir.absolute()
+    target = out_dir.resolve()
+    ancestor = target.parent
     while not ancestor.exists():
         ancestor = ancestor.parent
     if not ancestor.is_dir():
         raise OedError(f"--out {out_dir}: {ancestor} is a file, so no folder can be made under it")
     if not os.access(ancestor, os.W_OK | os.X_OK):
         raise OedError(f"--out {out_dir}: {ancestor} is not writable")
-    if not out_dir.exists():
+    if not target.exists():
         return None
-    present = {p.name for p in out_dir.iterdir()}
+    present = {p.name for p in target.iterdir()}
     if not present:
         return None
     known = OUTPUT_FILES[command]
     if present <= known:
         return f"replacing the earlier oed {command} output in {out_dir}"
+    cwd = Path.cwd().resolve()
+    if force and (target == cwd or target in cwd.parents or any(p.is_dir() for p in target.iterdir())):
+        raise OedError(f"--out {out_dir}: --force replaces only a folder of files, not the working folder, "
+                       "one of its parents, or a folder holding subfolders; choose another folder")
     if force:
         return f"--force: replacing {out_dir} whole"
     foreign = sorted(present - known)
@@ -112,26 +123,50 @@ def write_atomically(out_dir: Path, writers: dict) -> None:
     earlier out_dir is removed, so two runs' files never mix).
 
     ``writers`` maps a file name to ``writer(path)``, or a tuple of names to
-    ``writer(*paths)`` for one piece of work that writes several files.
+    ``writer(*paths)`` for one piece of work that writes several files. A symbolic link is
+    followed (its target is replaced); the swap runs with Ctrl-C held off and, should the second
+    rename fail, the earlier folder is put back.
     """
-    out_dir = Path(out_dir)
-    parent = out_dir.resolve().parent
+    out_dir = Path(out_dir).expanduser().resolve()
+    parent = out_dir.parent
     parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=parent))
     try:
         for key, writer in writers.items():
             group = (key,) if isinstance(key, str) else tuple(key)
             writer(*(staging / name for name in group))
-        if out_dir.is_dir():
-            retired = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=parent))
-            os.replace(out_dir, retired / out_dir.name)
-            os.replace(staging, out_dir)
-            shutil.rmtree(retired, ignore_errors=True)
-        else:
-            os.replace(staging, out_dir)
-        os.chmod(out_dir, 0o777 & ~_umask())
+        mode = (out_dir.stat().st_mode & 0o7777) if out_dir.is_dir() else (0o777 & ~_umask())
+        os.chmod(staging, mode)
+        with _sigint_held():
+            if out_dir.is_dir():
+                retired = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=parent))
+                os.replace(out_dir, retired / out_dir.name)
+                try:
+                    os.replace(staging, out_dir)
+                except OSError:
+                    os.replace(retired / out_dir.name, out_dir)  # put the earlier output back
+                    raise
+                shutil.rmtree(retired, ignore_errors=True)
+            else:
+                os.replace(staging, out_dir)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _sigint_held():
+    """Hold SIGINT off (POSIX, main thread) for the few system calls of a swap."""
+    import signal
+    import threading
+
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _umask() -> int:

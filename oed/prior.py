@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import SpecError
 from .nuisance import NUISANCE_EFFECTS
-from .spec import NoiseSpec, ObjectSpec, Spec
+from .spec import NoiseSpec, Spec
 
 
 @dataclass(frozen=True)
@@ -139,6 +139,7 @@ def apply_prior(spec: Spec, prior: Prior) -> tuple[Spec, list[str]]:
         noise = NoiseSpec(force=float(np.sqrt(np.mean(sigma[:3] ** 2))),
                           torque=float(np.sqrt(np.mean(sigma[3:] ** 2))))
     nuisance = tuple(name for name in NUISANCE_EFFECTS if name in spec.nuisance or name in prior.nuisance)
-    new = dataclasses.replace(spec, object=ObjectSpec(mass=mass, com=tuple(com), inertia=tuple(inertia)),
+    new = dataclasses.replace(spec, object=dataclasses.replace(spec.object, mass=mass, com=tuple(com),
+                                                               inertia=tuple(inertia)),
                               noise=noise, nuisance=nuisance)
     return new, notes

@@ -20,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import InfeasibleDesignError
-from .sampling import SampledTrajectory, dense_violations, limit_samples, sample
+from .sampling import SampledTrajectory, dense_violations, limit_samples, output_times, sample
 
 log = logging.getLogger("oed")
 
@@ -123,8 +123,7 @@ def retime(problem, x: np.ndarray, mode: RetimeMode, rate: float) -> Retimed:
 def _resample(toppra_trajectory, fastest: float, duration: float, rate: float) -> SampledTrajectory:
     """TOPPRA's timing (``fastest`` s) slowed uniformly to ``duration`` s, at ``rate`` Hz."""
     factor = fastest / duration  # time-optimal time per retimed second
-    t = np.arange(int(round(duration * rate)) + 1) / rate
-    t[-1] = min(t[-1], duration)
+    t = output_times(duration, rate)
     tau = np.minimum(t * factor, fastest)
     q, dq, ddq = (np.asarray(toppra_trajectory(tau, order)) * factor**order for order in range(3))
     # toppra's trajectory has no third derivative: the jerk is differentiated at the output rate.

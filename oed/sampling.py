@@ -38,11 +38,20 @@ class SampledTrajectory:
         return self.q is not None
 
 
+def output_times(duration: float, rate: float) -> np.ndarray:
+    """Sample times (N,) s at ``rate`` Hz from 0 to exactly ``duration``: the last interval is
+    shortened (never dropped) when the duration is not a whole number of periods, so a
+    trajectory always ends at its final rest."""
+    count = int(np.ceil(duration * rate - 1e-9))
+    t = np.arange(count + 1) / rate
+    t[-1] = duration
+    return t
+
+
 def sample(problem, x: np.ndarray, rate: float) -> SampledTrajectory:
     """Sample the trajectory of decision vector x (n_x,) of a DesignProblem at ``rate`` Hz."""
     duration = problem.spec.duration
-    t = np.arange(int(round(duration * rate)) + 1) / rate
-    t[-1] = min(t[-1], duration)
+    t = output_times(duration, rate)
     C = problem.coefficients(x)
     ex = problem.excitation
     if problem.spec.task_space:
@@ -88,7 +97,7 @@ def sampled_information(problem, trajectory: SampledTrajectory) -> np.ndarray:
     else:
         ddomega = (trajectory.ddomega if trajectory.ddomega is not None
                    else np.gradient(trajectory.domega, trajectory.t, axis=0))
-        if problem.spec.phase is Phase.FULL:
+        if problem.space.uses_gravity:
             specific_force = -task_space_gravity(problem, trajectory)
             rate = -np.cross(omega, specific_force)
         else:
@@ -132,18 +141,22 @@ def limit_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.
                                 ("jerk", trajectory.dddq, limits.jerk)):
         if getattr(spec_limits, name):
             out[name] = (values, -bound, bound)
-    if spec_limits.torque or spec_limits.table_height is not None:
+    if spec_limits.torque or spec_limits.torque_rate is not None or spec_limits.table_height is not None:
         n = len(trajectory.t)
         position, _, _, _, tau = problem.robot.node_function.map(n)(
             trajectory.q.T, trajectory.dq.T, trajectory.ddq.T)
+        tau = np.asarray(tau).T
         if spec_limits.torque:
-            out["torque"] = (np.asarray(tau).T, -limits.effort, limits.effort)
+            out["torque"] = (tau, -limits.effort, limits.effort)
         if spec_limits.table_height is not None:
             out["table"] = (np.asarray(position)[2].reshape(-1, 1), np.array([spec_limits.table_height]),
                             np.array([np.inf]))
-    if spec_limits.torque_rate is not None:
-        bound = np.full(problem.robot.nq, spec_limits.torque_rate)
-        out["torque_rate"] = (torque_rates(problem.robot, trajectory), -bound, bound)
+        if spec_limits.torque_rate is not None:
+            # Central differences of the dense torques: at the output rate their error (dt² τ⃛ / 6)
+            # is far below the limit's scale, and they cost nothing beside the analytic rate
+            # (torque_rates), whose third-derivative graph takes ~50 µs a sample.
+            bound = np.full(problem.robot.nq, spec_limits.torque_rate)
+            out["torque_rate"] = (np.gradient(tau, trajectory.t, axis=0), -bound, bound)
     return out
 
 

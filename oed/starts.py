@@ -81,6 +81,9 @@ def gramian_scale(problem, starts: list[np.ndarray]) -> float:
     n = problem.phase.n_parameters
     matrices = [problem.gramian(x) for x in starts]
     traces = np.median([np.trace(G) / n for G in matrices])
-    smallest = np.median([np.linalg.eigvalsh(0.5 * (G + G.T))[0] for G in matrices])
+    # With nuisance effects the criterion is of the Schur complement, whose λ_min can be far below G's.
+    criterion_matrices = ([problem.marginal_gramian(x) for x in starts] if problem.n_nuisance
+                          else matrices)
+    smallest = np.median([np.linalg.eigvalsh(0.5 * (G + G.T))[0] for G in criterion_matrices])
     scale = traces if smallest >= WIDE_SPECTRUM * traces else max(smallest, 1e-9 * traces)
     return float(max(scale, 1e-12))

@@ -17,7 +17,7 @@ from .criteria import CriterionSlack
 from .excitation import AngularVelocitySegments, quaternion_to_rotation
 from .gramian import InformationTerm, Phase, unvech, vech
 from .limits import LimitBlock, LimitRows
-from .nuisance import AugmentedInformation
+from .nuisance import AugmentedInformation, needs_wrench
 from .spec import Spec
 
 
@@ -53,6 +53,10 @@ class TaskSpace:
         self.augmented = augmented
         # The node inputs: ω, ω̇, and ω̈ when a nuisance effect reads the wrench's rate.
         self.orders = 3 if augmented is not None and augmented.needs_rates else 2
+        # Gravity turns in the body frame: the full phase, and nuisance columns made of the
+        # nominal wrench (delay, misalignment, scale), need the orientation integrated from ω.
+        self.uses_gravity = spec.phase is Phase.FULL or (augmented is not None
+                                                         and needs_wrench(augmented.names))
         ex = spec.excitation
         self.excitation = AngularVelocitySegments(ex.segments, spec.duration, ex.rest_to_rest)
         self.n_x = self.excitation.n_basis * self.excitation.n_channels
@@ -62,14 +66,14 @@ class TaskSpace:
         omega, domega = (basis[0] @ C).T, (basis[1] @ C).T
         n_nodes = len(nodes)
         acc = ca.DM.zeros(3, n_nodes)
-        gravity = self._gravity(C) if spec.phase is Phase.FULL else ca.DM.zeros(3, n_nodes)
+        gravity = self._gravity(C) if self.uses_gravity else ca.DM.zeros(3, n_nodes)
         if augmented is None:
             self.G = information.gramian(omega, domega, acc, gravity, weights)
         else:
             ddomega = (basis[2] @ C).T if self.orders == 3 else ca.DM.zeros(3, n_nodes)
             # a − g = −g_body; its body-frame rate is d/dt(−Rᵀ g) = ω × (Rᵀ g) = −ω × (a − g).
             specific_force = -gravity
-            rate = -ca.cross(omega, specific_force) if spec.phase is Phase.FULL else ca.DM.zeros(3, n_nodes)
+            rate = -ca.cross(omega, specific_force) if self.uses_gravity else ca.DM.zeros(3, n_nodes)
             terms = augmented.function.map(n_nodes)(omega, domega, ddomega, specific_force, rate,
                                                     ca.DM(nodes).T)
             self.G = unvech(terms @ ca.DM(weights), augmented.n_total)
@@ -99,11 +103,12 @@ class TaskSpace:
     def derivatives(self, slack: CriterionSlack, parameter: ca.MX, g: ca.MX,
                     constraint_blocks: list[tuple[LimitBlock, ca.MX]], hessian: bool,
                     entry_factor: ca.MX | None = None) -> dict:
-        """Ipopt's ``jac_g`` and ``hess_lag`` options for com and inertia with the exact Hessian;
-        none otherwise (CasADi differentiates the expanded graph itself). ``parameter``: the
+        """Ipopt's ``jac_g`` and ``hess_lag`` options for com and inertia with the exact Hessian,
+        where G depends on the nodes' ω alone; none where gravity turns with the integrated
+        orientation (CasADi differentiates the expanded graph itself). ``parameter``: the
         NLP's p (first entry the Gramian scale); ``entry_factor``: the nuisance scaling of
         vech G̃, or None."""
-        if self.spec.phase is Phase.FULL or not hessian:
+        if self.uses_gravity or not hessian:
             return {}
         jac_g, hess_lag = self._node_derivatives(slack, parameter, g, entry_factor)
         return {"jac_g": jac_g, "hess_lag": hess_lag}

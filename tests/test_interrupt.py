@@ -14,7 +14,7 @@ import pytest
 import yaml
 from test_design import JOINT_SPACE
 
-pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="POSIX signals, /proc")
 
 
 def _start(arguments: list[str], tmp_path: Path) -> subprocess.Popen:

@@ -150,7 +150,7 @@ def test_nuisance_derivatives_equal_casadi_and_finite_differences(space, criteri
     g_expression = g(x=symbol, p=p)["g"]
     reference = ca.Function("reference", [symbol], [ca.jacobian(g_expression, symbol)])
     expected = np.asarray(ca.densify(reference(w)))
-    hand_built = not (space == "task" and phase == "full")  # task-space full: CasADi's own derivatives
+    hand_built = not getattr(problem.space, "uses_gravity", False)  # else CasADi's own derivatives
     if hand_built:
         mine = np.asarray(ca.densify(solver.get_function("nlp_jac_g")(w, p)[1]))
         np.testing.assert_allclose(mine, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
@@ -232,3 +232,38 @@ def test_marginal_on_samples_matches_the_nodes():
     assert np.linalg.norm(dense - nodes) / np.linalg.norm(dense) < 0.02
     np.testing.assert_allclose(np.linalg.eigvalsh(marginal(dense, 4))[0],
                                np.linalg.eigvalsh(problem.marginal_gramian(x))[0], rtol=0.05)
+
+
+def test_full_phase_columns_match_pinocchio_with_one_rotation_for_force_and_torque():
+    """Full phase: bias I₆, misalignment [S(f); S(τ)] (one rotation turns both), scale diag(w) with
+    the force gains' geometric mean at 1, and the object's Y diag(scales); w = Y π from Pinocchio."""
+    import pinocchio as pin
+
+    problem = DesignProblem(_spec(JOINT_SPACE, phase="full", nuisance=["bias", "misalignment", "scale"],
+                                  limits={"margin": 0.1, "table_height": 0.2, "torque_rate": False}))
+    x = random_starts(problem, 1, 1)[0]
+    robot, C, spec = problem.robot, problem.coefficients(x), problem.spec
+    data = robot.model.createData()
+    whitening = np.r_[[spec.noise.force**-2] * 3, [spec.noise.torque**-2] * 3]
+    gauge = np.zeros((6, 5))
+    gauge[0, 0], gauge[2, 0], gauge[1, 1], gauge[2, 1] = 1, -1, 1, -1
+    gauge[3:, 2:] = np.eye(3)
+    expected = np.zeros((6 + 3 + 5 + 10,) * 2)
+    for t, weight in zip(problem.nodes, problem.weights, strict=True):
+        q, dq, ddq = (problem.excitation.basis(np.array([t]), d)[0] @ C for d in range(3))
+        pin.forwardKinematics(robot.model, data, q, dq, ddq)
+        pin.updateFramePlacements(robot.model, data)
+        omega = pin.getFrameVelocity(robot.model, data, robot.frame_id, pin.LOCAL).angular
+        domega = pin.getFrameAcceleration(robot.model, data, robot.frame_id, pin.LOCAL).angular
+        linear = pin.getFrameClassicalAcceleration(robot.model, data, robot.frame_id, pin.LOCAL).linear
+        specific_force = linear - data.oMf[robot.frame_id].rotation.T @ np.asarray(spec.gravity)
+        Y = wrench.regressor_samples(omega, domega, specific_force, np.zeros(3))[0]
+        w = Y @ problem.object_parameters
+        H = np.hstack([np.eye(6), np.vstack([_skew(w[:3]), _skew(w[3:])]), np.diag(w) @ gauge,
+                       Y * problem.scales])
+        expected += weight * H.T @ (whitening[:, None] * H)
+    G = problem.full_information(x)
+    scale = np.sqrt(np.outer(np.diag(expected), np.diag(expected)))
+    np.testing.assert_allclose(G / scale, expected / scale, rtol=0, atol=1e-9)
+    # the gauge leaves the object identifiable: the marginal is not singular
+    assert np.linalg.eigvalsh(problem.marginal_gramian(x))[0] > 1e-6 * np.linalg.eigvalsh(problem.gramian(x))[0]

@@ -55,10 +55,12 @@ def test_bad_torque_rate_is_named(base, value, pattern):
 
 
 def test_dense_check_reports_the_torque_rate():
+    """The dense check's central differences of the torques agree with the analytic rate."""
     problem = DesignProblem(_spec(JOINT_SPACE))
-    trajectory = sample(problem, random_starts(problem, 1, 0)[0], 200.0)
+    trajectory = sample(problem, random_starts(problem, 1, 0)[0], 1000.0)
     values, lower, upper = limit_samples(problem, trajectory)["torque_rate"]
-    np.testing.assert_array_equal(values, torque_rates(problem.robot, trajectory))
+    analytic = torque_rates(problem.robot, trajectory)
+    np.testing.assert_allclose(values[1:-1], analytic[1:-1], rtol=0, atol=1e-3 * np.abs(analytic).max())
     np.testing.assert_array_equal(upper, np.full(problem.robot.nq, 1000.0))
     np.testing.assert_array_equal(lower, -upper)
 
