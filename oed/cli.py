@@ -184,10 +184,12 @@ def _default_threshold(spec) -> float:
 
 
 SIMULATE_HELP = """\
-Simulate a measured log (NAME.csv + NAME.yaml, ../shared/docs/measured-log.md) of a
+Simulate a measured log (NAME.csv + NAME.yaml, docs/log-format.md) of a
 known object moved along a trajectory, with sensor effects hidden in the data.
 
-SOURCE is a trajectory.csv written by `oed design` (t, q1..q7, dq1..dq7, ddq1..ddq7
+SOURCE is an `oed design` output folder (its trajectory.csv, with the object, noise,
+robot and sensor frame of the spec its result.json records as defaults), a
+trajectory.csv written by `oed design` (t, q1..q7, dq1..dq7, ddq1..ddq7
 or t, wx..wz, dwx..dwz) or a problem spec YAML; from a spec, the motion is its random
 start number --start K (the initial guess of `oed design`'s start K), sampled at the
 spec's output_rate. The true object is --mass/--com/--inertia, by default the spec's
@@ -283,6 +285,12 @@ def _simulation_source(args: argparse.Namespace):
     from .spec import NoiseSpec, ObjectSpec
 
     source = Path(args.source)
+    designed = None  # the spec of an oed design folder: its object, noise, robot and frame
+    if source.is_dir():
+        if not (source / "trajectory.csv").is_file():
+            raise OedError(f"{source}: a folder SOURCE must be an oed design output (with trajectory.csv)")
+        designed = _design_folder_spec(source)
+        source = source / "trajectory.csv"
     if source.suffix in (".yaml", ".yml"):
         for option, value in (("--robot", args.robot), ("--sensor-frame", args.sensor_frame)):
             if value is not None:
@@ -306,7 +314,9 @@ def _simulation_source(args: argparse.Namespace):
     if trajectory.joint_space:
         from .robot import RobotModel, load_model
 
-        name, frame = args.robot or "panda", args.sensor_frame or "panda_hand_tcp"
+        spec_robot = designed.robot if designed is not None and designed.robot is not None else None
+        name = args.robot or (spec_robot.model if spec_robot else "panda")
+        frame = args.sensor_frame or (spec_robot.sensor_frame if spec_robot else "panda_hand_tcp")
         try:
             model = load_model(name)
         except OedError as exc:
@@ -318,7 +328,25 @@ def _simulation_source(args: argparse.Namespace):
         motion = motion_from_trajectory(trajectory, robot, robot_name=name)
     else:
         motion = motion_from_trajectory(trajectory)
+    if designed is not None:
+        return motion, designed.object, (designed.noise.force, designed.noise.torque)
     return motion, ObjectSpec(), (NoiseSpec.force, NoiseSpec.torque)
+
+
+def _design_folder_spec(folder: Path):
+    """The spec an ``oed design`` folder solved (its result.json's ``spec``), or None."""
+    import json
+
+    from .spec import parse_spec
+
+    result = folder / "result.json"
+    if not result.is_file():
+        return None
+    try:
+        data = json.loads(result.read_text(encoding="utf-8"))
+        return parse_spec(data["spec"], str(result)) if "spec" in data else None
+    except (ValueError, KeyError, TypeError, OedError) as exc:
+        raise OedError(f"{result}: not a result.json of oed design ({exc})") from None
 
 
 def _simulation_truth(args: argparse.Namespace, nominal):

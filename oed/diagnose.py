@@ -455,7 +455,7 @@ def effect_parameters(result: Fit, name: str) -> tuple[dict, dict]:
 
 
 def report_payload(d: Diagnosis) -> dict:
-    """``report.json`` as ``../shared/docs/cli-contract.md`` says, with more keys for people."""
+    """``report.json`` as ``docs/outputs.md`` says, with more keys for people."""
     effects = []
     for name, candidate in d.added:
         parameters, stds = effect_parameters(d.after, name)

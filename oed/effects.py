@@ -16,7 +16,7 @@ enter nonlinearly, fitted by Gauss–Newton with their sensitivities
 change of the logged wrench that its presence would cause about "no effect", which
 is how the loop tests a candidate linearly before fitting it (:mod:`oed.diagnose`).
 
-Parameter names and units follow ``../shared/docs/cli-contract.md`` (SI, sensor frame).
+Parameter names and units follow ``docs/outputs.md`` (SI, sensor frame).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The motion of the held object at every sample of a measured log: ω, ω̇ and a − g, sensor frame.
 
-A log (``../shared/docs/measured-log.md``) gives either joint positions of a robot
+A log (``docs/log-format.md``) gives either joint positions of a robot
 (``kinematics: joints``) or the pose of the sensor frame (``kinematics: pose``),
 with or without derivatives. This module puts every stream on one uniform grid and
 returns what the wrench regressor needs (:mod:`oed.wrench`):

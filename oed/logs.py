@@ -1,4 +1,4 @@
-"""Measured logs: the ``NAME.csv`` + ``NAME.yaml`` format of ``../shared/docs/measured-log.md``.
+"""Measured logs: the ``NAME.csv`` + ``NAME.yaml`` format of ``docs/log-format.md``.
 
 The reader accepts the format as written and rejects anything else with a
 :class:`~oed.errors.LogError` naming the file, the row or column, or the key,

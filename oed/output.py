@@ -1,4 +1,4 @@
-"""Writing the machine-readable outputs of ``../shared/docs/cli-contract.md``, atomically.
+"""Writing the machine-readable outputs of ``docs/outputs.md``, atomically.
 
 Files are written into a temporary folder beside the target and moved in
 only when all of them are complete, so a failure never leaves a half-written

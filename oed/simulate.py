@@ -11,7 +11,7 @@ acceleration streams).
 :func:`simulate_measurements` adds what real logs carry and their metadata never
 declares: injected effects (:class:`Bias`, :class:`Drift`, :class:`Delay`,
 :class:`Misalignment`, :class:`Scale`, :class:`Flexible`; names and parameters as in
-``../shared/docs/cli-contract.md``), kinematic noise, a sample-and-hold wrench
+``docs/outputs.md``), kinematic noise, a sample-and-hold wrench
 stream and dropped rows, all drawn from one seeded generator. It evaluates the
 true motion at any time (:class:`Motion`: the excitation basis of a design, or
 cubic splines through a ``trajectory.csv``), so a delay is simulated exactly,

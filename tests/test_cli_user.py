@@ -132,3 +132,23 @@ def test_an_unreachable_dask_scheduler_is_one_line(tmp_path, capsys, monkeypatch
     err = capsys.readouterr().err
     assert "--scheduler tcp://127.0.0.1:9: no Dask scheduler answered" in err and "Traceback" not in err
     assert not (tmp_path / "out").exists()
+
+
+def test_simulate_from_a_design_folder_takes_its_spec_noise_and_object(tmp_path):
+    """`oed simulate DIR` reads DIR/trajectory.csv and, from DIR/result.json's spec, the nominal
+    object (the default truth) and the noise."""
+    spec = _write(tmp_path, {**TINY_PAPER, "noise": {"force": 0.3, "torque": 0.01},
+                             "object": {"mass": 1.7, "com": [0.01, 0.0, 0.03], "inertia": [0.002, 0.003, 0.004]}})
+    out = tmp_path / "design"
+    assert main(["design", str(spec), "--out", str(out), "--quiet", "--no-plots"]) == 0
+    assert main(["simulate", str(out), "--out", str(tmp_path / "log"), "--seed", "1"]) == 0
+    metadata = yaml.safe_load((tmp_path / "log.yaml").read_text())
+    assert metadata["noise"] == {"force": 0.3, "torque": 0.01}
+    import csv
+
+    import numpy as np
+
+    with open(tmp_path / "log.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == len((out / "trajectory.csv").read_text().splitlines()) - 1
+    assert np.isfinite(float(rows[0]["fx"]))
