@@ -19,7 +19,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -33,7 +33,6 @@ from .joint_space import JointSpace
 from .limits import FEASIBILITY_TOLERANCE, LimitBlock, limit_excess, node_bounds
 from .nuisance import AugmentedInformation, marginal
 from .refine import Refined, refine
-from .sampling import channel_excess, limit_samples, sample
 from .spec import Spec
 from .starts import gramian_scale, random_start, random_starts
 from .task_space import TaskSpace
@@ -277,10 +276,7 @@ class DesignProblem:
         this problem limits the torque rate there only."""
         if self.spec.task_space or self.spec.limits.torque_rate is None or self.space.torque_rate_rows:
             return False
-        if refined.dense_violation <= 0:
-            return False
-        samples = limit_samples(self, sample(self, refined.x, self.spec.output_rate))
-        return float(channel_excess({"torque_rate": samples["torque_rate"]})["torque_rate"].max()) > 0
+        return refined.limit_excess.get("torque_rate", 0.0) > 0
 
     def solve(self, x0: np.ndarray, scale: float, index: int = 0) -> StartResult:
         """Run Ipopt from x0 (n_x,) with Gramian scale ``scale``, refined by the dense check
@@ -297,8 +293,8 @@ class DesignProblem:
                 self._torque_rate_twin = DesignProblem(self.spec, torque_rate_rows=True)
             solver = self._torque_rate_twin
             again = refine(solver, refined.x, parameter)
-            refined = Refined(x=again.x, stats=again.stats, iterations=refined.iterations + again.iterations,
-                              rounds=refined.rounds + again.rounds, dense_violation=again.dense_violation,
+            refined = replace(again, iterations=refined.iterations + again.iterations,
+                              rounds=refined.rounds + again.rounds,
                               solve_time_s=refined.solve_time_s + again.solve_time_s)
         x, stats = refined.x, refined.stats
         marginal_criteria = {}

@@ -15,9 +15,6 @@ import numpy as np
 #: Ipopt relaxes bounds by about 1e-8 relative, far inside the margin.
 FEASIBILITY_TOLERANCE = 1e-5
 
-#: Limits whose rows are nonlinear in the node states and have per-node Jacobian blocks.
-NODE_FUNCTION_LIMITS = ("torque", "table")
-
 
 @dataclass(frozen=True)
 class LimitBlock:

@@ -29,6 +29,7 @@ class Refined:
     rounds: int  # re-solves with tightened node bounds
     dense_violation: float  # largest excess over a real limit at the output rate (0 when inside)
     solve_time_s: float  # over every run
+    limit_excess: dict  # limit name → its largest excess at the output rate (joint space; {} in task space)
 
 
 def refine(problem, x0: np.ndarray, scale: float) -> Refined:
@@ -43,29 +44,31 @@ def refine(problem, x0: np.ndarray, scale: float) -> Refined:
     """
     tightening: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     x, solution, stats, elapsed = problem.run_ipopt(x0, scale, tightening)
-    iterations, rounds, worst, previous = int(stats.get("iter_count", -1)), 0, 0.0, np.inf
-    kept = (x, stats, worst)
+    iterations, rounds, excess, previous = int(stats.get("iter_count", -1)), 0, {}, np.inf
+    kept = (x, stats, excess)
     spec = problem.spec
     if not spec.task_space:
         while True:
             trajectory = sample(problem, x, spec.output_rate)
             samples = limit_samples(problem, trajectory)
-            worst = max((float(e.max()) for e in channel_excess(samples).values()), default=0.0)
+            excess = {name: float(e.max()) for name, e in channel_excess(samples).items()}
+            worst = max(excess.values(), default=0.0)
             relative = relative_excess(samples)
             # Stop when inside, out of rounds, or when tightening no longer helps (progress is
             # judged on excess relative to each limit's range: the limits have different units).
             if worst <= 0 or rounds >= spec.limits.refinements or relative >= PROGRESS * previous:
                 if relative > previous:  # the last round made it worse: keep the round before
-                    x, stats, worst = kept
+                    x, stats, excess = kept
                 break
-            previous, kept = relative, (x, stats, worst)
+            previous, kept = relative, (x, stats, excess)
             tightening = tighten(problem.limit_values(x), problem.limit_blocks, trajectory.t, samples,
                                  tightening)
             x, solution, stats, seconds = problem.run_ipopt(x, scale, tightening, solution)
             elapsed += seconds
             iterations += int(stats.get("iter_count", 0))
             rounds += 1
-    return Refined(x=x, stats=stats, iterations=iterations, rounds=rounds, dense_violation=worst,
+    return Refined(x=x, stats=stats, iterations=iterations, rounds=rounds,
+                   dense_violation=max(excess.values(), default=0.0), limit_excess=excess,
                    solve_time_s=elapsed)
 
 
