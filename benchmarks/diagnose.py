@@ -24,12 +24,11 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402
 import datetime  # noqa: E402
-import platform  # noqa: E402
-import subprocess  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from _machine import machine, version  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from oed.design import DesignProblem  # noqa: E402
@@ -299,30 +298,6 @@ def real(directory: Path) -> None:
                   f"hold-out {e['residual_rms_holdout']['force']:.4g} N, "
                   f"{e['residual_rms_holdout']['torque']:.4g} N·m")
 
-
-def version() -> str:
-    """The commit of the working tree, and whether oed/ has uncommitted changes."""
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                                text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "oed"], cwd=ROOT, capture_output=True,
-                               text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "oed (not a git checkout)"
-    return f"oed at {commit}" + (" + uncommitted changes in oed/" if dirty else "")
-
-
-def machine() -> str:
-    model = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    load = f", load average at the start {os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else ""
-    return f"{os.cpu_count()} cores, {model or 'unknown processor'}, {platform.platform()}{load}"
 
 
 def main() -> None:
