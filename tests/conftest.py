@@ -89,3 +89,17 @@ def sinusoid_motion(robot, seed: int = 0, duration: float = 10.0, rate: float = 
 
     return Motion(evaluate=evaluate, start=0.0, end=duration, times=uniform_times(0.0, duration, rate),
                   joint_space=True, robot=robot)
+
+
+def sinusoidal_joints(nq: int, seed: int):
+    """``joints(t, order)`` (nq,): the order-th time derivative (0–3) of q = 0.3 + A sin(2π f t + φ)
+    per joint, A 0.2–0.6 rad and f 0.3–1.2 Hz drawn from ``seed``; exact, for finite-difference
+    checks of rates along a smooth joint trajectory."""
+    rng = np.random.default_rng(seed)
+    amplitude, frequency, phase = rng.uniform(0.2, 0.6, nq), rng.uniform(0.3, 1.2, nq), rng.uniform(0, 6, nq)
+
+    def joints(t: float, order: int) -> np.ndarray:
+        w = 2 * np.pi * frequency
+        return amplitude * w**order * np.sin(w * t + phase + order * np.pi / 2) + (order == 0) * 0.3
+
+    return joints

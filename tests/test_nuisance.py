@@ -6,6 +6,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from conftest import sinusoidal_joints
 from test_design import JOINT_SPACE, TASK_SPACE, _spec
 
 from oed import wrench
@@ -79,10 +80,25 @@ def _skew(v):
     return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
 
+def _pinocchio_sensor_motion(problem, C: np.ndarray, data, t: float):
+    """ω, ω̇ and a − g of the sensor (sensor axes) at time t of coefficients C, by Pinocchio's own
+    kinematics (frame velocity, acceleration and classical acceleration, LOCAL)."""
+    import pinocchio as pin
+
+    robot = problem.robot
+    q, dq, ddq = (problem.excitation.basis(np.array([t]), d)[0] @ C for d in range(3))
+    pin.forwardKinematics(robot.model, data, q, dq, ddq)
+    pin.updateFramePlacements(robot.model, data)
+    omega = pin.getFrameVelocity(robot.model, data, robot.frame_id, pin.LOCAL).angular
+    domega = pin.getFrameAcceleration(robot.model, data, robot.frame_id, pin.LOCAL).angular
+    linear = pin.getFrameClassicalAcceleration(robot.model, data, robot.frame_id, pin.LOCAL).linear
+    gravity = data.oMf[robot.frame_id].rotation.T @ np.asarray(problem.spec.gravity)
+    return omega, domega, linear - gravity
+
+
 def test_joint_space_nuisance_columns_match_pinocchio_and_finite_differences():
     """G̃ at the nodes, rebuilt from Pinocchio's kinematics: bias I, drift t I, delay −ẇ (central
     differences in time of the nominal wrench), misalignment S(f), scale diag(f)."""
-    import pinocchio as pin
 
     names = ["bias", "drift", "delay", "misalignment", "scale"]
     problem = DesignProblem(_spec(JOINT_SPACE, nuisance=names, limits={"margin": 0.1, "table_height": 0.2,
@@ -94,14 +110,7 @@ def test_joint_space_nuisance_columns_match_pinocchio_and_finite_differences():
     mass, sigma = spec.object.mass, spec.noise.force
 
     def motion(t):
-        q, dq, ddq = (problem.excitation.basis(np.array([t]), d)[0] @ C for d in range(3))
-        pin.forwardKinematics(robot.model, data, q, dq, ddq)
-        pin.updateFramePlacements(robot.model, data)
-        omega = pin.getFrameVelocity(robot.model, data, robot.frame_id, pin.LOCAL).angular
-        domega = pin.getFrameAcceleration(robot.model, data, robot.frame_id, pin.LOCAL).angular
-        linear = pin.getFrameClassicalAcceleration(robot.model, data, robot.frame_id, pin.LOCAL).linear
-        gravity = data.oMf[robot.frame_id].rotation.T @ np.asarray(spec.gravity)
-        return omega, domega, linear - gravity
+        return _pinocchio_sensor_motion(problem, C, data, t)
 
     def force(t):
         omega, domega, specific_force = motion(t)
@@ -199,13 +208,7 @@ def test_nuisance_columns_follow_one_order():
 
 def test_motion_rates_equal_finite_differences_in_time(robot):
     """ω̈ and d(a − g)/dt of the sensor (sensor axes) = central differences in time of ω̇ and a − g."""
-    rng = np.random.default_rng(8)
-    nq = robot.nq
-    amplitude, frequency, phase = rng.uniform(0.2, 0.6, nq), rng.uniform(0.3, 1.2, nq), rng.uniform(0, 6, nq)
-
-    def joints(t, order):
-        w = 2 * np.pi * frequency
-        return amplitude * w**order * np.sin(w * t + phase + order * np.pi / 2) + (order == 0) * 0.3
+    joints = sinusoidal_joints(robot.nq, seed=8)
 
     def motion(t):
         _, _, domega, specific_force, _ = robot.node_function(*(joints(t, d) for d in range(3)))
@@ -237,7 +240,6 @@ def test_marginal_on_samples_matches_the_nodes():
 def test_full_phase_columns_match_pinocchio_with_one_rotation_for_force_and_torque():
     """Full phase: bias I₆, misalignment [S(f); S(τ)] (one rotation turns both), scale diag(w) with
     the force gains' geometric mean at 1, and the object's Y diag(scales); w = Y π from Pinocchio."""
-    import pinocchio as pin
 
     problem = DesignProblem(_spec(JOINT_SPACE, phase="full", nuisance=["bias", "misalignment", "scale"],
                                   limits={"margin": 0.1, "table_height": 0.2, "torque_rate": False}))
@@ -250,13 +252,7 @@ def test_full_phase_columns_match_pinocchio_with_one_rotation_for_force_and_torq
     gauge[3:, 2:] = np.eye(3)
     expected = np.zeros((6 + 3 + 5 + 10,) * 2)
     for t, weight in zip(problem.nodes, problem.weights, strict=True):
-        q, dq, ddq = (problem.excitation.basis(np.array([t]), d)[0] @ C for d in range(3))
-        pin.forwardKinematics(robot.model, data, q, dq, ddq)
-        pin.updateFramePlacements(robot.model, data)
-        omega = pin.getFrameVelocity(robot.model, data, robot.frame_id, pin.LOCAL).angular
-        domega = pin.getFrameAcceleration(robot.model, data, robot.frame_id, pin.LOCAL).angular
-        linear = pin.getFrameClassicalAcceleration(robot.model, data, robot.frame_id, pin.LOCAL).linear
-        specific_force = linear - data.oMf[robot.frame_id].rotation.T @ np.asarray(spec.gravity)
+        omega, domega, specific_force = _pinocchio_sensor_motion(problem, C, data, t)
         Y = wrench.regressor_samples(omega, domega, specific_force, np.zeros(3))[0]
         w = Y @ problem.object_parameters
         H = np.hstack([np.eye(6), np.vstack([_skew(w[:3]), _skew(w[3:])]), np.diag(w) @ gauge,

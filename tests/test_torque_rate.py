@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import sinusoidal_joints
 from test_design import JOINT_SPACE, TASK_SPACE, _spec
 
 from oed.design import DesignProblem, design, random_starts
@@ -18,13 +19,7 @@ def test_torque_rate_equals_finite_differences_of_pinocchio_rnea(robot):
     robot carrying the nominal object)."""
     import pinocchio as pin
 
-    rng = np.random.default_rng(3)
-    nq = robot.nq
-    amplitude, frequency, phase = rng.uniform(0.2, 0.6, nq), rng.uniform(0.3, 1.2, nq), rng.uniform(0, 6, nq)
-
-    def joints(t, order):
-        w = 2 * np.pi * frequency
-        return amplitude * w**order * np.sin(w * t + phase + order * np.pi / 2) + (order == 0) * 0.3
+    joints = sinusoidal_joints(robot.nq, seed=3)
 
     model, data = robot.model, robot.model.createData()
 
