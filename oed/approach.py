@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InfeasibleDesignError
+from .limits import margined
 from .sampling import SampledTrajectory, channel_excess, limit_samples
 
 #: Peaks of the minimum-jerk profile s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its derivatives on [0, 1].
@@ -61,10 +62,9 @@ def _move(problem, q_from: np.ndarray, q_to: np.ndarray, rate: float, what: str)
         q, dq, ddq, dddq = minimum_jerk(q_from, q_to, duration, t)
         move = SampledTrajectory(t=t, q=q, dq=dq, ddq=ddq, dddq=dddq)
         samples = limit_samples(problem, move)
-        excess = channel_excess({name: (values, keep * lower if name != "table" else lower,
-                                        keep * upper if name != "table" else upper)
-                                 for name, (values, lower, upper) in samples.items()
-                                 if name not in ("position",)})
+        # A straight joint path between two configurations in range stays in range.
+        excess = channel_excess({name: (values, *margined(name, lower, upper, problem.spec.limits.margin))
+                                 for name, (values, lower, upper) in samples.items() if name != "position"})
         if "table" in excess and excess["table"].max() > 0:
             raise InfeasibleDesignError(
                 f"{problem.spec.source}: the {what} passes the sensor below limits.table_height "

@@ -16,6 +16,18 @@ import numpy as np
 FEASIBILITY_TOLERANCE = 1e-5
 
 
+def margined(name: str, lower: np.ndarray, upper: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds a design keeps for a limit of :func:`oed.sampling.limit_samples`: the joint range
+    shrunk by margin/2 of its width at each end, the table height as it is, every rate limit
+    (velocity … torque rate) at (1 − margin) of its value."""
+    if name == "position":
+        half = margin / 2 * (upper - lower)
+        return lower + half, upper - half
+    if name == "table":
+        return lower, upper
+    return (1.0 - margin) * lower, (1.0 - margin) * upper
+
+
 @dataclass(frozen=True)
 class LimitBlock:
     """Rows of the node constraints that belong to one limit (for reports)."""

@@ -12,6 +12,7 @@ from .approach import Executed, executable
 from .collision import for_spec
 from .design import DesignProblem, DesignResult
 from .gramian import criteria
+from .limits import margined
 from .nuisance import marginal
 from .output import write_atomically, write_execute_csv, write_json, write_trajectory_csv
 from .retime import retime
@@ -212,15 +213,11 @@ def _trajectory_figure(path: Path, problem: DesignProblem, trajectory: SampledTr
     if "position" not in samples:
         limits = problem.robot.limits
         samples = {"position": (trajectory.q, limits.lower, limits.upper), **samples}
-    keep, half = 1.0 - spec.limits.margin, spec.limits.margin / 2
-    series, bounds, margined = {}, {}, {}
+    series, bounds, kept = {}, {}, {}
     for name in (n for n in FIGURE_ROWS if n in samples):
         values, lower, upper = samples[name]
         label = FIGURE_ROWS[name]
         series[label], bounds[label] = values, (lower, upper)
-        if name == "position":
-            width = upper - lower
-            margined[label] = (lower + half * width, upper - half * width)
-        elif name != "table":
-            margined[label] = (keep * lower, keep * upper)
-    figures.joint_trajectories(path, trajectory.t, series, bounds, margined)
+        if name != "table":  # the table height has no margin: no second line
+            kept[label] = margined(name, lower, upper, spec.limits.margin)
+    figures.joint_trajectories(path, trajectory.t, series, bounds, kept)
