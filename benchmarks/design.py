@@ -7,9 +7,11 @@ paper_com), the same problem (same nodes, limits and starts) solved by
 scipy.optimize.minimize(method="SLSQP") with finite-difference gradients, as time and λ_min
 ratios. Every time is the fastest of --repeats runs of the same solve. A last table puts every
 spec's time per start beside panda_com's, and, for panda_full, the same spec with its
-parameters in raw SI units (parameter_scales all 1: the criterion before issue 8).
+parameters in raw SI units (parameter_scales all 1: the criterion before issue 8). Then
+panda_com holding a 25 cm cylinder (--object-length), with collision constraints on and off:
+time per start, λ_min and the closest mesh approach of every optimum, side by side.
 
-    python benchmarks/design.py [--starts 8] [--baseline-starts 8] [SPEC ...]
+    python benchmarks/design.py [--starts 8] [--baseline-starts 8] [--object-length 0.25] [SPEC ...]
 """
 
 from __future__ import annotations
@@ -23,8 +25,10 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import minimize
 
+from oed.collision import for_spec
 from oed.design import FEASIBILITY_TOLERANCE, DesignProblem, random_starts
-from oed.spec import load_spec
+from oed.sampling import sample
+from oed.spec import ShapeSpec, load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -191,6 +195,47 @@ def run(spec_path: Path, starts: int, baseline_starts: int, max_iter: int, repea
     return figures
 
 
+def collision_on_off(spec_path: Path, length: float, starts: int, repeats: int) -> None:
+    """The spec holding a cylinder of ``length`` m (radius 3 cm) along the sensor's z axis, designed
+    with collision constraints on and off from the same starts: per start the solve time, λ_min
+    and the closest approach of the meshes (coal, at the output rate), then the ratios."""
+    base = load_spec(spec_path)
+    rod = ShapeSpec("cylinder", (0.03, length), (0.0, 0.0, length / 2))
+    base = dataclasses.replace(base, object=dataclasses.replace(base.object, shape=rod),
+                               multistart=dataclasses.replace(base.multistart, starts=starts))
+    print(f"\n== {base.name} holding a {100 * length:.0f} cm cylinder: collision constraints on and off ==")
+    figures = {}
+    for constrain in (True, False):
+        spec = dataclasses.replace(base, collision=dataclasses.replace(base.collision, constrain=constrain))
+        problem = DesignProblem(spec)
+        initial = random_starts(problem, starts, spec.multistart.seed)
+        scale = problem.gramian_scale(initial)
+        meshes = for_spec(spec)
+        rows = []
+        for k, x0 in enumerate(initial):
+            def solve_once(x0=x0, k=k, problem=problem, scale=scale):
+                result = problem.solve(x0, scale, k)
+                return result, result.solve_time_s
+
+            result = best_of(repeats, solve_once)[0]
+            trajectory = sample(problem, result.x, spec.output_rate)
+            closest = meshes.closest(trajectory.t, trajectory.q)
+            rows.append((result.solve_time_s, result.criteria["lambda_min"], closest.distance_m,
+                         result.node_violation <= FEASIBILITY_TOLERANCE))
+            print(f"constraints {'on ' if constrain else 'off'} start {k}: {result.solve_time_s:6.2f} s, "
+                  f"λ_min {result.criteria['lambda_min']:10.4g}, closest {closest.distance_m * 1000:7.1f} mm "
+                  f"({'–'.join(closest.pair)} at {closest.time_s:.2f} s), {result.status}")
+        figures[constrain] = np.array(rows)
+    on, off = figures[True], figures[False]
+    margin = base.collision.margin
+    for label, f in (("on", on), ("off", off)):
+        print(f"constraints {label:3s}: solve per start {np.median(f[:, 0]):6.2f} s median, "
+              f"λ_min best {f[:, 1].max():10.4g}, optima closer than the {1000 * margin:.0f} mm margin "
+              f"{int(np.sum(f[:, 2] < margin))}/{starts}")
+    print(f"on/off: time per start {np.median(on[:, 0]) / np.median(off[:, 0]):.2f}×, "
+          f"λ_min best {on[:, 1].max() / off[:, 1].max():.2f}×")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -206,6 +251,8 @@ def main() -> None:
     parser.add_argument("--slsqp-max-iter", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=3,
                         help="time each solve (both methods) as the fastest of this many runs")
+    parser.add_argument("--object-length", type=float, default=0.25,
+                        help="m, the cylinder panda_com holds for the collision on/off table (0: skip it)")
     args = parser.parse_args()
     rows = []
     for spec in args.specs:
@@ -222,6 +269,8 @@ def main() -> None:
         print(f"| {r['name']} | {r['build']:.2f} s | {r['solve']:.2f} s | {versus} | "
               f"{r['best']:.4g} / {r['random']:.4g} = {r['best'] / r['random']:.3g}× | "
               f"{r['feasible']}/{r['starts']} |")
+    if args.object_length > 0:
+        collision_on_off(ROOT / "problems" / "panda_com.yaml", args.object_length, args.starts, args.repeats)
 
 
 if __name__ == "__main__":

@@ -89,14 +89,21 @@ def for_spec(spec) -> CollisionModel | None:
     """The collision model of a joint-space spec with ``collision.check`` (else None)."""
     if spec.robot is None or not spec.collision.check:
         return None
+    rs = spec.robot
+    return model_of(rs.model, rs.locked_joints, rs.sensor_frame, spec.object.shape, spec.collision.obstacles,
+                    spec.collision.margin)
+
+
+def model_of(robot_model: str, locked_joints: tuple[str, ...], sensor_frame: str, object_shape,
+             obstacles: tuple, margin: float) -> CollisionModel:
+    """The collision model for shapes given as :class:`oed.spec.ShapeSpec` (or None)."""
 
     def shape(s) -> Shape:
         return Shape(s.kind, tuple(s.size), tuple(s.position), tuple(s.rpy))
 
-    rs = spec.robot
-    return CollisionModel(rs.model, rs.locked_joints, rs.sensor_frame,
-                          shape(spec.object.shape) if spec.object.shape is not None else None,
-                          tuple(shape(o) for o in spec.collision.obstacles), spec.collision.margin)
+    return CollisionModel(robot_model, locked_joints, sensor_frame,
+                          shape(object_shape) if object_shape is not None else None,
+                          tuple(shape(o) for o in obstacles), margin)
 
 
 class CollisionModel:
@@ -122,6 +129,7 @@ class CollisionModel:
         frame = model.frames[model.getFrameId(sensor_frame)]
         carrier = frame.parentJoint
         self.object_index = None
+        self.obstacles = {}
         if object_shape is not None:
             self.object_index = geometry.addGeometryObject(pin.GeometryObject(
                 "object", carrier, model.getFrameId(sensor_frame), frame.placement * object_shape.placement(),
@@ -132,11 +140,25 @@ class CollisionModel:
         movers = [k for k in arm if geometry.geometryObjects[k].parentJoint != 0]
         if self.object_index is not None:
             movers.append(self.object_index)
+        from .collision_proxy import Obstacle
+
+        # geometry index → the exact description of a plane or box obstacle (for the NLP's proxy)
+        self.obstacles: dict[int, Obstacle] = {}
         for number, shape in enumerate(obstacles):
             index = geometry.addGeometryObject(pin.GeometryObject(
                 f"obstacle{number}", 0, 0, shape.placement(), shape.geometry()))
             for k in movers:
                 geometry.addCollisionPair(pin.CollisionPair(k, index))
+            placement = shape.placement()
+            is_plane = (shape.kind == "box" and not np.any(shape.rpy)
+                        and tuple(shape.size) == (PLANE_EXTENT, PLANE_EXTENT, PLANE_THICKNESS))
+            if is_plane:
+                self.obstacles[index] = Obstacle(plane_height=float(shape.position[2] + PLANE_THICKNESS / 2))
+            elif shape.kind == "box":
+                self.obstacles[index] = Obstacle(rotation=placement.rotation.copy(),
+                                                 translation=placement.translation.copy(),
+                                                 half_sides=np.asarray(shape.size, dtype=float) / 2)
+            # cylinders and spheres are covered by spheres like the arm (oed.collision_proxy)
         self.model, self.geometry, self.margin = model, geometry, margin
         self.data, self.geometry_data = model.createData(), pin.GeometryData(geometry)
         for request in self.geometry_data.collisionRequests:

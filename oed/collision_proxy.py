@@ -1,83 +1,310 @@
-"""Spheres that contain the arm's collision meshes: a smooth, conservative distance proxy.
+"""Spheres that cover the collision geometry: a smooth, conservative distance proxy for the NLP.
 
-For the NLP (issue 10, part 3), mesh distances are neither smooth nor cheap. Each collision
-geometry is replaced by spheres whose union contains it, so that the distance between two
-sphere sets, ``min |c_a − c_b| − r_a − r_b``, never exceeds the distance between the meshes
-(a sphere distance is smooth wherever the centres differ).
+Mesh distances are neither smooth nor cheap, so the design keeps distances between spheres
+instead. Each geometry's surface is covered by a few spheres (:func:`cover_surface`); the
+distance between two covered solids is at least the distance between their sphere unions,
+``min |c_a − c_b| − r_a − r_b``, because the closest points of two disjoint solids lie on their
+surfaces, each inside some sphere. The proxy never exceeds the mesh distance.
 
-The fit, per geometry: the vertices' principal axis gives a segment [a, b] spanning their
-projections, and r, the largest distance of a vertex to that segment, makes the capsule
-(segment ⊕ ball r) contain every vertex, hence their convex hull, hence the mesh. K centres
-evenly spaced on the segment, both ends included, at spacing h, with radius √(r² + (h/2)²),
-cover that capsule: a capsule point is within r of its closest segment point s, at right angles
-to the axis (or within r of an end, itself a centre), and s is within h/2 of a centre. K is the
-smallest with h ≤ r, so each radius is at most 1.12 r. Numeric only.
+The fit, per geometry: its triangles are split at their edge midpoints until no edge is longer
+than :data:`LONGEST_EDGE`. Their centroids are grouped into :data:`SPHERES_PER_GEOMETRY`
+clusters (k-means from farthest-point seeds, deterministic). Each cluster gets a sphere around
+every vertex of its triangles, a near-minimal enclosing sphere by Bădoiu–Clarkson. A ball that
+holds a triangle's three corners holds the triangle, since a ball is convex. On the Panda this
+gives radii of 5–10 cm for the links (2 cm for the fingers). Where two bodies are within 8 cm,
+the proxy lies a median 4.2 cm below coal's mesh distance (90 % under 7.4 cm), over 400 random
+configurations. Two spheres per geometry give 5.3 cm, and four give 4.3 cm for 1.6× the cost per
+node, so three it is. tests/test_collision_proxy.py checks the bound.
+
+The proxy's rows (:class:`ProxyRows`) are one per pair of bodies that can meet. A body is a
+geometry, or the parts of one finger. The pairs are those of :class:`oed.collision.CollisionModel`:
+SRDF-enabled self pairs, the object against the arm, and the obstacles against what moves.
+Each row is the soft minimum :func:`softmin` over its sphere pairs, never above their minimum.
+A plane obstacle is exact: a sphere's height above it, minus its radius. So is a box obstacle,
+with each sphere's distance to the box. Numeric only (the CasADi rows are in
+:mod:`oed.collision_rows`).
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
+
+#: Spheres per geometry (fewer where a geometry has fewer triangles).
+SPHERES_PER_GEOMETRY = 3
+#: m: triangles are split until no edge is longer than this, so clusters can share out a surface.
+LONGEST_EDGE = 0.03
+#: m: the soft minimum's length scale; it lies at most SOFTMIN_LENGTH·ln(terms) below the minimum.
+SOFTMIN_LENGTH = 0.002
+#: Sides of the polygon circumscribed about a cylinder's caps (its prism contains the cylinder).
+CYLINDER_SIDES = 16
 
 
 @dataclass(frozen=True)
 class SphereSet:
-    """Spheres (in the geometry's own frame) whose union contains one collision geometry."""
+    """Spheres (in the geometry's own frame) whose union covers one geometry's surface."""
 
     name: str
     centres: np.ndarray  # (K, 3) m
     radii: np.ndarray  # (K,) m
 
 
-def fit_spheres(name: str, vertices: np.ndarray) -> SphereSet:
-    """The covering spheres of a mesh given by its vertices (V, 3) m (see the module doc)."""
-    vertices = np.asarray(vertices, dtype=float)
-    mean = vertices.mean(axis=0)
-    _, _, axes = np.linalg.svd(vertices - mean, full_matrices=False)
-    axis = axes[0]
-    along = (vertices - mean) @ axis
-    start, end = mean + along.min() * axis, mean + along.max() * axis
-    length = float(along.max() - along.min())
-    # r: the largest distance of a vertex to the segment [start, end]
-    clipped = np.clip(along, along.min(), along.max())
-    r = float(np.max(np.linalg.norm(vertices - (mean + clipped[:, None] * axis), axis=1)))
-    r = max(r, 1e-6)
-    count = max(2, int(np.ceil(length / r)) + 1)
-    spacing = length / (count - 1)
-    centres = start + np.linspace(0.0, 1.0, count)[:, None] * (end - start)
-    radius = float(np.sqrt(r**2 + (spacing / 2) ** 2))
-    return SphereSet(name, centres, np.full(count, radius))
+def _split(triangles: np.ndarray, longest: float) -> np.ndarray:
+    """Triangles (M, 3, 3) m, split 4-way at their edge midpoints until no edge exceeds ``longest``."""
+    done, pending = [], np.asarray(triangles, dtype=float)
+    while len(pending):
+        a, b, c = pending[:, 0], pending[:, 1], pending[:, 2]
+        edges = np.stack([np.linalg.norm(a - b, axis=1), np.linalg.norm(b - c, axis=1),
+                          np.linalg.norm(c - a, axis=1)]).max(axis=0)
+        small = edges <= longest
+        done.append(pending[small])
+        a, b, c = a[~small], b[~small], c[~small]
+        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+        pending = np.concatenate([np.stack(t, axis=1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c),
+                                                                 (ab, bc, ca))])
+    return np.concatenate(done)
 
 
-def sphere_sets(collision_model) -> dict[int, SphereSet]:
-    """Covering spheres of every mesh of a :class:`oed.collision.CollisionModel`, by geometry index."""
-    out = {}
-    for index, geometry_object in enumerate(collision_model.geometry.geometryObjects):
-        shape = geometry_object.geometry
-        if hasattr(shape, "vertices") and shape.num_vertices > 0:
-            out[index] = fit_spheres(geometry_object.name, np.asarray(shape.vertices()))
-    return out
+def _enclosing_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """A near-minimal sphere (centre (3,), radius) holding every point (P, 3): Bădoiu–Clarkson
+    steps from the bounding box's centre; the radius is exact for the centre it ends at."""
+    points = np.unique(points.round(12), axis=0)
+    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    for step in range(1, 100):
+        farthest = points[np.argmax(np.linalg.norm(points - centre, axis=1))]
+        centre = centre + (farthest - centre) / (step + 1)
+    return centre, float(np.linalg.norm(points - centre, axis=1).max())
 
 
-def proxy_distances(collision_model, spheres: dict[int, SphereSet], q: np.ndarray) -> np.ndarray:
-    """(pairs,) m: the sphere-set distance of each collision pair of the model at q (nan where a
-    geometry has no spheres: a primitive shape, measured exactly by coal)."""
-    import pinocchio as pin
+def cover_surface(name: str, triangles: np.ndarray, count: int = SPHERES_PER_GEOMETRY,
+                  longest: float = LONGEST_EDGE) -> SphereSet:
+    """Spheres whose union holds every triangle of a surface (see the module doc).
 
-    model, geometry = collision_model.model, collision_model.geometry
-    data, geometry_data = collision_model.data, collision_model.geometry_data
-    pin.framesForwardKinematics(model, data, q)
-    pin.updateGeometryPlacements(model, data, geometry, geometry_data)
-    world = {}
-    for index, sphere_set in spheres.items():
-        placement = geometry_data.oMg[index]
-        world[index] = sphere_set.centres @ placement.rotation.T + placement.translation
-    out = np.full(len(geometry.collisionPairs), np.nan)
-    for k, pair in enumerate(geometry.collisionPairs):
-        if pair.first in world and pair.second in world:
-            a, b = world[pair.first], world[pair.second]
-            gaps = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
-            radii = spheres[pair.first].radii[:, None] + spheres[pair.second].radii[None, :]
-            out[k] = float(np.min(gaps - radii))
-    return out
+    Args:
+        triangles: (T, 3, 3) m, each triangle's corners.
+        count: the number of spheres (at most one per split triangle).
+    """
+    pieces = _split(triangles, longest)
+    centroids = pieces.mean(axis=1)
+    count = min(count, len(pieces))
+    seeds, reach = [0], np.linalg.norm(centroids - centroids[0], axis=1)
+    for _ in range(count - 1):
+        seeds.append(int(np.argmax(reach)))
+        reach = np.minimum(reach, np.linalg.norm(centroids - centroids[seeds[-1]], axis=1))
+    means, label = centroids[seeds], None
+    for _ in range(50):  # Lloyd's iterations, until no centroid changes cluster
+        squared = (centroids**2).sum(axis=1)[:, None] - 2 * centroids @ means.T + (means**2).sum(axis=1)
+        new_label = np.argmin(squared, axis=1)
+        if label is not None and np.array_equal(new_label, label):
+            break
+        label = new_label
+        means = np.array([centroids[label == k].mean(axis=0) if np.any(label == k) else means[k]
+                          for k in range(count)])
+    spheres = [_enclosing_sphere(pieces[label == k].reshape(-1, 3))
+               for k in range(count) if np.any(label == k)]
+    return SphereSet(name, np.array([c for c, _ in spheres]), np.array([r for _, r in spheres]))
+
+
+def box_surface(half_sides: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 8 corners (8, 3) m and 12 triangles (12, 3) of a box centred at the origin."""
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+    corners *= np.asarray(half_sides, dtype=float)
+    # index = 4 (x > 0) + 2 (y > 0) + (z > 0); each face two triangles
+    faces = [(0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5)]
+    triangles = [t for a, b, c, d in faces for t in ((a, b, c), (a, c, d))]
+    return corners, np.array(triangles)
+
+
+def cylinder_surface(radius: float, length: float) -> tuple[np.ndarray, np.ndarray]:
+    """A prism on the polygon circumscribed about the cylinder's caps (axis z, centred): vertices
+    (2 S + 2, 3) m and triangles; the prism contains the cylinder."""
+    sides = CYLINDER_SIDES
+    corner = radius / np.cos(np.pi / sides)
+    angles = 2 * np.pi * np.arange(sides) / sides
+    ring = np.c_[corner * np.cos(angles), corner * np.sin(angles)]
+    vertices = np.vstack([np.c_[ring, np.full(sides, -length / 2)], np.c_[ring, np.full(sides, length / 2)],
+                          [[0, 0, -length / 2], [0, 0, length / 2]]])
+    triangles = []
+    for k in range(sides):
+        n = (k + 1) % sides
+        triangles += [(k, n, sides + n), (k, sides + n, sides + k), (2 * sides, n, k),
+                      (2 * sides + 1, sides + k, sides + n)]
+    return vertices, np.array(triangles)
+
+
+def surface_triangles(shape) -> np.ndarray:
+    """The surface of a coal geometry (a mesh, box or cylinder) as triangles (T, 3, 3) m, in its
+    own frame, or None for a sphere (its own cover)."""
+    kind = type(shape).__name__
+    if kind == "Sphere":
+        return None
+    if kind == "Box":
+        vertices, triangles = box_surface(np.asarray(shape.halfSide))
+    elif kind == "Cylinder":
+        vertices, triangles = cylinder_surface(float(shape.radius), 2 * float(shape.halfLength))
+    elif hasattr(shape, "tri_indices"):
+        vertices = np.asarray(shape.vertices())
+        triangles = np.array([[shape.tri_indices(k)[i] for i in range(3)] for k in range(shape.num_tris)])
+    else:
+        raise ValueError(f"no sphere cover for a coal {kind}")
+    return vertices[triangles]
+
+
+def body_cover(name: str, geometry_objects: list) -> SphereSet:
+    """The covering spheres of a body, in the frame of the joint its geometries move with: the
+    union of their surfaces covered as one (a sphere geometry is its own cover)."""
+    surfaces, spheres = [], []
+    for geometry_object in geometry_objects:
+        placement = geometry_object.placement
+        triangles = surface_triangles(geometry_object.geometry)
+        if triangles is None:
+            spheres.append((placement.translation.copy(), float(geometry_object.geometry.radius)))
+        else:
+            surfaces.append(triangles @ placement.rotation.T + placement.translation)
+    centres = [c for c, _ in spheres]
+    radii = [r for _, r in spheres]
+    if surfaces:
+        cover = cover_surface(name, np.concatenate(surfaces))
+        centres += list(cover.centres)
+        radii += list(cover.radii)
+    return SphereSet(name, np.array(centres), np.array(radii))
+
+
+def body_name(geometry_name: str) -> str:
+    """The body a geometry belongs to: its name without Pinocchio's ``_k`` suffix
+    (``panda_leftfinger_2`` → ``panda_leftfinger``)."""
+    return re.sub(r"_\d+$", "", geometry_name)
+
+
+@dataclass(frozen=True)
+class Side:
+    """What one end of a proxy row is made of: spheres fixed to joints (their frames)."""
+
+    joints: np.ndarray  # (K,) the joint each sphere moves with (0: the world)
+    centres: np.ndarray  # (K, 3) m, in that joint's frame
+    radii: np.ndarray  # (K,) m
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A workspace obstacle measured exactly: a plane (its height) or a box (placement, half sides)."""
+
+    plane_height: float | None = None
+    rotation: np.ndarray | None = None  # box → world (3, 3)
+    translation: np.ndarray | None = None  # (3,) m
+    half_sides: np.ndarray | None = None  # (3,) m
+
+
+@dataclass(frozen=True)
+class ProxyRow:
+    """One row: the soft minimum of the sphere distances between two bodies (``obstacle`` set:
+    between the first body's spheres and an exact obstacle)."""
+
+    name: str  # "body_a–body_b"
+    first: Side
+    second: Side | None
+    obstacle: Obstacle | None = None
+
+    @property
+    def terms(self) -> int:
+        return len(self.first.radii) * (1 if self.second is None else len(self.second.radii))
+
+
+def softmin(values: np.ndarray, length: float = SOFTMIN_LENGTH) -> float:
+    """``−ℓ log Σ exp(−v/ℓ)``, shifted by the minimum for range: smooth, ≤ min v, > min v − ℓ ln n."""
+    low = float(np.min(values))
+    return low - length * float(np.log(np.sum(np.exp(-(np.asarray(values) - low) / length))))
+
+
+def box_distance(points: np.ndarray, half_sides: np.ndarray) -> np.ndarray:
+    """(P,) m: distance of points (P, 3) in a box's frame to the centred box (0 inside)."""
+    outside = np.maximum(np.abs(points) - half_sides, 0.0)
+    return np.linalg.norm(outside, axis=1)
+
+
+class ProxyRows:
+    """The proxy's rows for one :class:`oed.collision.CollisionModel` (see the module doc)."""
+
+    def __init__(self, collision_model) -> None:
+        geometry = collision_model.geometry
+        objects = geometry.geometryObjects
+        self.collision_model = collision_model
+        members: dict[str, list[int]] = {}
+        for k, geometry_object in enumerate(objects):
+            if k not in collision_model.obstacles:
+                members.setdefault(body_name(geometry_object.name), []).append(k)
+        #: body name → (its joint, its covering spheres in that joint's frame)
+        self.bodies = {name: (objects[ks[0]].parentJoint, body_cover(name, [objects[k] for k in ks]))
+                       for name, ks in members.items()}
+        rows: dict[tuple[str, str], ProxyRow] = {}
+        for pair in geometry.collisionPairs:
+            first, second = pair.first, pair.second
+            if first in collision_model.obstacles:
+                first, second = second, first
+            a = body_name(objects[first].name)
+            if second in collision_model.obstacles:
+                key = (a, objects[second].name)
+                if key not in rows:
+                    rows[key] = ProxyRow(f"{a}–{key[1]}", self._side(a), None,
+                                         collision_model.obstacles[second])
+                continue
+            b = body_name(objects[second].name)
+            key = (a, b) if (b, a) not in rows else (b, a)
+            if key not in rows:
+                rows[key] = ProxyRow(f"{key[0]}–{key[1]}", self._side(key[0]), self._side(key[1]))
+        self.rows = list(rows.values())
+        self.margin = collision_model.margin
+
+    def _side(self, body: str) -> Side:
+        joint, spheres = self.bodies[body]
+        return Side(np.full(len(spheres.radii), joint), spheres.centres, spheres.radii)
+
+    @property
+    def names(self) -> list[str]:
+        return [row.name for row in self.rows]
+
+    def distances(self, q: np.ndarray) -> np.ndarray:
+        """(rows,) m at configuration q: each row's soft minimum, through Pinocchio's forward
+        kinematics (the reference for the CasADi rows)."""
+        import pinocchio as pin
+
+        model, data = self.collision_model.model, self.collision_model.data
+        pin.forwardKinematics(model, data, q)
+
+        def world(side: Side) -> np.ndarray:
+            return np.array([data.oMi[int(j)].rotation @ c + data.oMi[int(j)].translation
+                             for j, c in zip(side.joints, side.centres, strict=True)])
+
+        out = np.empty(len(self.rows))
+        for k, row in enumerate(self.rows):
+            a = world(row.first)
+            if row.second is not None:
+                gaps = (np.linalg.norm(a[:, None] - world(row.second)[None], axis=2)
+                        - row.first.radii[:, None] - row.second.radii[None, :])
+            elif row.obstacle.plane_height is not None:
+                gaps = a[:, 2] - row.obstacle.plane_height - row.first.radii
+            else:
+                local = (a - row.obstacle.translation) @ row.obstacle.rotation
+                gaps = box_distance(local, row.obstacle.half_sides) - row.first.radii
+            out[k] = softmin(np.ravel(gaps))
+        return out
+
+
+def proxy_for_spec(spec) -> ProxyRows | None:
+    """The proxy rows of a joint-space spec with ``collision.constrain`` (else None); built once
+    per robot, object shape, obstacles and margin (about 1 s)."""
+    if spec.robot is None or not spec.collision.constrain:
+        return None
+    rs = spec.robot
+    return _proxy_rows(rs.model, tuple(rs.locked_joints), rs.sensor_frame, spec.object.shape,
+                       tuple(spec.collision.obstacles), spec.collision.margin)
+
+
+@lru_cache(maxsize=8)
+def _proxy_rows(robot_model, locked_joints, sensor_frame, object_shape, obstacles, margin) -> ProxyRows:
+    from .collision import model_of
+
+    return ProxyRows(model_of(robot_model, locked_joints, sensor_frame, object_shape, obstacles, margin))

@@ -12,6 +12,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .collision_proxy import proxy_for_spec
+from .collision_rows import proxy_function
 from .criteria import CriterionSlack
 from .errors import SpecError
 from .excitation import BSplineJoints, FourierJoints
@@ -22,7 +24,7 @@ from .robot import PANDA_HOME, RobotModel, closest_frames, load_model
 from .spec import Spec
 
 #: Limits whose rows are functions of one node's state, with per-node derivative blocks.
-NODE_LIMITS = ("torque", "torque_rate", "table")
+NODE_LIMITS = ("torque", "torque_rate", "table", "collision")
 
 
 def _check_home(spec: Spec, model, home: np.ndarray, key: str = "home") -> None:
@@ -54,6 +56,9 @@ class JointSpace:
         lift: the constant sparse map ``z = lift @ x``.
         G: the Gramian (n, n) at the nodes, an expression of z.
         limits: the limit rows at the nodes.
+        proxy: the collision proxy's rows (:class:`oed.collision_proxy.ProxyRows`) kept above
+            ``collision.margin`` at the nodes, or None (``collision.constrain`` off).
+        proxy_function: ``q ↦`` those rows (rows,) m, or None.
     """
 
     barrier = "adaptive"
@@ -76,6 +81,8 @@ class JointSpace:
             raise SpecError(spec.source, "robot.sensor_frame", f"the {rs.model} model has no frame named "
                             f"{rs.sensor_frame!r}{closest_frames(model, rs.sensor_frame)}")
         self.robot = RobotModel(model, rs.sensor_frame, object_parameters, spec.gravity)
+        self.proxy = proxy_for_spec(spec)
+        self.proxy_function = None if self.proxy is None else proxy_function(self.robot, self.proxy)
         nq = self.robot.nq
         for key, value in (("home", rs.home), ("approach_from", rs.approach_from)):
             if value is not None:
@@ -113,6 +120,8 @@ class JointSpace:
             zk, tk, _, outputs = self._node_outputs()
             node_rows["torque_rate"] = ca.Function("torque_rate", [zk], [outputs["torque_rate"]]).map(
                 n_nodes)(nodes_z)
+        if self.proxy is not None:
+            node_rows["collision"] = self.proxy_function.map(n_nodes)(joints[0])
         self._add_limits(C, joints, position, tau, node_rows)
 
     def _add_limits(self, coefficients: ca.MX, joints: list, position: ca.MX, tau: ca.MX,
@@ -159,6 +168,10 @@ class JointSpace:
             rows.add("torque_rate", node_rows["torque_rate"], -bound, bound)
         if spec_limits.table_height is not None:
             rows.add("table", position[2, :], np.array([[spec_limits.table_height]]), np.array([[np.inf]]))
+        if self.proxy is not None:
+            count = len(self.proxy.rows)
+            rows.add("collision", node_rows["collision"], np.full((count, 1), self.proxy.margin),
+                     np.full((count, 1), np.inf))
 
     def coefficient_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Centres within the joint range (or fixed at home); the other coefficients free."""
@@ -189,13 +202,15 @@ class JointSpace:
     def _node_outputs(self):
         """One node's state z_k (SX, ``orders`` nq) and time t_k (SX), and what depends on them
         nonlinearly: vech of the node's information term, and the node limits (torque, torque
-        rate, sensor height) by name."""
+        rate, sensor height, collision proxy) by name."""
         nq = self.robot.nq
         zk, tk = ca.SX.sym("z_k", self.orders * nq), ca.SX.sym("t_k")
         state = zk[:3 * nq]
         position, omega, domega, specific_force, tau = self.robot.node_expressions(
             zk[:nq], zk[nq:2 * nq], zk[2 * nq:3 * nq])
         outputs = {"torque": tau, "table": position[2]}
+        if self.proxy_function is not None:
+            outputs["collision"] = self.proxy_function(zk[:nq])
         if self.orders == 4:
             # d/dt of a function of (q, dq, ddq) is its directional derivative along (dq, ddq, dddq).
             state_rate = zk[nq:]
@@ -268,10 +283,10 @@ class JointSpace:
 
         The Lagrangian ``σ f + λᵀ g`` depends on the lifted node states only through
         ``Σ_k (w_k / s) μᵀ vech(Hᵀ R⁻¹ H)(z_k) + Σ_limits λ_kᵀ limit(z_k)`` (torque, torque
-        rate, sensor height), so its Hessian in z is block diagonal with one block per node: a
-        small SX Hessian mapped over the nodes. The criterion's slack variables add their own
-        block; x enters linearly. CasADi's generic Hessian of the same graph is several times
-        slower.
+        rate, sensor height, collision proxy), so its Hessian in z is block diagonal with one
+        block per node: a small SX Hessian mapped over the nodes. The criterion's slack
+        variables add their own block; x enters linearly. CasADi's generic Hessian of the same
+        graph is several times slower.
         """
         n_nodes, width = len(self.nodes), self.orders * self.robot.nq
         n_z, n_v = int(self.z.numel()), int(slack.variables.numel())

@@ -11,10 +11,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .sampling import channel_excess, limit_samples, sample
+from .sampling import channel_excess, limit_samples, proxy_samples, sample
 
 #: A node's new bound lies this many times the excess inside its current value.
 TIGHTENING_FACTOR = 1.25
+#: m: the scale of a one-sided limit (sensor height, collision proxy) in :func:`relative_excess`,
+#: at least, so that a bound at or near zero still gives a finite relative excess.
+ONE_SIDED_SCALE = 0.1
 #: A round counts as progress when it lowers the worst relative excess below this share of the last.
 PROGRESS = 0.99
 
@@ -27,7 +30,9 @@ class Refined:
     stats: dict  # Ipopt's stats of the run that gave x
     iterations: int  # over every run
     rounds: int  # re-solves with tightened node bounds
-    dense_violation: float  # largest excess over a real limit at the output rate (0 when inside)
+    # largest excess over a real limit at the output rate, or of the collision proxy below the
+    # margin (the design's sufficient condition for clearance; 0 when inside)
+    dense_violation: float
     solve_time_s: float  # over every run
     limit_excess: dict  # limit name → its largest excess at the output rate (joint space; {} in task space)
 
@@ -50,7 +55,7 @@ def refine(problem, x0: np.ndarray, scale: float) -> Refined:
     if not spec.task_space:
         while True:
             trajectory = sample(problem, x, spec.output_rate)
-            samples = limit_samples(problem, trajectory)
+            samples = {**limit_samples(problem, trajectory), **proxy_samples(problem, trajectory)}
             excess = {name: float(e.max()) for name, e in channel_excess(samples).items()}
             worst = max(excess.values(), default=0.0)
             relative = relative_excess(samples)
@@ -74,11 +79,12 @@ def refine(problem, x0: np.ndarray, scale: float) -> Refined:
 
 def relative_excess(samples: dict) -> float:
     """Largest excess over a limit on the samples, relative to that limit's range (or to its
-    one finite bound): a unit-free measure across limits. 0 when every limit holds."""
+    one finite bound, and at least ONE_SIDED_SCALE for those: both are lengths in metres): a
+    unit-free measure across limits. 0 when every limit holds."""
     worst = 0.0
     for values, lower, upper in samples.values():
         finite = np.isfinite(lower) & np.isfinite(upper)
-        one_sided = np.where(np.isfinite(lower), np.abs(lower), np.abs(upper))
+        one_sided = np.maximum(np.where(np.isfinite(lower), np.abs(lower), np.abs(upper)), ONE_SIDED_SCALE)
         scale = np.maximum(np.where(finite, upper - lower, one_sided), 1e-9)
         worst = max(worst, float(np.max(np.maximum(values - upper, lower - values) / scale)))
     return worst

@@ -20,6 +20,7 @@ from .sampling import (
     SampledTrajectory,
     dense_violations,
     limit_samples,
+    proxy_samples,
     sample,
     sampled_gramian,
     sampled_information,
@@ -64,6 +65,11 @@ class DesignReport:
             lines.append(f"  closest approach: {c['pair'][0]} – {c['pair'][1]} at {c['time_s']:.2f} s, "
                          f"{c['distance_m'] * 1e3:.1f} mm (safety distance {c['margin_m'] * 1e3:.0f} mm)"
                          + (" — COLLISION" if c["distance_m"] < c["margin_m"] else ""))
+            if c.get("constrained"):
+                lines.append(f"  avoided in the design: its sphere proxy (never above the mesh distance) "
+                             f"comes to {c['proxy_min_m'] * 1e3:.1f} mm")
+            else:
+                lines.append("  collision.constrain is off: the design does not avoid collisions")
         if any(v != 1 for v in p["parameter_scales"]):
             lines.append("  parameters over their magnitudes ("
                          + ", ".join(f"{v:.3g}" for v in p["parameter_scales"])
@@ -144,7 +150,10 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
         closest = collisions.closest(trajectory.t, trajectory.q)
         payload["max_violation"]["collision"] = closest.violation_m
         payload["max_violation_units"]["collision"] = "m"
-        payload["collision"] = _approach_payload(closest)
+        payload["collision"] = {**_approach_payload(closest), "constrained": spec.collision.constrain}
+        proxy = proxy_samples(problem, trajectory).get("collision")
+        if proxy is not None:
+            payload["collision"]["proxy_min_m"] = float(proxy[0].min())
     executed = None
     if trajectory.joint_space:
         robot_spec = spec.robot

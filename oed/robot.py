@@ -183,6 +183,31 @@ class RobotModel:
             effort=np.asarray(self.model.effortLimit, dtype=float).copy(),
         )
 
+    def _joint_placement(self, j: int, angle):
+        """Joint j's frame in its parent's at joint coordinate ``angle`` (rad or m): rotation (3, 3),
+        translation (3,), and its motion subspace (linear (3,), angular (3,))."""
+        revolute, axis = self._axes[j - 1]
+        placement = self.model.jointPlacements[j]
+        rot_p, pos_p = ca.DM(placement.rotation), ca.DM(placement.translation)
+        if revolute:
+            rot_j, pos_j = _rotation_about(axis, angle), ca.DM.zeros(3)
+            s_lin, s_ang = ca.DM.zeros(3), ca.DM(axis)
+        else:
+            rot_j, pos_j = ca.DM.eye(3), ca.DM(axis) * angle
+            s_lin, s_ang = ca.DM(axis), ca.DM.zeros(3)
+        return rot_p @ rot_j, pos_p + rot_p @ pos_j, s_lin, s_ang
+
+    def joint_placements(self, q) -> list:
+        """Each joint's frame in the world at q (nq,): a list of (rotation (3, 3), translation (3,) m),
+        index 0 the world itself (Pinocchio's ``data.oMi``)."""
+        model = self.model
+        world = [(ca.DM.eye(3), ca.DM.zeros(3))]
+        for j in range(1, model.njoints):
+            rot, pos, _, _ = self._joint_placement(j, q[j - 1])
+            parent_rot, parent_pos = world[model.parents[j]]
+            world.append((parent_rot @ rot, parent_pos + parent_rot @ pos))
+        return world
+
     def _forward(self, q, dq, ddq, base_acceleration):
         """Forward pass: per joint, (R, p) in the world, liMi, local v and a."""
         model = self.model
@@ -193,16 +218,7 @@ class RobotModel:
         acc[0] = (ca.DM(base_acceleration), ca.DM.zeros(3))
         for j in range(1, model.njoints):
             idx = j - 1
-            revolute, axis = self._axes[idx]
-            placement = model.jointPlacements[j]
-            rot_p, pos_p = ca.DM(placement.rotation), ca.DM(placement.translation)
-            if revolute:
-                rot_j, pos_j = _rotation_about(axis, q[idx]), ca.DM.zeros(3)
-                s_lin, s_ang = ca.DM.zeros(3), ca.DM(axis)
-            else:
-                rot_j, pos_j = ca.DM.eye(3), ca.DM(axis) * q[idx]
-                s_lin, s_ang = ca.DM(axis), ca.DM.zeros(3)
-            rot, pos = rot_p @ rot_j, pos_p + rot_p @ pos_j
+            rot, pos, s_lin, s_ang = self._joint_placement(j, q[idx])
             local[j] = (rot, pos)
             parent = model.parents[j]
             world[j] = (world[parent][0] @ rot, world[parent][1] + world[parent][0] @ pos)

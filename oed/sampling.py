@@ -160,6 +160,19 @@ def limit_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.
     return out
 
 
+def proxy_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.ndarray, ...]]:
+    """The collision proxy on the samples, like :func:`limit_samples`: ``{"collision": (values
+    (N, rows) m, lower = the margin (rows,), upper = inf)}``, or {} when the design does not keep
+    it (task space, ``collision.constrain`` off). It is the NLP's row, not a real limit: the
+    meshes are checked by :mod:`oed.collision`."""
+    space = getattr(problem, "space", None)
+    if not trajectory.joint_space or getattr(space, "proxy", None) is None:
+        return {}
+    values = np.asarray(space.proxy_function.map(len(trajectory.t))(trajectory.q.T)).T
+    count = values.shape[1]
+    return {"collision": (values, np.full(count, space.proxy.margin), np.full(count, np.inf))}
+
+
 def torques(robot, trajectory: SampledTrajectory) -> np.ndarray:
     """τ (N, nq) N·m on the samples: Newton–Euler with the nominal object (``robot.node_function``)."""
     n = len(trajectory.t)

@@ -94,6 +94,8 @@ class CollisionSpec:
 
     check: bool = True
     margin: float = 0.01  # m, the safety distance every pair must keep
+    # keep the sphere proxy (oed.collision_proxy) above the margin at the nodes of the design
+    constrain: bool = True
     obstacles: tuple[ShapeSpec, ...] = ()  # world frame; a plane is a box whose top is at its height
 
 
@@ -337,13 +339,18 @@ def _collision(sec: _Section, robot: RobotSpec | None) -> CollisionSpec:
     if check and robot is None and sec.has("check"):
         raise sec.error("check", "a task-space problem has no arm to collide; remove this key")
     margin = sec.number("margin", d.margin, low=0)
+    constrain = sec.flag("constrain", check)
+    if constrain and not check:
+        raise sec.error("constrain", "collision constraints need collision.check: true (the written "
+                        "trajectory is always checked against the meshes when the design avoids them)")
     raw = sec.raw("obstacles", [])
     if not isinstance(raw, list):
         raise sec.error("obstacles", f"expected a list of obstacles, got {raw!r}")
     obstacles = tuple(_shape(_Section(item, sec.source, sec.key(f"obstacles[{k}]")), plane=True)
                       for k, item in enumerate(raw))
     sec.finish()
-    return CollisionSpec(check=check and robot is not None, margin=margin, obstacles=obstacles)
+    return CollisionSpec(check=check and robot is not None, margin=margin, obstacles=obstacles,
+                         constrain=constrain and robot is not None)
 
 
 def _object(sec: _Section) -> ObjectSpec:
@@ -595,7 +602,8 @@ def spec_to_dict(spec: Spec) -> dict:
     if spec.parameter_scales is not None:
         data["parameter_scales"] = list(spec.parameter_scales)
     if spec.robot is not None:
-        data["collision"] = {"check": spec.collision.check, "margin": spec.collision.margin,
+        data["collision"] = {"check": spec.collision.check, "constrain": spec.collision.constrain,
+                             "margin": spec.collision.margin,
                              "obstacles": [_shape_dict(o) for o in spec.collision.obstacles]}
     return data
 

@@ -108,3 +108,50 @@ def test_bad_obstacles_and_collision_keys_are_named():
     with pytest.raises(SpecError, match="task-space problem has no arm") as error:
         _spec(TASK_SPACE, collision={"check": True})
     assert error.value.key == "collision.check"
+
+
+@pytest.fixture(scope="module")
+def constrained_and_free():
+    """The small Panda spec (one start) designed with collision constraints on and off."""
+    from oed.design import DesignProblem, design
+    from oed.sampling import proxy_samples, sample
+
+    out = {}
+    for constrain in (True, False):
+        spec = _spec({**JOINT_SPACE, "multistart": {"starts": 1, "seed": 0}}, collision={"constrain": constrain})
+        problem = DesignProblem(spec)
+        result = design(spec, problem=problem)
+        trajectory = sample(problem, result.best.x, spec.output_rate)
+        out[constrain] = (spec, problem, result, trajectory, proxy_samples(problem, trajectory))
+    return out
+
+
+def test_the_collision_constraints_do_work(constrained_and_free):
+    """Without the constraints the optimum swings the arm into itself (coal's meshes, at the output
+    rate); with them the same spec and start give a design that keeps the safety distance, its
+    proxy above the margin at every sample, at a λ_min of the same order."""
+    spec, problem, result, trajectory, proxy = constrained_and_free[True]
+    _, _, free_result, free_trajectory, free_proxy = constrained_and_free[False]
+    meshes = for_spec(spec)
+    assert free_proxy == {}  # off: the design has no proxy rows
+    assert meshes.closest(free_trajectory.t, free_trajectory.q).distance_m < spec.collision.margin
+    closest = meshes.closest(trajectory.t, trajectory.q)
+    assert closest.distance_m >= spec.collision.margin
+    values, lower, _ = proxy["collision"]
+    assert values.min() >= lower.min() - 1e-6
+    # the proxy never exceeds the meshes: at the closest approach it is below coal's distance
+    k = int(np.argmin(np.abs(trajectory.t - closest.time_s)))
+    assert values[k].min() <= meshes.distances(trajectory.q[k]).min() + 1e-9
+    assert result.best.success and result.best.dense_violation <= 0
+    assert 0.3 * free_result.best.criteria["lambda_min"] < result.best.criteria["lambda_min"]
+
+
+def test_constrain_needs_check_and_round_trips():
+    with pytest.raises(SpecError, match=r"collision\.constrain.*check"):
+        _spec(JOINT_SPACE, collision={"check": False, "constrain": True})
+    spec = _spec(JOINT_SPACE, collision={"check": False})
+    assert not spec.collision.constrain  # off with the check, unless asked
+    from oed.spec import parse_spec, spec_to_dict
+
+    again = parse_spec(spec_to_dict(_spec(JOINT_SPACE, collision={"constrain": False})), "<again>")
+    assert again.collision.check and not again.collision.constrain

@@ -1,5 +1,6 @@
-"""The sphere proxy of the arm's meshes is conservative: its distance never exceeds coal's mesh
-distance, and its spheres contain every point of each mesh's convex hull."""
+"""The sphere proxy of the collision geometry is conservative: its spheres hold every point of each
+surface, its rows never exceed coal's mesh distances, and its CasADi rows agree with an
+independent Pinocchio evaluation (values and finite-difference derivatives)."""
 
 from __future__ import annotations
 
@@ -7,52 +8,138 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from oed.collision import CollisionModel
-from oed.collision_proxy import fit_spheres, proxy_distances, sphere_sets
+from oed.collision import CollisionModel, Shape, plane
+from oed.collision_proxy import (
+    SOFTMIN_LENGTH,
+    SPHERES_PER_GEOMETRY,
+    ProxyRows,
+    body_name,
+    box_surface,
+    cover_surface,
+    cylinder_surface,
+    softmin,
+    surface_triangles,
+)
+from oed.collision_rows import proxy_function
+from oed.robot import RobotModel, load_model
+
+LOCKED = ("panda_finger_joint1", "panda_finger_joint2")
 
 
 @pytest.fixture(scope="module")
-def arm():
-    model = CollisionModel("panda", ("panda_finger_joint1", "panda_finger_joint2"), "panda_hand_tcp", None, (),
-                           0.0)
-    return model, sphere_sets(model)
+def scene():
+    """The arm, a 25 cm cylinder below the hand, a table plane and a box beside the robot."""
+    rod = Shape("cylinder", (0.03, 0.25), (0.0, 0.0, 0.125))
+    model = CollisionModel("panda", LOCKED, "panda_hand_tcp", rod,
+                           (plane(-0.05), Shape("box", (0.3, 0.3, 0.3), (0.6, 0.0, 0.15), (0.0, 0.0, 0.4))), 0.0)
+    return model, ProxyRows(model)
 
 
-def _inside(sphere_set, points: np.ndarray) -> np.ndarray:
-    gaps = np.linalg.norm(points[:, None, :] - sphere_set.centres[None, :, :], axis=2) - sphere_set.radii
+def _inside(centres: np.ndarray, radii: np.ndarray, points: np.ndarray) -> np.ndarray:
+    gaps = np.linalg.norm(points[:, None, :] - centres[None, :, :], axis=2) - radii
     return gaps.min(axis=1) <= 1e-12
 
 
-def test_the_spheres_contain_the_convex_hull_of_a_box():
-    """Random convex combinations of a rotated box's corners all lie in the fitted spheres."""
+def _points_on(triangles: np.ndarray, rng, per_triangle: int = 20) -> np.ndarray:
+    weights = rng.dirichlet(np.ones(3), size=(len(triangles), per_triangle))
+    return np.einsum("tkv,tvi->tki", weights, triangles).reshape(-1, 3)
+
+
+def test_the_spheres_hold_every_point_of_a_box_surface():
     rng = np.random.default_rng(0)
-    corners = np.array([[x, y, z] for x in (0, 0.3) for y in (0, 0.08) for z in (0, 0.05)])
+    corners, triangles = box_surface(np.array([0.15, 0.04, 0.025]))
     rotation = pin.rpy.rpyToMatrix(0.4, -0.3, 1.1)
-    corners = corners @ rotation.T + np.array([0.1, -0.2, 0.5])
-    spheres = fit_spheres("box", corners)
-    weights = rng.dirichlet(np.ones(8), size=5000)
-    assert np.all(_inside(spheres, weights @ corners))
-    assert spheres.radii.max() <= 1.12 * np.sqrt(0.04**2 + 0.025**2) + 1e-9  # ≤ 1.12 × the capsule radius
+    surface = corners[triangles] @ rotation.T + np.array([0.1, -0.2, 0.5])
+    spheres = cover_surface("box", surface)
+    assert len(spheres.radii) == SPHERES_PER_GEOMETRY
+    assert np.all(_inside(spheres.centres, spheres.radii, _points_on(surface, rng)))
+    # a few spheres along a 30 cm bar: each holds a share of it, not the whole bar's half diagonal
+    assert spheres.radii.max() < 0.7 * np.linalg.norm([0.15, 0.04, 0.025])
 
 
-def test_every_mesh_vertex_is_inside_its_spheres(arm):
-    model, spheres = arm
-    assert len(spheres) >= 9  # link0 … link7 and the hand are meshes
-    for index, sphere_set in spheres.items():
-        vertices = np.asarray(model.geometry.geometryObjects[index].geometry.vertices())
-        assert np.all(_inside(sphere_set, vertices)), sphere_set.name
+def test_the_cylinder_prism_contains_the_cylinder():
+    vertices, triangles = cylinder_surface(0.03, 0.2)
+    rng = np.random.default_rng(1)
+    angle, height = rng.uniform(0, 2 * np.pi, 500), rng.uniform(-0.1, 0.1, 500)
+    rim = np.c_[0.03 * np.cos(angle), 0.03 * np.sin(angle), height]
+    spheres = cover_surface("cylinder", vertices[triangles])
+    assert np.all(_inside(spheres.centres, spheres.radii, rim))
 
 
-def test_the_proxy_distance_never_exceeds_the_mesh_distance(arm):
-    """Over random configurations, for every SRDF-enabled pair of meshes."""
-    model, spheres = arm
-    pin.seed(2)
-    checked = 0
+def test_every_surface_point_of_every_body_is_inside_its_spheres(scene):
+    model, rows = scene
+    rng = np.random.default_rng(2)
+    objects = model.geometry.geometryObjects
+    for name, (joint, spheres) in rows.bodies.items():
+        for geometry_object in objects:
+            if body_name(geometry_object.name) != name:
+                continue
+            triangles = surface_triangles(geometry_object.geometry)
+            placement = geometry_object.placement
+            points = _points_on(triangles @ placement.rotation.T + placement.translation, rng, 5)
+            assert geometry_object.parentJoint == joint
+            assert np.all(_inside(spheres.centres, spheres.radii, points)), geometry_object.name
+
+
+def test_the_soft_minimum_is_below_the_minimum_by_less_than_its_bound():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        values = rng.uniform(-0.05, 1.5, rng.integers(1, 40))
+        value = softmin(values)
+        assert values.min() - SOFTMIN_LENGTH * np.log(values.size) - 1e-12 <= value <= values.min() + 1e-15
+    assert softmin(np.array([0.3, 0.3])) == pytest.approx(0.3 - SOFTMIN_LENGTH * np.log(2), abs=1e-15)
+
+
+def test_the_proxy_never_exceeds_the_mesh_distance(scene):
+    """Over random configurations, each row (a pair of bodies, or a body and an obstacle) is at most
+    the smallest coal distance between their geometries; where the meshes touch, the proxy does too."""
+    model, rows = scene
+    objects = model.geometry.geometryObjects
+    names = rows.names
+
+    def row_of(pair) -> int:
+        a, b = (body_name(objects[k].name) for k in (pair.first, pair.second))
+        a, b = (objects[k].name if k in model.obstacles else n for k, n in ((pair.first, a), (pair.second, b)))
+        return names.index(f"{a}–{b}") if f"{a}–{b}" in names else names.index(f"{b}–{a}")
+
+    index = np.array([row_of(pair) for pair in model.geometry.collisionPairs])
+    pin.seed(4)
+    near = 0
     for _ in range(200):
         q = pin.randomConfiguration(model.model)
-        mesh = model.distances(q)
-        proxy = proxy_distances(model, spheres, q)
-        measured = np.isfinite(proxy)
-        assert np.all(proxy[measured] <= mesh[measured] + 1e-9)
-        checked += int(measured.sum())
-    assert checked > 200 * 10
+        mesh = np.full(len(names), np.inf)
+        np.minimum.at(mesh, index, model.distances(q))
+        proxy = rows.distances(q)
+        apart = mesh > 0
+        assert np.all(proxy[apart] <= mesh[apart] + 1e-9)
+        assert np.all(proxy[~apart] <= 0)
+        near += int(np.sum(mesh < 0.05))
+    assert near > 20  # the configurations do come close
+
+
+def test_the_casadi_rows_agree_with_pinocchio_and_their_derivative_with_finite_differences(scene):
+    model, rows = scene
+    robot = RobotModel(load_model("panda", LOCKED), "panda_hand_tcp")
+    function = proxy_function(robot, rows)
+    jacobian = function.jacobian()
+    pin.seed(5)
+    for _ in range(5):
+        q = pin.randomConfiguration(model.model)
+        np.testing.assert_allclose(np.asarray(function(q)).ravel(), rows.distances(q), atol=1e-10)
+        step = 1e-6
+        numeric = np.column_stack([(rows.distances(q + step * e) - rows.distances(q - step * e)) / (2 * step)
+                                   for e in np.eye(model.model.nq)])
+        analytic = np.asarray(jacobian(q, 0))
+        np.testing.assert_allclose(analytic, numeric, atol=1e-5)
+
+
+def test_a_plane_row_is_the_lowest_sphere_above_the_plane(scene):
+    """Closed form: a body against a plane is the soft minimum of its spheres' heights minus radii."""
+    model, rows = scene
+    q = pin.neutral(model.model)
+    pin.forwardKinematics(model.model, model.data, q)
+    k = rows.names.index("object–obstacle0")
+    joint, spheres = rows.bodies["object"]
+    placement = model.data.oMi[joint]
+    heights = (spheres.centres @ placement.rotation.T + placement.translation)[:, 2] - spheres.radii + 0.05
+    assert rows.distances(q)[k] == pytest.approx(softmin(heights), abs=1e-12)

@@ -28,6 +28,9 @@ JOINT_SPACE = {
     "solver": {"tol": 1e-6, "max_iter": 200},
     "multistart": {"starts": 2, "seed": 0},
     "output_rate": 200,
+    # the tests of the design's other parts leave collisions to tests/test_collision.py, which
+    # designs with the constraints on (the default) and off
+    "collision": {"constrain": False},
 }
 
 
@@ -150,11 +153,17 @@ def test_full_phase_task_space_runs_and_improves():
 
 
 ASSEMBLED = [("joint", "E", "com"), ("joint", "D", "full"), ("joint", "A", "com"), ("bspline", "E", "inertia"),
-             ("task", "E", "com"), ("task", "D", "inertia"), ("task", "A", "com")]
+             ("collision", "E", "com"), ("task", "E", "com"), ("task", "D", "inertia"), ("task", "A", "com")]
+#: JOINT_SPACE with collision rows of every kind: arm pairs, a held box, a table plane and a box.
+COLLISION_SPACE = {**JOINT_SPACE, "object": {"mass": 1.0, "shape": {"kind": "box", "size": [0.05, 0.05, 0.25],
+                                                                    "position": [0, 0, 0.125]}},
+                   "collision": {"constrain": True, "obstacles": [
+                       {"kind": "plane", "height": -0.05},
+                       {"kind": "box", "size": [0.3, 0.3, 0.3], "position": [0.6, 0, 0.15], "rpy": [0, 0, 0.4]}]}}
 
 
 def _assembled_problem(space: str, criterion: str, phase: str) -> DesignProblem:
-    base = {"joint": JOINT_SPACE, "bspline": BSPLINE_SPACE, "task": TASK_SPACE}[space]
+    base = {"joint": JOINT_SPACE, "bspline": BSPLINE_SPACE, "collision": COLLISION_SPACE, "task": TASK_SPACE}[space]
     return DesignProblem(_spec(base, criterion=criterion, phase=phase))
 
 
