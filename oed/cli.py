@@ -20,7 +20,12 @@ Reads a YAML problem spec (see problems/*.yaml and the README), builds the
 Constructibility Gramian G = ∫ Hᵀ R⁻¹ H dt of the spec's phase (com, inertia
 or full) symbolically, and maximises its criterion (E: λ_min, D: log det,
 A: −trace G⁻¹) with Ipopt from several random starts, under the spec's joint
-position, velocity, acceleration, jerk, torque and torque-rate limits.
+position, velocity, acceleration, jerk, torque and torque-rate limits. In
+joint space it avoids collisions: self-collision, the held object
+(`object.shape`) and the obstacles (`collision.obstacles`), kept apart by
+`collision.margin` through a sphere proxy that never exceeds the mesh
+distance; every written trajectory is checked against the meshes
+(`collision.constrain: false` designs without avoiding them, faster).
 
 With sensor effects to expect (the spec's `nuisance: [bias, delay]`, or the
 effects of an `oed diagnose` report given by --prior), their parameters are
@@ -38,7 +43,8 @@ Writes into DIR:
                    (default robot.home), trajectory, return, rest to rest inside every
                    limit, with the nominal object's torques tau1..tau7 and a segment column
   result.json      criterion, phase, lambda_min, eigenvalues, lambda_min_initial,
-                   status, iterations, timings, max_violation per limit; with
+                   status, iterations, timings, max_violation per limit (collision
+                   included), the closest approach of the meshes; with
                    nuisance effects also nuisance and lambda_min_marginal
   spectrum.png     eigenvalues of G, optimal vs initial, and λ_min of every start
   joints.png       joint space: q, dq, ddq, dddq, τ, dτ/dt and the sensor height

@@ -337,8 +337,10 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
         if any("Infeasible" in s for s in statuses):
             raise InfeasibleDesignError(
                 f"{spec.source}: no start reached a point that satisfies the limits (Ipopt: "
-                f"{', '.join(statuses)}); relax limits.margin or limits.table_height, lengthen "
-                "duration, or lower excitation.harmonics")
+                f"{', '.join(statuses)}); relax limits.margin or limits.table_height"
+                + (", lower collision.margin or move the obstacles (or collision.constrain: false to "
+                   "design without avoiding collisions)" if spec.collision.constrain else "")
+                + ", lengthen duration, or lower excitation.harmonics")
         raise SolverFailureError(
             f"{spec.source}: Ipopt ended every start away from a feasible point ({', '.join(statuses)}); "
             "raise solver.max_iter or solver.max_cpu_time, or add multistart.starts")

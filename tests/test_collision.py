@@ -112,13 +112,17 @@ def test_bad_obstacles_and_collision_keys_are_named():
 
 @pytest.fixture(scope="module")
 def constrained_and_free():
-    """The small Panda spec (one start) designed with collision constraints on and off."""
+    """The small Panda spec (one start) holding a 30 cm rod over a table 10 cm above the base,
+    designed with collision constraints on and off."""
     from oed.design import DesignProblem, design
     from oed.sampling import proxy_samples, sample
 
+    rod = {"mass": 1.0, "com": [0, 0, 0.05], "inertia": [0.002, 0.002, 0.002],
+           "shape": {"kind": "cylinder", "size": [0.03, 0.3], "position": [0, 0, 0.15]}}
     out = {}
     for constrain in (True, False):
-        spec = _spec({**JOINT_SPACE, "multistart": {"starts": 1, "seed": 0}}, collision={"constrain": constrain})
+        spec = _spec({**JOINT_SPACE, "multistart": {"starts": 1, "seed": 0}}, object=rod,
+                     collision={"constrain": constrain, "obstacles": [{"kind": "plane", "height": 0.1}]})
         problem = DesignProblem(spec)
         result = design(spec, problem=problem)
         trajectory = sample(problem, result.best.x, spec.output_rate)
@@ -127,14 +131,15 @@ def constrained_and_free():
 
 
 def test_the_collision_constraints_do_work(constrained_and_free):
-    """Without the constraints the optimum swings the arm into itself (coal's meshes, at the output
-    rate); with them the same spec and start give a design that keeps the safety distance, its
-    proxy above the margin at every sample, at a λ_min of the same order."""
+    """Without the constraints the optimum drives the rod into the table (coal's meshes, at the
+    output rate); with them the same spec and start give a design that keeps the safety distance
+    for every pair, its proxy above the margin at every sample, at a λ_min of the same order."""
     spec, problem, result, trajectory, proxy = constrained_and_free[True]
     _, _, free_result, free_trajectory, free_proxy = constrained_and_free[False]
     meshes = for_spec(spec)
     assert free_proxy == {}  # off: the design has no proxy rows
-    assert meshes.closest(free_trajectory.t, free_trajectory.q).distance_m < spec.collision.margin
+    collided = meshes.closest(free_trajectory.t, free_trajectory.q)
+    assert collided.distance_m < 0 and "object" in collided.pair
     closest = meshes.closest(trajectory.t, trajectory.q)
     assert closest.distance_m >= spec.collision.margin
     values, lower, _ = proxy["collision"]
