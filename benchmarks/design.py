@@ -253,7 +253,11 @@ def main() -> None:
                         help="time each solve (both methods) as the fastest of this many runs")
     parser.add_argument("--object-length", type=float, default=0.25,
                         help="m, the cylinder panda_com holds for the collision on/off table (0: skip it)")
+    parser.add_argument("--collision-only", action="store_true", help="only the collision on/off table")
     args = parser.parse_args()
+    if args.collision_only:
+        collision_on_off(ROOT / "problems" / "panda_com.yaml", args.object_length, args.starts, args.repeats)
+        return
     rows = []
     for spec in args.specs:
         baseline = args.baseline_starts if spec.stem in args.baseline else 0

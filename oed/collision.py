@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .collision_proxy import Obstacle
 from .errors import ModelError
 from .robot import find_urdf
 
@@ -55,6 +56,19 @@ class Shape:
 
     def placement(self) -> pin.SE3:
         return pin.SE3(pin.rpy.rpyToMatrix(*self.rpy), np.asarray(self.position, dtype=float))
+
+    def obstacle(self) -> Obstacle:
+        """The shape as an exact obstacle of the NLP's proxy (a :func:`plane` stays a plane)."""
+        placement = self.placement()
+        rotation, translation = placement.rotation.copy(), placement.translation.copy()
+        if self.kind == "box" and not np.any(self.rpy) and tuple(self.size) == (
+                PLANE_EXTENT, PLANE_EXTENT, PLANE_THICKNESS):
+            return Obstacle("plane", np.eye(3), np.array([0.0, 0.0, self.position[2] + PLANE_THICKNESS / 2]))
+        if self.kind == "box":
+            return Obstacle("box", rotation, translation, tuple(s / 2 for s in self.size))
+        if self.kind == "cylinder":
+            return Obstacle("cylinder", rotation, translation, (self.size[0], self.size[1] / 2))
+        return Obstacle("sphere", rotation, translation, (self.size[0],))
 
 
 def plane(height: float) -> Shape:
@@ -129,7 +143,6 @@ class CollisionModel:
         frame = model.frames[model.getFrameId(sensor_frame)]
         carrier = frame.parentJoint
         self.object_index = None
-        self.obstacles = {}
         if object_shape is not None:
             self.object_index = geometry.addGeometryObject(pin.GeometryObject(
                 "object", carrier, model.getFrameId(sensor_frame), frame.placement * object_shape.placement(),
@@ -140,25 +153,14 @@ class CollisionModel:
         movers = [k for k in arm if geometry.geometryObjects[k].parentJoint != 0]
         if self.object_index is not None:
             movers.append(self.object_index)
-        from .collision_proxy import Obstacle
-
-        # geometry index → the exact description of a plane or box obstacle (for the NLP's proxy)
+        # geometry index → the obstacle's exact description (for the NLP's proxy)
         self.obstacles: dict[int, Obstacle] = {}
         for number, shape in enumerate(obstacles):
             index = geometry.addGeometryObject(pin.GeometryObject(
                 f"obstacle{number}", 0, 0, shape.placement(), shape.geometry()))
             for k in movers:
                 geometry.addCollisionPair(pin.CollisionPair(k, index))
-            placement = shape.placement()
-            is_plane = (shape.kind == "box" and not np.any(shape.rpy)
-                        and tuple(shape.size) == (PLANE_EXTENT, PLANE_EXTENT, PLANE_THICKNESS))
-            if is_plane:
-                self.obstacles[index] = Obstacle(plane_height=float(shape.position[2] + PLANE_THICKNESS / 2))
-            elif shape.kind == "box":
-                self.obstacles[index] = Obstacle(rotation=placement.rotation.copy(),
-                                                 translation=placement.translation.copy(),
-                                                 half_sides=np.asarray(shape.size, dtype=float) / 2)
-            # cylinders and spheres are covered by spheres like the arm (oed.collision_proxy)
+            self.obstacles[index] = shape.obstacle()
         self.model, self.geometry, self.margin = model, geometry, margin
         self.data, self.geometry_data = model.createData(), pin.GeometryData(geometry)
         for request in self.geometry_data.collisionRequests:

@@ -1,28 +1,35 @@
 """Spheres that cover the collision geometry: a smooth, conservative distance proxy for the NLP.
 
 Mesh distances are neither smooth nor cheap, so the design keeps distances between spheres
-instead. Each geometry's surface is covered by a few spheres (:func:`cover_surface`); the
-distance between two covered solids is at least the distance between their sphere unions,
-``min |c_a − c_b| − r_a − r_b``, because the closest points of two disjoint solids lie on their
-surfaces, each inside some sphere. The proxy never exceeds the mesh distance.
+instead. Each body's surface is covered by a few spheres (:func:`cover_surface`). Two disjoint
+solids are at least as far apart as their sphere unions, ``min |c_a − c_b| − r_a − r_b``,
+because their closest points lie on their surfaces, each inside some sphere. So the proxy
+never exceeds the mesh distance, and where the surfaces cross it is negative too.
 
-The fit, per geometry: its triangles are split at their edge midpoints until no edge is longer
-than :data:`LONGEST_EDGE`. Their centroids are grouped into :data:`SPHERES_PER_GEOMETRY`
-clusters (k-means from farthest-point seeds, deterministic). Each cluster gets a sphere around
-every vertex of its triangles, a near-minimal enclosing sphere by Bădoiu–Clarkson. A ball that
-holds a triangle's three corners holds the triangle, since a ball is convex. On the Panda this
-gives radii of 5–10 cm for the links (2 cm for the fingers). Where two bodies are within 8 cm,
-the proxy lies a median 4.2 cm below coal's mesh distance (90 % under 7.4 cm), over 400 random
-configurations. Two spheres per geometry give 5.3 cm, and four give 4.3 cm for 1.6× the cost per
-node, so three it is. tests/test_collision_proxy.py checks the bound.
+The fit, per body (a geometry, or the parts of one finger, in the frame of the joint they move
+with):
 
-The proxy's rows (:class:`ProxyRows`) are one per pair of bodies that can meet. A body is a
-geometry, or the parts of one finger. The pairs are those of :class:`oed.collision.CollisionModel`:
-SRDF-enabled self pairs, the object against the arm, and the obstacles against what moves.
-Each row is the soft minimum :func:`softmin` over its sphere pairs, never above their minimum.
-A plane obstacle is exact: a sphere's height above it, minus its radius. So is a box obstacle,
-with each sphere's distance to the box. Numeric only (the CasADi rows are in
-:mod:`oed.collision_rows`).
+* its triangles are split at their edge midpoints until no edge is longer than
+  :data:`LONGEST_EDGE` (or 1/30 of the body's extent, for large objects);
+* the centroids are grouped into :data:`SPHERES_PER_GEOMETRY` clusters (k-means from
+  farthest-point seeds, deterministic);
+* each cluster gets one sphere that encloses every corner of its triangles (Bădoiu–Clarkson,
+  the radius measured exactly for the final centre). A ball holding a triangle's three corners
+  holds the triangle, since a ball is convex.
+
+A box object is its 12 triangles, a cylinder the prism on the polygon circumscribed about its
+caps, and a sphere its own cover. On the Panda, the link radii come out at 5–10 cm, and the
+fingers' at 2 cm. Where two bodies are within 8 cm, the proxy lies a median 4.2 cm below coal's
+mesh distance, 90 % of the time under 7.4 cm (400 random configurations). Two spheres per
+geometry give 5.3 cm; four give 4.3 cm, at 1.6× the cost per node; so three it is.
+tests/test_collision_proxy.py checks the bound.
+
+The rows (:class:`ProxyRows`) are one per pair of bodies that :class:`oed.collision.CollisionModel`
+pairs: the SRDF-enabled self pairs, the object against the arm, and each obstacle against what
+moves. Each row is the soft minimum :func:`softmin` over its sphere pairs, which is never above
+their minimum. Obstacles are exact: a sphere's signed distance to the plane, box, cylinder or
+sphere, minus its radius (:func:`obstacle_distance`). Numeric only; the CasADi rows are in
+:mod:`oed.collision_rows`.
 """
 
 from __future__ import annotations
@@ -35,8 +42,11 @@ import numpy as np
 
 #: Spheres per geometry (fewer where a geometry has fewer triangles).
 SPHERES_PER_GEOMETRY = 3
-#: m: triangles are split until no edge is longer than this, so clusters can share out a surface.
+#: m: triangles are split until no edge is longer than this (or than 1/30 of a large body's
+#: extent), so that clusters can share out a surface.
 LONGEST_EDGE = 0.03
+#: Bădoiu–Clarkson steps of each enclosing sphere (its radius is within about R/√steps of the least).
+ENCLOSING_STEPS = 300
 #: m: the soft minimum's length scale; it lies at most SOFTMIN_LENGTH·ln(terms) below the minimum.
 SOFTMIN_LENGTH = 0.002
 #: Sides of the polygon circumscribed about a cylinder's caps (its prism contains the cylinder).
@@ -71,10 +81,10 @@ def _split(triangles: np.ndarray, longest: float) -> np.ndarray:
 def _enclosing_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
     """A near-minimal sphere (centre (3,), radius) holding every point (P, 3): Bădoiu–Clarkson
     steps from the bounding box's centre; the radius is exact for the centre it ends at."""
-    points = np.unique(points.round(12), axis=0)
-    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
-    for step in range(1, 100):
-        farthest = points[np.argmax(np.linalg.norm(points - centre, axis=1))]
+    distinct = np.unique(points.round(9), axis=0)  # the split triangles share corners
+    centre = 0.5 * (distinct.min(axis=0) + distinct.max(axis=0))
+    for step in range(1, ENCLOSING_STEPS):
+        farthest = distinct[np.argmax(np.linalg.norm(distinct - centre, axis=1))]
         centre = centre + (farthest - centre) / (step + 1)
     return centre, float(np.linalg.norm(points - centre, axis=1).max())
 
@@ -87,7 +97,9 @@ def cover_surface(name: str, triangles: np.ndarray, count: int = SPHERES_PER_GEO
         triangles: (T, 3, 3) m, each triangle's corners.
         count: the number of spheres (at most one per split triangle).
     """
-    pieces = _split(triangles, longest)
+    corners = np.asarray(triangles, dtype=float).reshape(-1, 3)
+    extent = float(np.linalg.norm(corners.max(axis=0) - corners.min(axis=0)))
+    pieces = _split(triangles, max(longest, extent / 30))
     centroids = pieces.mean(axis=1)
     count = min(count, len(pieces))
     seeds, reach = [0], np.linalg.norm(centroids - centroids[0], axis=1)
@@ -135,7 +147,7 @@ def cylinder_surface(radius: float, length: float) -> tuple[np.ndarray, np.ndarr
     return vertices, np.array(triangles)
 
 
-def surface_triangles(shape) -> np.ndarray:
+def surface_triangles(shape) -> np.ndarray | None:
     """The surface of a coal geometry (a mesh, box or cylinder) as triangles (T, 3, 3) m, in its
     own frame, or None for a sphere (its own cover)."""
     kind = type(shape).__name__
@@ -181,36 +193,37 @@ def body_name(geometry_name: str) -> str:
 
 @dataclass(frozen=True)
 class Side:
-    """What one end of a proxy row is made of: spheres fixed to joints (their frames)."""
+    """One end of a proxy row: a body's spheres, fixed to one joint (0: the world)."""
 
-    joints: np.ndarray  # (K,) the joint each sphere moves with (0: the world)
+    joint: int
     centres: np.ndarray  # (K, 3) m, in that joint's frame
     radii: np.ndarray  # (K,) m
 
 
 @dataclass(frozen=True)
 class Obstacle:
-    """A workspace obstacle measured exactly: a plane (its height) or a box (placement, half sides)."""
+    """A workspace obstacle, measured exactly by its signed distance (:func:`obstacle_distance`).
 
-    plane_height: float | None = None
-    rotation: np.ndarray | None = None  # box → world (3, 3)
-    translation: np.ndarray | None = None  # (3,) m
-    half_sides: np.ndarray | None = None  # (3,) m
+    kind: ``plane`` (the half-space below ``translation[2]``), ``box`` (size = half sides (3,)),
+    ``cylinder`` (size = radius, half length along its z) or ``sphere`` (size = radius), placed
+    by rotation (3, 3) (obstacle → world) and translation (3,) m.
+    """
+
+    kind: str
+    rotation: np.ndarray
+    translation: np.ndarray
+    size: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
 class ProxyRow:
-    """One row: the soft minimum of the sphere distances between two bodies (``obstacle`` set:
-    between the first body's spheres and an exact obstacle)."""
+    """One row: the soft minimum of the sphere distances between two bodies, or between one body's
+    spheres and an exact obstacle (``second`` None)."""
 
     name: str  # "body_a–body_b"
     first: Side
     second: Side | None
     obstacle: Obstacle | None = None
-
-    @property
-    def terms(self) -> int:
-        return len(self.first.radii) * (1 if self.second is None else len(self.second.radii))
 
 
 def softmin(values: np.ndarray, length: float = SOFTMIN_LENGTH) -> float:
@@ -219,10 +232,21 @@ def softmin(values: np.ndarray, length: float = SOFTMIN_LENGTH) -> float:
     return low - length * float(np.log(np.sum(np.exp(-(np.asarray(values) - low) / length))))
 
 
-def box_distance(points: np.ndarray, half_sides: np.ndarray) -> np.ndarray:
-    """(P,) m: distance of points (P, 3) in a box's frame to the centred box (0 inside)."""
-    outside = np.maximum(np.abs(points) - half_sides, 0.0)
-    return np.linalg.norm(outside, axis=1)
+def obstacle_distance(obstacle: Obstacle, points: np.ndarray) -> np.ndarray:
+    """(P,) m: the signed distance of world points (P, 3) to an obstacle's solid (negative inside:
+    minus the depth to its nearest face), so that it has a gradient inside too."""
+    local = (np.asarray(points, dtype=float) - obstacle.translation) @ obstacle.rotation
+    if obstacle.kind == "plane":
+        return local[:, 2]
+    if obstacle.kind == "sphere":
+        return np.linalg.norm(local, axis=1) - obstacle.size[0]
+    if obstacle.kind == "box":
+        excess = np.abs(local) - np.asarray(obstacle.size)
+    else:  # cylinder: radial and axial excess
+        excess = np.c_[np.linalg.norm(local[:, :2], axis=1) - obstacle.size[0],
+                       np.abs(local[:, 2]) - obstacle.size[1]]
+    outside = np.linalg.norm(np.maximum(excess, 0.0), axis=1)
+    return outside + np.minimum(excess.max(axis=1), 0.0)
 
 
 class ProxyRows:
@@ -231,36 +255,33 @@ class ProxyRows:
     def __init__(self, collision_model) -> None:
         geometry = collision_model.geometry
         objects = geometry.geometryObjects
+        obstacles = collision_model.obstacles
         self.collision_model = collision_model
         members: dict[str, list[int]] = {}
         for k, geometry_object in enumerate(objects):
-            if k not in collision_model.obstacles:
+            if k not in obstacles:
                 members.setdefault(body_name(geometry_object.name), []).append(k)
-        #: body name → (its joint, its covering spheres in that joint's frame)
-        self.bodies = {name: (objects[ks[0]].parentJoint, body_cover(name, [objects[k] for k in ks]))
+        for name, ks in members.items():
+            if len({objects[k].parentJoint for k in ks}) > 1:
+                raise ValueError(f"the geometries of body {name} move with different joints")
+        #: body name → its covering spheres, in the frame of the joint it moves with
+        self.bodies = {name: Side(int(objects[ks[0]].parentJoint),
+                                  *_centres_radii(body_cover(name, [objects[k] for k in ks])))
                        for name, ks in members.items()}
         rows: dict[tuple[str, str], ProxyRow] = {}
         for pair in geometry.collisionPairs:
             first, second = pair.first, pair.second
-            if first in collision_model.obstacles:
+            if first in obstacles:
                 first, second = second, first
             a = body_name(objects[first].name)
-            if second in collision_model.obstacles:
+            if second in obstacles:
                 key = (a, objects[second].name)
-                if key not in rows:
-                    rows[key] = ProxyRow(f"{a}–{key[1]}", self._side(a), None,
-                                         collision_model.obstacles[second])
+                rows.setdefault(key, ProxyRow(f"{a}–{key[1]}", self.bodies[a], None, obstacles[second]))
                 continue
             b = body_name(objects[second].name)
-            key = (a, b) if (b, a) not in rows else (b, a)
-            if key not in rows:
-                rows[key] = ProxyRow(f"{key[0]}–{key[1]}", self._side(key[0]), self._side(key[1]))
+            key = (b, a) if (b, a) in rows else (a, b)
+            rows.setdefault(key, ProxyRow(f"{key[0]}–{key[1]}", self.bodies[key[0]], self.bodies[key[1]]))
         self.rows = list(rows.values())
-        self.margin = collision_model.margin
-
-    def _side(self, body: str) -> Side:
-        joint, spheres = self.bodies[body]
-        return Side(np.full(len(spheres.radii), joint), spheres.centres, spheres.radii)
 
     @property
     def names(self) -> list[str]:
@@ -275,8 +296,8 @@ class ProxyRows:
         pin.forwardKinematics(model, data, q)
 
         def world(side: Side) -> np.ndarray:
-            return np.array([data.oMi[int(j)].rotation @ c + data.oMi[int(j)].translation
-                             for j, c in zip(side.joints, side.centres, strict=True)])
+            placement = data.oMi[side.joint]
+            return side.centres @ placement.rotation.T + placement.translation
 
         out = np.empty(len(self.rows))
         for k, row in enumerate(self.rows):
@@ -284,27 +305,29 @@ class ProxyRows:
             if row.second is not None:
                 gaps = (np.linalg.norm(a[:, None] - world(row.second)[None], axis=2)
                         - row.first.radii[:, None] - row.second.radii[None, :])
-            elif row.obstacle.plane_height is not None:
-                gaps = a[:, 2] - row.obstacle.plane_height - row.first.radii
             else:
-                local = (a - row.obstacle.translation) @ row.obstacle.rotation
-                gaps = box_distance(local, row.obstacle.half_sides) - row.first.radii
+                gaps = obstacle_distance(row.obstacle, a) - row.first.radii
             out[k] = softmin(np.ravel(gaps))
         return out
 
 
+def _centres_radii(spheres: SphereSet) -> tuple[np.ndarray, np.ndarray]:
+    return spheres.centres, spheres.radii
+
+
 def proxy_for_spec(spec) -> ProxyRows | None:
     """The proxy rows of a joint-space spec with ``collision.constrain`` (else None); built once
-    per robot, object shape, obstacles and margin (about 1 s)."""
+    per robot, object shape and obstacles (about 1 s). The rows are distances: the margin they
+    keep is the spec's ``collision.margin``."""
     if spec.robot is None or not spec.collision.constrain:
         return None
     rs = spec.robot
     return _proxy_rows(rs.model, tuple(rs.locked_joints), rs.sensor_frame, spec.object.shape,
-                       tuple(spec.collision.obstacles), spec.collision.margin)
+                       tuple(spec.collision.obstacles))
 
 
 @lru_cache(maxsize=8)
-def _proxy_rows(robot_model, locked_joints, sensor_frame, object_shape, obstacles, margin) -> ProxyRows:
+def _proxy_rows(robot_model, locked_joints, sensor_frame, object_shape, obstacles) -> ProxyRows:
     from .collision import model_of
 
-    return ProxyRows(model_of(robot_model, locked_joints, sensor_frame, object_shape, obstacles, margin))
+    return ProxyRows(model_of(robot_model, locked_joints, sensor_frame, object_shape, obstacles, 0.0))

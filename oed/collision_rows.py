@@ -10,11 +10,11 @@ construction only.
 from __future__ import annotations
 
 import casadi as ca
-import numpy as np
 
-from .collision_proxy import SOFTMIN_LENGTH, ProxyRows, Side
+from .collision_proxy import SOFTMIN_LENGTH, Obstacle, ProxyRows, Side
+from .errors import ModelError
 
-#: m: centre distances are sqrt(|Δ|² + ε²), smooth where two centres meet (deep inside a collision).
+#: m: distances are sqrt(|Δ|² + ε²) − ε, smooth where |Δ| vanishes (deep inside a collision).
 CENTRE_EPSILON = 1e-6
 
 
@@ -25,10 +25,30 @@ def softmin(values: ca.SX, length: float = SOFTMIN_LENGTH) -> ca.SX:
     return low - length * ca.log(ca.sum1(ca.exp(-(values - low) / length)))
 
 
+def _norm(vector) -> ca.SX:
+    """|v| regularised where v vanishes: sqrt(|v|² + ε²) − ε, smooth, never above |v|."""
+    return ca.sqrt(ca.sumsqr(vector) + CENTRE_EPSILON**2) - CENTRE_EPSILON
+
+
 def _world_centres(placements: list, side: Side) -> list:
     """The side's sphere centres in the world, one (3,) expression each."""
-    return [placements[int(j)][0] @ ca.DM(c) + placements[int(j)][1]
-            for j, c in zip(side.joints, side.centres, strict=True)]
+    rotation, translation = placements[side.joint]
+    return [rotation @ ca.DM(c) + translation for c in side.centres]
+
+
+def obstacle_distance(obstacle: Obstacle, point) -> ca.SX:
+    """The signed distance of a world point (3,) to an obstacle's solid, negative inside (see
+    :func:`oed.collision_proxy.obstacle_distance`, its numeric twin)."""
+    local = ca.DM(obstacle.rotation).T @ (point - ca.DM(obstacle.translation))
+    if obstacle.kind == "plane":
+        return local[2]
+    if obstacle.kind == "sphere":
+        return _norm(local) - obstacle.size[0]
+    if obstacle.kind == "box":
+        excess = ca.fabs(local) - ca.DM(obstacle.size)
+    else:  # cylinder
+        excess = ca.vertcat(_norm(local[:2]) - obstacle.size[0], ca.fabs(local[2]) - obstacle.size[1])
+    return _norm(ca.fmax(excess, 0)) + ca.fmin(ca.mmax(excess), 0)
 
 
 def proxy_rows(robot, rows: ProxyRows, q) -> ca.SX:
@@ -37,25 +57,26 @@ def proxy_rows(robot, rows: ProxyRows, q) -> ca.SX:
     out = []
     for row in rows.rows:
         first = _world_centres(placements, row.first)
-        gaps = []
         if row.second is not None:
             second = _world_centres(placements, row.second)
-            for a, ra in zip(first, row.first.radii, strict=True):
-                for b, rb in zip(second, row.second.radii, strict=True):
-                    gaps.append(ca.sqrt(ca.sumsqr(a - b) + CENTRE_EPSILON**2) - ra - rb)
-        elif row.obstacle.plane_height is not None:
-            gaps = [a[2] - row.obstacle.plane_height - r for a, r in zip(first, row.first.radii, strict=True)]
+            gaps = [_norm(a - b) - ra - rb for a, ra in zip(first, row.first.radii, strict=True)
+                    for b, rb in zip(second, row.second.radii, strict=True)]
         else:
-            obstacle = row.obstacle
-            for a, r in zip(first, row.first.radii, strict=True):
-                local = ca.DM(obstacle.rotation).T @ (a - ca.DM(obstacle.translation))
-                outside = ca.fmax(ca.fabs(local) - ca.DM(np.asarray(obstacle.half_sides)), 0)
-                gaps.append(ca.sqrt(ca.sumsqr(outside) + CENTRE_EPSILON**2) - r)
+            gaps = [obstacle_distance(row.obstacle, a) - r
+                    for a, r in zip(first, row.first.radii, strict=True)]
         out.append(softmin(ca.vertcat(*gaps)))
     return ca.vertcat(*out)
 
 
+def check_joints(robot, rows: ProxyRows) -> None:
+    """The collision model and the robot name their joints alike (the rows index one by the other's)."""
+    mine, theirs = list(robot.model.names), list(rows.collision_model.model.names)
+    if mine != theirs:
+        raise ModelError(f"the collision model's joints {theirs} differ from the robot's {mine}")
+
+
 def proxy_function(robot, rows: ProxyRows) -> ca.Function:
     """``q ↦ proxy rows`` (rows,) m, SX inside."""
+    check_joints(robot, rows)
     q = ca.SX.sym("q", robot.nq)
     return ca.Function("collision_proxy", [q], [proxy_rows(robot, rows, q)], ["q"], ["distance"])

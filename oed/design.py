@@ -58,7 +58,9 @@ class StartResult:
     solve_time_s: float
     node_violation: float  # largest excess over the margined limits at the nodes
     refinements: int = 0  # re-solves with node bounds tightened by the dense check
-    dense_violation: float = 0.0  # largest excess over a real limit at the output rate (joint space)
+    # largest excess over a real limit at the output rate, or of the collision proxy under its
+    # margin (joint space; see oed.refine.Refined)
+    dense_violation: float = 0.0
     # With nuisance effects: the criteria of the object block's Schur complement (what is optimised)
     criteria_marginal_initial: dict | None = None
     criteria_marginal: dict | None = None

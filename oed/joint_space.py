@@ -9,6 +9,8 @@ assembled node by node from small SX functions. Symbolic construction only.
 
 from __future__ import annotations
 
+import logging
+
 import casadi as ca
 import numpy as np
 
@@ -23,11 +25,13 @@ from .nuisance import AugmentedInformation
 from .robot import PANDA_HOME, RobotModel, closest_frames, load_model
 from .spec import Spec
 
+log = logging.getLogger("oed")
+
 #: Common subexpressions merged in the node derivative functions: about 20 % fewer instructions
 #: in the collision rows' Hessian, whose sphere terms share the forward kinematics.
 NODE_FUNCTION_OPTIONS = {"cse": True}
 #: Limits whose rows are functions of one node's state, with per-node derivative blocks.
-NODE_LIMITS = ("torque", "torque_rate", "table", "collision")
+NODE_LIMITS = ("torque", "torque_rate", "table", "collision_proxy")
 
 
 def _check_home(spec: Spec, model, home: np.ndarray, key: str = "home") -> None:
@@ -95,6 +99,8 @@ class JointSpace:
         else:
             self.excitation = FourierJoints(nq, spec.excitation.harmonics, spec.duration)
         self.home = np.array(rs.home) if rs.home is not None else PANDA_HOME[:nq].copy()
+        if self.proxy is not None:
+            self._check_proxy_at_home()
         ex, n_nodes = self.excitation, len(nodes)
         self.n_x = ex.n_basis * ex.n_channels
         self.x = ca.MX.sym("x", self.n_x)
@@ -124,8 +130,25 @@ class JointSpace:
             node_rows["torque_rate"] = ca.Function("torque_rate", [zk], [outputs["torque_rate"]]).map(
                 n_nodes)(nodes_z)
         if self.proxy is not None:
-            node_rows["collision"] = self.proxy_function.map(n_nodes)(joints[0])
+            node_rows["collision_proxy"] = self.proxy_function.map(n_nodes)(joints[0])
         self._add_limits(C, joints, position, tau, node_rows)
+
+    def _check_proxy_at_home(self) -> None:
+        """Where a proxy row is under the margin at home: an error when the trajectory is centred
+        there (no design can keep it), a warning otherwise (the random starts search near home)."""
+        spec = self.spec
+        rows = np.asarray(self.proxy_function(self.home)).ravel()
+        below = np.flatnonzero(rows < spec.collision.margin)
+        if below.size == 0:
+            return
+        k = int(below[np.argmin(rows[below])])
+        message = (f"at robot.home the collision proxy of {self.proxy.names[k]} is "
+                   f"{rows[k] * 1e3:.1f} mm, under collision.margin {spec.collision.margin * 1e3:.0f} mm "
+                   "(its spheres lie up to a few cm outside the meshes); move robot.home or the obstacles, "
+                   "lower collision.margin, or set collision.constrain: false")
+        if spec.excitation.center == "home":
+            raise SpecError(spec.source, "collision", message)
+        log.warning("%s: %s", spec.source, message)
 
     def _add_limits(self, coefficients: ca.MX, joints: list, position: ca.MX, tau: ca.MX,
                     node_rows: dict[str, ca.MX]) -> None:
@@ -173,8 +196,8 @@ class JointSpace:
             rows.add("table", position[2, :], np.array([[spec_limits.table_height]]), np.array([[np.inf]]))
         if self.proxy is not None:
             count = len(self.proxy.rows)
-            rows.add("collision", node_rows["collision"], np.full((count, 1), self.proxy.margin),
-                     np.full((count, 1), np.inf))
+            rows.add("collision_proxy", node_rows["collision_proxy"],
+                     np.full((count, 1), self.spec.collision.margin), np.full((count, 1), np.inf))
 
     def coefficient_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Centres within the joint range (or fixed at home); the other coefficients free."""
@@ -213,7 +236,7 @@ class JointSpace:
             zk[:nq], zk[nq:2 * nq], zk[2 * nq:3 * nq])
         outputs = {"torque": tau, "table": position[2]}
         if self.proxy_function is not None:
-            outputs["collision"] = self.proxy_function(zk[:nq])
+            outputs["collision_proxy"] = self.proxy_function(zk[:nq])
         if self.orders == 4:
             # d/dt of a function of (q, dq, ddq) is its directional derivative along (dq, ddq, dddq).
             state_rate = zk[nq:]

@@ -66,8 +66,10 @@ class DesignReport:
                          f"{c['distance_m'] * 1e3:.1f} mm (safety distance {c['margin_m'] * 1e3:.0f} mm)"
                          + (" — COLLISION" if c["distance_m"] < c["margin_m"] else ""))
             if c.get("constrained"):
+                kept = c["proxy_min_m"] >= c["margin_m"] - 1e-6
                 lines.append(f"  avoided in the design: its sphere proxy (never above the mesh distance) "
-                             f"comes to {c['proxy_min_m'] * 1e3:.1f} mm")
+                             f"comes to {c['proxy_min_m'] * 1e3:.1f} mm ({c['proxy_pair']})"
+                             + ("" if kept else " — under the margin between the nodes"))
             else:
                 lines.append("  collision.constrain is off: the design does not avoid collisions")
         if any(v != 1 for v in p["parameter_scales"]):
@@ -151,9 +153,11 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
         payload["max_violation"]["collision"] = closest.violation_m
         payload["max_violation_units"]["collision"] = "m"
         payload["collision"] = {**_approach_payload(closest), "constrained": spec.collision.constrain}
-        proxy = proxy_samples(problem, trajectory).get("collision")
+        proxy = proxy_samples(problem, trajectory).get("collision_proxy")
         if proxy is not None:
-            payload["collision"]["proxy_min_m"] = float(proxy[0].min())
+            sample_index, row = np.unravel_index(np.argmin(proxy[0]), proxy[0].shape)
+            payload["collision"]["proxy_min_m"] = float(proxy[0][sample_index, row])
+            payload["collision"]["proxy_pair"] = problem.space.proxy.names[row]
     executed = None
     if trajectory.joint_space:
         robot_spec = spec.robot

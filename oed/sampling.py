@@ -161,8 +161,8 @@ def limit_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.
 
 
 def proxy_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.ndarray, ...]]:
-    """The collision proxy on the samples, like :func:`limit_samples`: ``{"collision": (values
-    (N, rows) m, lower = the margin (rows,), upper = inf)}``, or {} when the design does not keep
+    """The collision proxy on the samples, like :func:`limit_samples`: ``{"collision_proxy": (values
+    (N, rows) m, lower = collision.margin (rows,), upper = inf)}``, or {} when the design does not keep
     it (task space, ``collision.constrain`` off). It is the NLP's row, not a real limit: the
     meshes are checked by :mod:`oed.collision`."""
     space = getattr(problem, "space", None)
@@ -170,7 +170,8 @@ def proxy_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.
         return {}
     values = np.asarray(space.proxy_function.map(len(trajectory.t))(trajectory.q.T)).T
     count = values.shape[1]
-    return {"collision": (values, np.full(count, space.proxy.margin), np.full(count, np.inf))}
+    margin = problem.spec.collision.margin
+    return {"collision_proxy": (values, np.full(count, margin), np.full(count, np.inf))}
 
 
 def torques(robot, trajectory: SampledTrajectory) -> np.ndarray:

@@ -340,6 +340,8 @@ def _collision(sec: _Section, robot: RobotSpec | None) -> CollisionSpec:
         raise sec.error("check", "a task-space problem has no arm to collide; remove this key")
     margin = sec.number("margin", d.margin, low=0)
     constrain = sec.flag("constrain", check)
+    if constrain and robot is None and sec.has("constrain"):
+        raise sec.error("constrain", "a task-space problem has no arm to collide; remove this key")
     if constrain and not check:
         raise sec.error("constrain", "collision constraints need collision.check: true (the written "
                         "trajectory is always checked against the meshes when the design avoids them)")

@@ -142,7 +142,7 @@ def test_the_collision_constraints_do_work(constrained_and_free):
     assert collided.distance_m < 0 and "object" in collided.pair
     closest = meshes.closest(trajectory.t, trajectory.q)
     assert closest.distance_m >= spec.collision.margin
-    values, lower, _ = proxy["collision"]
+    values, lower, _ = proxy["collision_proxy"]
     assert values.min() >= lower.min() - 1e-6
     # the proxy never exceeds the meshes: at the closest approach it is below coal's distance
     k = int(np.argmin(np.abs(trajectory.t - closest.time_s)))
@@ -160,3 +160,17 @@ def test_constrain_needs_check_and_round_trips():
 
     again = parse_spec(spec_to_dict(_spec(JOINT_SPACE, collision={"constrain": False})), "<again>")
     assert again.collision.check and not again.collision.constrain
+
+
+def test_a_home_the_proxy_cannot_clear_is_named():
+    """A table plane 0.45 m up cuts through the arm at home: centred at home no design can clear it,
+    and the error names the pair and the keys to change."""
+    from oed.design import DesignProblem
+
+    table = {"obstacles": [{"kind": "plane", "height": 0.45}], "constrain": True}
+    fixed = {**JOINT_SPACE["excitation"], "center": "home"}
+    with pytest.raises(SpecError, match=r"collision: at robot\.home the collision proxy of panda_\w+–obstacle0 "
+                                        r"is -?\d+\.\d mm.*collision\.constrain: false"):
+        DesignProblem(_spec(JOINT_SPACE, excitation=fixed, collision=table))
+    with pytest.raises(SpecError, match=r"constrain: a task-space problem has no arm"):
+        _spec(TASK_SPACE, collision={"constrain": True})

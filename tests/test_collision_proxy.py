@@ -20,7 +20,7 @@ from oed.collision_proxy import (
     softmin,
     surface_triangles,
 )
-from oed.collision_rows import proxy_function
+from oed.collision_rows import CENTRE_EPSILON, proxy_function
 from oed.robot import RobotModel, load_model
 
 LOCKED = ("panda_finger_joint1", "panda_finger_joint2")
@@ -57,28 +57,31 @@ def test_the_spheres_hold_every_point_of_a_box_surface():
     assert spheres.radii.max() < 0.7 * np.linalg.norm([0.15, 0.04, 0.025])
 
 
-def test_the_cylinder_prism_contains_the_cylinder():
+def test_the_spheres_of_a_cylinder_hold_its_wall_and_caps():
     vertices, triangles = cylinder_surface(0.03, 0.2)
     rng = np.random.default_rng(1)
     angle, height = rng.uniform(0, 2 * np.pi, 500), rng.uniform(-0.1, 0.1, 500)
-    rim = np.c_[0.03 * np.cos(angle), 0.03 * np.sin(angle), height]
+    wall = np.c_[0.03 * np.cos(angle), 0.03 * np.sin(angle), height]
+    radius = 0.03 * np.sqrt(rng.uniform(0, 1, 500))
+    caps = np.c_[radius * np.cos(angle), radius * np.sin(angle), rng.choice([-0.1, 0.1], 500)]
     spheres = cover_surface("cylinder", vertices[triangles])
-    assert np.all(_inside(spheres.centres, spheres.radii, rim))
+    assert np.all(_inside(spheres.centres, spheres.radii, np.vstack([wall, caps])))
 
 
 def test_every_surface_point_of_every_body_is_inside_its_spheres(scene):
     model, rows = scene
     rng = np.random.default_rng(2)
     objects = model.geometry.geometryObjects
-    for name, (joint, spheres) in rows.bodies.items():
+    assert set(rows.bodies) >= {"panda_link0", "panda_hand", "panda_leftfinger", "object"}
+    for name, side in rows.bodies.items():
         for geometry_object in objects:
             if body_name(geometry_object.name) != name:
                 continue
             triangles = surface_triangles(geometry_object.geometry)
             placement = geometry_object.placement
             points = _points_on(triangles @ placement.rotation.T + placement.translation, rng, 5)
-            assert geometry_object.parentJoint == joint
-            assert np.all(_inside(spheres.centres, spheres.radii, points)), geometry_object.name
+            assert geometry_object.parentJoint == side.joint
+            assert np.all(_inside(side.centres, side.radii, points)), geometry_object.name
 
 
 def test_the_soft_minimum_is_below_the_minimum_by_less_than_its_bound():
@@ -125,7 +128,10 @@ def test_the_casadi_rows_agree_with_pinocchio_and_their_derivative_with_finite_d
     pin.seed(5)
     for _ in range(5):
         q = pin.randomConfiguration(model.model)
-        np.testing.assert_allclose(np.asarray(function(q)).ravel(), rows.distances(q), atol=1e-10)
+        symbolic, numeric_rows = np.asarray(function(q)).ravel(), rows.distances(q)
+        # the CasADi distances are regularised, sqrt(d² + ε²) − ε: below d by at most ε
+        assert np.all(symbolic <= numeric_rows + 1e-12)
+        np.testing.assert_allclose(symbolic, numeric_rows, atol=1.01 * CENTRE_EPSILON)
         step = 1e-6
         numeric = np.column_stack([(rows.distances(q + step * e) - rows.distances(q - step * e)) / (2 * step)
                                    for e in np.eye(model.model.nq)])
@@ -133,13 +139,35 @@ def test_the_casadi_rows_agree_with_pinocchio_and_their_derivative_with_finite_d
         np.testing.assert_allclose(analytic, numeric, atol=1e-5)
 
 
-def test_a_plane_row_is_the_lowest_sphere_above_the_plane(scene):
-    """Closed form: a body against a plane is the soft minimum of its spheres' heights minus radii."""
-    model, rows = scene
-    q = pin.neutral(model.model)
-    pin.forwardKinematics(model.model, model.data, q)
-    k = rows.names.index("object–obstacle0")
-    joint, spheres = rows.bodies["object"]
-    placement = model.data.oMi[joint]
-    heights = (spheres.centres @ placement.rotation.T + placement.translation)[:, 2] - spheres.radii + 0.05
-    assert rows.distances(q)[k] == pytest.approx(softmin(heights), abs=1e-12)
+def test_a_held_sphere_against_each_obstacle_is_coals_distance():
+    """A sphere is its own cover and every obstacle is exact, so a held ball's rows against a plane,
+    a rotated box, a tilted cylinder and a sphere equal coal's distances, in the CasADi rows too,
+    and inside an obstacle both are negative with a gradient that points out."""
+    ball = Shape("sphere", (0.04,), (0.0, 0.0, 0.1))
+    obstacles = (plane(0.1), Shape("box", (0.3, 0.2, 0.4), (0.6, 0.1, 0.2), (0.1, 0.2, 0.5)),
+                 Shape("cylinder", (0.1, 0.5), (-0.5, 0.3, 0.25), (0.3, 0.0, 0.0)),
+                 Shape("sphere", (0.15,), (0.2, -0.6, 0.4)))
+    model = CollisionModel("panda", LOCKED, "panda_hand_tcp", ball, obstacles, 0.0)
+    rows = ProxyRows(model)
+    names = [f"object–obstacle{k}" for k in range(4)]
+    index = [rows.names.index(n) for n in names]
+    pairs = [model.names.index(("object", f"obstacle{k}")) for k in range(4)]
+    function = proxy_function(RobotModel(load_model("panda", LOCKED), "panda_hand_tcp"), rows)
+    jacobian = function.jacobian()
+    pin.seed(6)
+    outside, inside = 0, 0
+    for _ in range(100):
+        q = pin.randomConfiguration(model.model)
+        mesh = model.distances(q)[pairs]
+        proxy = rows.distances(q)[index]
+        np.testing.assert_allclose(np.asarray(function(q)).ravel()[index], proxy, atol=2e-6)
+        apart = mesh > 0
+        np.testing.assert_allclose(proxy[apart], mesh[apart], atol=1e-9)
+        assert np.all(proxy[~apart] <= 1e-9)
+        outside += int(apart.sum())
+        # deep inside (the ball's centre within the obstacle) the row still has a gradient out
+        deep = np.flatnonzero(proxy < -0.05)
+        gradient = np.asarray(jacobian(q, 0))[np.asarray(index)[deep]]
+        assert np.all(np.linalg.norm(gradient, axis=1) > 1e-3)
+        inside += deep.size
+    assert outside > 100 and inside > 5
