@@ -180,15 +180,23 @@ class CollisionModel:
 
     def closest(self, t: np.ndarray, q: np.ndarray) -> Approach:
         """The closest approach over the samples q (N, nq) at times t (N,): every sample is tested
-        against the safety distance, distances are measured where the test fires and on every
-        DISTANCE_STRIDE-th sample."""
-        flagged = [k for k in range(len(t)) if self.within_margin(q[k]).any()]
-        samples = sorted(set(flagged) | set(range(0, len(t), DISTANCE_STRIDE)) | {len(t) - 1})
+        against the safety distance; where the test fires, the distances of the pairs it flags
+        are measured (every other pair keeps the safety distance), and on every
+        DISTANCE_STRIDE-th sample those of all pairs."""
+        grid = set(range(0, len(t), DISTANCE_STRIDE)) | {len(t) - 1}
         best = (np.inf, 0, 0)
-        for k in samples:
-            d = self.distances(q[k])
-            pair = int(np.argmin(d))
-            if d[pair] < best[0]:
-                best = (float(d[pair]), k, pair)
+        for k in range(len(t)):
+            flagged = np.flatnonzero(self.within_margin(q[k]))  # also places the geometries at q[k]
+            if k in grid:
+                pairs, d = np.arange(len(self.names)), self.distances(q[k])
+            elif flagged.size:
+                pairs = flagged
+                d = np.array([pin.computeDistance(self.geometry, self.geometry_data, int(p)).min_distance
+                              for p in flagged])
+            else:
+                continue
+            i = int(np.argmin(d))
+            if d[i] < best[0]:
+                best = (float(d[i]), k, int(pairs[i]))
         distance, k, pair = best
         return Approach(self.names[pair], float(t[k]), distance, self.margin)

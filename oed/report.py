@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
-from .approach import Executed, executable
+from .approach import APPROACH, RETURN, Executed, executable
 from .collision import for_spec
 from .design import DesignProblem, DesignResult
 from .gramian import criteria
@@ -166,7 +167,7 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
         executed = executable(problem, trajectory, start, spec.output_rate)
         whole = dense_violations(problem, executed.trajectory)
         if collisions is not None:
-            closest = collisions.closest(executed.trajectory.t, executed.trajectory.q)
+            closest = _run_closest(collisions, executed, closest)
             whole["collision"] = closest.violation_m
         payload["execute"] = {"file": "execute.csv", "from": start.tolist(),
                               "approach_s": executed.approach_s, "return_s": executed.return_s,
@@ -197,6 +198,18 @@ def write_design(out_dir: Path, problem: DesignProblem, result: DesignResult, re
         writers["joints.png" if report.trajectory.joint_space else "omega.png"] = (
             lambda path: _trajectory_figure(path, problem, report.trajectory))
     write_atomically(out_dir, writers)
+
+
+def _run_closest(collisions, executed, excitation):
+    """The closest approach of the whole run: the approach and return moves checked here, the
+    excitation's own (``excitation``, already checked sample by sample) on the run's clock."""
+    run = executed.trajectory
+    found = [dataclasses.replace(excitation, time_s=excitation.time_s + executed.approach_s)]
+    for code in (APPROACH, RETURN):
+        part = executed.segment == code
+        if part.any():
+            found.append(collisions.closest(run.t[part], run.q[part]))
+    return min(found, key=lambda approach: approach.distance_m)
 
 
 def _approach_payload(closest) -> dict:

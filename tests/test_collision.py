@@ -66,6 +66,23 @@ def test_a_long_object_into_the_table_is_found_with_its_pair_and_time(arm_only):
     np.testing.assert_allclose(closest.distance_m, tip[2] - 0.2, atol=0.02)  # the rod's tip against the top
 
 
+def test_the_closest_approach_is_the_brute_force_minimum(arm_only):
+    """Measuring only the flagged pairs finds the same closest approach (pair, time, distance) as
+    every pair's distance on every sample, on a sweep that stays near contact for many samples."""
+    rod = Shape("cylinder", (0.02, 0.5), (0.0, 0.0, 0.25))
+    model = CollisionModel("panda", LOCKED, "panda_hand_tcp", rod, (plane(0.2),), 0.05)
+    t = np.linspace(0, 1, 120)
+    q = np.tile(PANDA_HOME, (t.size, 1))
+    q[:, 3] += 0.6 * np.sin(np.pi * t)  # down into the table and back
+    q[:, 0] += 0.8 * t
+    closest = model.closest(t, q)
+    every = np.array([model.distances(qk) for qk in q])
+    k, pair = np.unravel_index(np.argmin(every), every.shape)
+    assert (closest.time_s, closest.pair) == (t[k], model.names[pair])
+    assert closest.distance_m == pytest.approx(every[k, pair], abs=1e-9)  # coal, one pair or all
+    assert np.sum(every.min(axis=1) < model.margin) > 30  # near contact on many samples
+
+
 def test_the_spec_builds_the_model_and_the_task_space_has_none():
     spec = _spec(JOINT_SPACE, object={"mass": 1.0, "shape": {"kind": "box", "size": [0.05, 0.05, 0.25],
                                                              "position": [0, 0, 0.125]}},

@@ -87,3 +87,23 @@ def test_minimum_jerk_is_rest_to_rest_with_its_documented_peaks():
     np.testing.assert_allclose(np.abs(dq).max(0), 1.875 * np.abs(q_to) / duration, rtol=1e-6)
     np.testing.assert_allclose(np.abs(ddq).max(0), 10 / np.sqrt(3) * np.abs(q_to) / duration**2, rtol=1e-4)
     np.testing.assert_allclose(np.abs(dddq).max(0), 60 * np.abs(q_to) / duration**3, rtol=1e-9)
+
+
+def test_the_runs_closest_approach_is_that_of_every_sample(written):
+    """result.json's execute.collision, combined from the excitation's check and the approach and
+    return moves, is the closest approach of coal's distances over every sample of execute.csv."""
+    from oed.collision import CollisionModel
+
+    header, table, designed, result, start = written
+    arm = CollisionModel("panda", ("panda_finger_joint1", "panda_finger_joint2"), "panda_hand_tcp", None, (),
+                         0.0)
+    q = table[:, 1:8]
+    every = np.array([arm.distances(qk) for qk in q])
+    k, pair = np.unravel_index(np.argmin(every), every.shape)
+    reported = result["execute"]["collision"]
+    # the small spec designed without collision constraints swings the hand into link 1, so the
+    # closest approach is below the margin, where every sample is measured exactly
+    assert every[k, pair] < result["collision"]["margin_m"]
+    assert reported["distance_m"] == pytest.approx(every[k, pair], abs=1e-9)
+    assert reported["time_s"] == pytest.approx(table[k, 0], abs=1e-9)
+    assert reported["distance_m"] <= result["collision"]["distance_m"] + 1e-12  # the run holds the excitation
