@@ -73,6 +73,11 @@ class DesignReport:
                              + ("" if kept else " — under the margin between the nodes"))
             else:
                 lines.append("  collision.constrain is off: the design does not avoid collisions")
+            run = p.get("execute", {}).get("collision")
+            if run is not None and run["distance_m"] < run["margin_m"] <= c["distance_m"]:
+                lines.append(f"  execute.csv's approach or return (not designed, only checked) brings "
+                             f"{run['pair'][0]} – {run['pair'][1]} to {run['distance_m'] * 1e3:.1f} mm at "
+                             f"{run['time_s']:.2f} s — COLLISION; choose another robot.approach_from")
         if any(v != 1 for v in p["parameter_scales"]):
             lines.append("  parameters over their magnitudes ("
                          + ", ".join(f"{v:.3g}" for v in p["parameter_scales"])

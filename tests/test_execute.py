@@ -107,3 +107,20 @@ def test_the_runs_closest_approach_is_that_of_every_sample(written):
     assert reported["distance_m"] == pytest.approx(every[k, pair], abs=1e-9)
     assert reported["time_s"] == pytest.approx(table[k, 0], abs=1e-9)
     assert reported["distance_m"] <= result["collision"]["distance_m"] + 1e-12  # the run holds the excitation
+
+
+def test_a_collision_in_the_approach_alone_is_said(written):
+    """The console names a collision that only the (undesigned) approach or return makes."""
+    import copy
+
+    from oed.report import DesignReport
+
+    *_, result, _ = written
+    payload = copy.deepcopy(result)
+    payload["collision"].update(distance_m=0.05, constrained=False)
+    payload["execute"]["collision"].update(distance_m=-0.02, time_s=0.4, pair=["panda_link1_0", "panda_hand_0"])
+    text = DesignReport(None, None, None, payload).summary()
+    assert ("execute.csv's approach or return (not designed, only checked) brings panda_link1_0 – panda_hand_0 "
+            "to -20.0 mm at 0.40 s — COLLISION; choose another robot.approach_from") in text
+    payload["execute"]["collision"]["distance_m"] = 0.03
+    assert "approach or return" not in DesignReport(None, None, None, payload).summary()
