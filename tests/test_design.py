@@ -155,8 +155,8 @@ def test_full_phase_task_space_runs_and_improves():
 ASSEMBLED = [("joint", "E", "com"), ("joint", "D", "full"), ("joint", "A", "com"), ("bspline", "E", "inertia"),
              ("collision", "E", "com"), ("task", "E", "com"), ("task", "D", "inertia"), ("task", "A", "com")]
 #: JOINT_SPACE with collision rows of every kind: arm pairs, a held box, a table plane and a box
-#: (11 nodes: the assembly is the same at any number, and CasADi's reference Hessian is dear).
-COLLISION_SPACE = {**JOINT_SPACE, "quadrature": {"rule": "trapezoid", "nodes": 11}, "object": {"mass": 1.0, "shape": {"kind": "box", "size": [0.05, 0.05, 0.25],
+#: (5 nodes: the assembly is the same at any number, and CasADi's reference Hessian is dear).
+COLLISION_SPACE = {**JOINT_SPACE, "quadrature": {"rule": "trapezoid", "nodes": 5}, "object": {"mass": 1.0, "shape": {"kind": "box", "size": [0.05, 0.05, 0.25],
                                                                     "position": [0, 0, 0.125]}},
                    "collision": {"constrain": True, "obstacles": [
                        {"kind": "plane", "height": -0.05},

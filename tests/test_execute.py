@@ -91,21 +91,21 @@ def test_minimum_jerk_is_rest_to_rest_with_its_documented_peaks():
 
 def test_the_runs_closest_approach_is_that_of_every_sample(written):
     """result.json's execute.collision, combined from the excitation's check and the approach and
-    return moves, is the closest approach of coal's distances over every sample of execute.csv."""
+    return moves, is the closest approach that the check finds on execute.csv as one run (which
+    tests/test_collision.py compares with coal's distances of every pair on every sample)."""
     from oed.collision import CollisionModel
 
     header, table, designed, result, start = written
     arm = CollisionModel("panda", ("panda_finger_joint1", "panda_finger_joint2"), "panda_hand_tcp", None, (),
-                         0.0)
-    q = table[:, 1:8]
-    every = np.array([arm.distances(qk) for qk in q])
-    k, pair = np.unravel_index(np.argmin(every), every.shape)
+                         result["collision"]["margin_m"])
+    whole = arm.closest(table[:, 0], table[:, 1:8])
     reported = result["execute"]["collision"]
     # the small spec designed without collision constraints swings the hand into link 1, so the
     # closest approach is below the margin, where every sample is measured exactly
-    assert every[k, pair] < result["collision"]["margin_m"]
-    assert reported["distance_m"] == pytest.approx(every[k, pair], abs=1e-9)
-    assert reported["time_s"] == pytest.approx(table[k, 0], abs=1e-9)
+    assert whole.distance_m < result["collision"]["margin_m"]
+    assert reported["distance_m"] == pytest.approx(whole.distance_m, abs=1e-9)
+    assert reported["time_s"] == pytest.approx(whole.time_s, abs=1e-9)
+    assert tuple(reported["pair"]) == whole.pair
     assert reported["distance_m"] <= result["collision"]["distance_m"] + 1e-12  # the run holds the excitation
 
 
