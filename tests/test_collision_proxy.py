@@ -4,6 +4,7 @@ independent Pinocchio evaluation (values and finite-difference derivatives)."""
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -120,11 +121,14 @@ def test_the_proxy_never_exceeds_the_mesh_distance(scene):
     assert near > 20  # the configurations do come close
 
 
-def test_the_casadi_rows_agree_with_pinocchio_and_their_derivative_with_finite_differences(scene):
+def test_the_casadi_rows_agree_with_pinocchio_and_their_derivatives_with_finite_differences(scene):
     model, rows = scene
     robot = RobotModel(load_model("panda", LOCKED), "panda_hand_tcp")
     function = proxy_function(robot, rows)
     jacobian = function.jacobian()
+    symbol, multipliers = ca.SX.sym("q", robot.nq), ca.SX.sym("w", len(rows.rows))
+    weighted_hessian = ca.Function("h", [symbol, multipliers],
+                                   [ca.hessian(ca.dot(multipliers, function(symbol)), symbol)[0]])
     pin.seed(5)
     for _ in range(5):
         q = pin.randomConfiguration(model.model)
@@ -137,6 +141,14 @@ def test_the_casadi_rows_agree_with_pinocchio_and_their_derivative_with_finite_d
                                    for e in np.eye(model.model.nq)])
         analytic = np.asarray(jacobian(q, 0))
         np.testing.assert_allclose(analytic, numeric, atol=1e-5)
+        # the curvature Ipopt sees: the Hessian of λᵀ rows against central differences of λᵀ J
+        weights = np.random.default_rng(int(1e3 * q[0]) % 2**32).uniform(0.1, 1.0, len(rows.rows))
+        hessian = np.asarray(weighted_hessian(q, weights))
+        step = 1e-5
+        differences = np.column_stack([
+            (np.asarray(jacobian(q + step * e, 0)).T @ weights - np.asarray(jacobian(q - step * e, 0)).T @ weights)
+            / (2 * step) for e in np.eye(model.model.nq)])
+        np.testing.assert_allclose(hessian, differences, rtol=1e-4, atol=1e-4 * np.abs(hessian).max())
 
 
 def test_a_held_sphere_against_each_obstacle_is_coals_distance():
