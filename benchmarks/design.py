@@ -165,13 +165,14 @@ def run(spec_path: Path, starts: int, baseline_starts: int, max_iter: int, repea
                "feasible": sum(feasible), "starts": starts}
     if baseline_starts == 0:
         return figures
-    print(f"-- SLSQP baseline (finite differences), first {baseline_starts} starts --")
+    compared = min(baseline_starts, starts)
+    print(f"-- SLSQP baseline (finite differences), first {compared} starts --")
     # Two comparisons. Whole solves: where SLSQP converged inside the limits to a λ_min ≤
     # Ipopt's, both times are times to an optimum and Ipopt's is at least as good. Time to
     # the same λ_min: wherever SLSQP ended inside the limits, the time Ipopt needs to an
     # iterate inside the limits at SLSQP's final λ_min, against SLSQP's time to get there.
     whole, same_level = [], []
-    for k in range(min(baseline_starts, starts)):
+    for k in range(compared):
         lam, seconds, ok, message = best_of(repeats, lambda k=k: slsqp(problem, initial[k], max_iter))
         ours = results[k]
         ours_lambda = ours.criteria["lambda_min"]
@@ -188,7 +189,7 @@ def run(spec_path: Path, starts: int, baseline_starts: int, max_iter: int, repea
     for label, ratios in (("whole solves, SLSQP converged to a λ_min ≤ Ipopt's", whole),
                           ("time to SLSQP's final λ_min inside the limits", same_level)):
         if ratios:
-            print(f"Ipopt vs SLSQP, {label} ({len(ratios)} of {baseline_starts} starts): "
+            print(f"Ipopt vs SLSQP, {label} ({len(ratios)} of {compared} starts): "
                   f"median {np.median(ratios):.1f}×, min {min(ratios):.1f}×, max {max(ratios):.1f}×")
         else:
             print(f"Ipopt vs SLSQP, {label}: no start to compare")
