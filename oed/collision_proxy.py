@@ -265,9 +265,10 @@ class ProxyRows:
             if len({objects[k].parentJoint for k in ks}) > 1:
                 raise ValueError(f"the geometries of body {name} move with different joints")
         #: body name → its covering spheres, in the frame of the joint it moves with
-        self.bodies = {name: Side(int(objects[ks[0]].parentJoint),
-                                  *_centres_radii(body_cover(name, [objects[k] for k in ks])))
-                       for name, ks in members.items()}
+        self.bodies = {}
+        for name, ks in members.items():
+            cover = body_cover(name, [objects[k] for k in ks])
+            self.bodies[name] = Side(int(objects[ks[0]].parentJoint), cover.centres, cover.radii)
         rows: dict[tuple[str, str], ProxyRow] = {}
         for pair in geometry.collisionPairs:
             first, second = pair.first, pair.second
@@ -309,10 +310,6 @@ class ProxyRows:
                 gaps = obstacle_distance(row.obstacle, a) - row.first.radii
             out[k] = softmin(np.ravel(gaps))
         return out
-
-
-def _centres_radii(spheres: SphereSet) -> tuple[np.ndarray, np.ndarray]:
-    return spheres.centres, spheres.radii
 
 
 def proxy_for_spec(spec) -> ProxyRows | None:

@@ -157,7 +157,7 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
     if collisions is not None:
         closest = collisions.closest(trajectory.t, trajectory.q)
         payload["max_violation"]["collision"] = closest.violation_m
-        payload["max_violation_units"]["collision"] = "m"
+        payload["max_violation_units"]["collision"] = LIMIT_UNITS["collision"]
         payload["collision"] = {**_approach_payload(closest), "constrained": spec.collision.constrain}
         proxy = proxy_samples(problem, trajectory).get("collision_proxy")
         if proxy is not None:

@@ -165,8 +165,8 @@ def proxy_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.
     (N, rows) m, lower = collision.margin (rows,), upper = inf)}``, or {} when the design does not keep
     it (task space, ``collision.constrain`` off). It is the NLP's row, not a real limit: the
     meshes are checked by :mod:`oed.collision`."""
-    space = getattr(problem, "space", None)
-    if not trajectory.joint_space or getattr(space, "proxy", None) is None:
+    space = problem.space
+    if space.proxy is None:
         return {}
     values = np.asarray(space.proxy_function.map(len(trajectory.t))(trajectory.q.T)).T
     count = values.shape[1]

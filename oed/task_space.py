@@ -45,6 +45,7 @@ class TaskSpace:
     # The task-space graph is small: expanded to SX, its derivatives run ~10x faster.
     expand = True
     robot = None
+    proxy = None  # no arm, no collision proxy
     solver_options: dict = {}
 
     def __init__(self, spec: Spec, information: InformationTerm, nodes: np.ndarray,
