@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from oed.campaign import run_campaign, summary
-from oed.ekf import Ekf, output_model
+from oed.identify.ekf import Ekf, output_model
+from oed.simulate.compare import run_campaign, summary
 from oed.spec import load_spec
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -25,9 +25,9 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import minimize
 
-from oed.collision import for_spec
-from oed.design import FEASIBILITY_TOLERANCE, DesignProblem, random_starts
-from oed.sampling import sample
+from oed.collision.check import for_spec
+from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, random_starts
+from oed.design.sampling import sample
 from oed.spec import ShapeSpec, load_spec
 
 ROOT = Path(__file__).resolve().parent.parent

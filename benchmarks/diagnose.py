@@ -31,12 +31,12 @@ import numpy as np  # noqa: E402
 from _machine import machine, version  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
-from oed.design import DesignProblem  # noqa: E402
-from oed.diagnose import diagnose, report_payload  # noqa: E402
-from oed.errors import OedError  # noqa: E402
-from oed.logs import read_log  # noqa: E402
-from oed.sampling import SampledTrajectory  # noqa: E402
-from oed.simulate import (  # noqa: E402
+from oed.design.problem import DesignProblem
+from oed.errors import OedError
+from oed.identify.diagnose import diagnose, report_payload
+from oed.identify.logs import read_log
+from oed.model.trajectory import SampledTrajectory
+from oed.simulate.measurements import (
     Acquisition,
     Effects,
     GroundTruth,
@@ -45,7 +45,7 @@ from oed.simulate import (  # noqa: E402
     simulate_measurements,
     uniform_times,
 )
-from oed.spec import load_spec  # noqa: E402
+from oed.spec import load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 DURATION_S = 20.0

@@ -40,17 +40,17 @@ import numpy as np  # noqa: E402
 from _machine import machine, version  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
-from oed.design import FEASIBILITY_TOLERANCE, DesignProblem, design  # noqa: E402
-from oed.diagnose import diagnose, report_payload  # noqa: E402
-from oed.errors import OedError  # noqa: E402
-from oed.simulate import (  # noqa: E402
+from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, design
+from oed.errors import OedError
+from oed.identify.diagnose import diagnose, report_payload
+from oed.simulate.measurements import (
     Acquisition,
     GroundTruth,
     motion_from_problem,
     parse_effects,
     simulate_measurements,
 )
-from oed.spec import load_spec  # noqa: E402
+from oed.spec import load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_SPEC = ROOT / "problems" / "panda_com.yaml"

@@ -6,12 +6,13 @@ import argparse
 import dataclasses
 import logging
 import math
+import os
 import sys
 import threading
 from pathlib import Path
 
-from . import __version__
-from .errors import OedError
+from oed import __version__
+from oed.errors import OedError
 
 DESIGN_HELP = """\
 Design the motion that makes a held object's inertial parameters most observable.
@@ -64,8 +65,8 @@ example:
 
 def _design(args: argparse.Namespace) -> int:
     replacing = _check_out(args, "design")
-    from .report import design_report, write_design
-    from .spec import load_spec
+    from oed.reports.design_report import design_report, write_design
+    from oed.spec import load_spec
 
     spec = load_spec(args.spec)
     overrides = {}
@@ -76,7 +77,7 @@ def _design(args: argparse.Namespace) -> int:
     if overrides:
         spec = dataclasses.replace(spec, multistart=dataclasses.replace(spec.multistart, **overrides))
     if args.prior is not None:
-        from .prior import apply_prior, read_prior
+        from oed.design.prior import apply_prior, read_prior
 
         spec, notes = apply_prior(spec, read_prior(args.prior))
         o = spec.object
@@ -87,7 +88,7 @@ def _design(args: argparse.Namespace) -> int:
             print(f"prior: {note}", file=sys.stderr)
     from tqdm import tqdm
 
-    from .design import DesignProblem, design
+    from oed.design.problem import DesignProblem, design
 
     starts = spec.multistart.starts
     print(f"building {spec.name}: phase {spec.phase.value}, criterion {spec.criterion.value}, "
@@ -134,7 +135,7 @@ example:
 
 def _check_out(args: argparse.Namespace, command: str) -> str | None:
     """--out checked before any work (see :func:`oed.output.check_output_folder`)."""
-    from .output import check_output_folder
+    from oed.reports.output import check_output_folder
 
     return check_output_folder(Path(args.out), command, args.force)
 
@@ -146,10 +147,10 @@ def _wrote(args: argparse.Namespace, replacing: str | None) -> None:
 def _compare(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from . import plots
-    from .campaign import run_campaign, summary
-    from .output import write_atomically, write_json
-    from .spec import load_spec
+    from oed.reports import plots
+    from oed.reports.output import write_atomically, write_json
+    from oed.simulate.compare import run_campaign, summary
+    from oed.spec import load_spec
 
     if args.executor == "dask" and not args.scheduler:
         raise OedError("--executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
@@ -181,7 +182,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 def _default_threshold(spec) -> float:
     """5 mm for the centre of mass (the seed's); otherwise 10 % of the largest true parameter."""
-    from .campaign import truth_and_quantity
+    from oed.simulate.compare import truth_and_quantity
 
     if spec.phase.value == "com":
         return 0.005
@@ -247,8 +248,13 @@ example:
 def _simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .logs import write_log
-    from .simulate import Acquisition, parse_effects, simulate_measurements, uniform_times
+    from oed.identify.logs import write_log
+    from oed.simulate.measurements import (
+        Acquisition,
+        parse_effects,
+        simulate_measurements,
+        uniform_times,
+    )
 
     try:
         effects = parse_effects(args.effect or [])
@@ -287,8 +293,9 @@ def _simulate(args: argparse.Namespace) -> int:
 
 def _simulation_source(args: argparse.Namespace):
     """(motion, nominal object, (force, torque) noise defaults) of SOURCE."""
-    from .simulate import motion_from_trajectory, read_trajectory_csv
-    from .spec import NoiseSpec, ObjectSpec
+    from oed.reports.output import read_trajectory_csv
+    from oed.simulate.measurements import motion_from_trajectory
+    from oed.spec import NoiseSpec, ObjectSpec
 
     source = Path(args.source)
     designed = None  # the spec of an oed design folder: its object, noise, robot and frame
@@ -302,9 +309,9 @@ def _simulation_source(args: argparse.Namespace):
             if value is not None:
                 raise OedError(f"{option}: applies to a trajectory.csv source; "
                                f"the spec {source} names its robot")
-        from .design import DesignProblem, random_starts
-        from .simulate import motion_from_problem
-        from .spec import load_spec
+        from oed.design.problem import DesignProblem, random_starts
+        from oed.simulate.measurements import motion_from_problem
+        from oed.spec import load_spec
 
         spec = load_spec(source)
         start = 0 if args.start is None else _option_integer("--start", args.start, low=0)
@@ -318,7 +325,7 @@ def _simulation_source(args: argparse.Namespace):
     trajectory = read_trajectory_csv(source)
     robot = None
     if trajectory.joint_space:
-        from .robot import RobotModel, load_model
+        from oed.model.robot import RobotModel, load_model
 
         spec_robot = designed.robot if designed is not None and designed.robot is not None else None
         name = args.robot or (spec_robot.model if spec_robot else "panda")
@@ -343,7 +350,7 @@ def _design_folder_spec(folder: Path):
     """The spec an ``oed design`` folder solved (its result.json's ``spec``), or None."""
     import json
 
-    from .spec import parse_spec
+    from oed.spec import parse_spec
 
     result = folder / "result.json"
     if not result.is_file():
@@ -357,7 +364,7 @@ def _design_folder_spec(folder: Path):
 
 def _simulation_truth(args: argparse.Namespace, nominal):
     """The true object: the options over the nominal object."""
-    from .simulate import GroundTruth
+    from oed.simulate.measurements import GroundTruth
 
     mass = nominal.mass if args.mass is None else _option_number("--mass", args.mass, low=0.0, strict=True)
     com = nominal.com if args.com is None else _option_numbers("--com", args.com, (3,))
@@ -520,9 +527,9 @@ example:
 def _diagnose(args: argparse.Namespace) -> int:
     import time
 
-    from .diagnose import DiagnoseOptions, diagnose
-    from .diagnose_report import write_diagnosis
-    from .logs import read_log
+    from oed.identify.diagnose import DiagnoseOptions, diagnose
+    from oed.identify.logs import read_log
+    from oed.reports.diagnosis_report import write_diagnosis
 
     start = time.perf_counter()
     replacing = _check_out(args, "diagnose")
@@ -550,7 +557,7 @@ def _diagnose(args: argparse.Namespace) -> int:
 
 
 def _holdout_fraction(text: str) -> float:
-    from .diagnose import MAX_HOLDOUT
+    from oed.identify.diagnose import MAX_HOLDOUT
 
     expected = f"expected a fraction in (0, {MAX_HOLDOUT:g}) (the part held out), got {text!r}"
     try:
@@ -563,7 +570,7 @@ def _holdout_fraction(text: str) -> float:
 
 
 def _effect_list(text: str) -> tuple[str, ...]:
-    from .effects import parse_effect_names
+    from oed.identify.effects import parse_effect_names
 
     try:
         return parse_effect_names(text)
@@ -572,7 +579,7 @@ def _effect_list(text: str) -> tuple[str, ...]:
 
 
 def _add_diagnose(commands) -> None:
-    from .effects import EFFECTS
+    from oed.identify.effects import EFFECTS
 
     diagnose = commands.add_parser("diagnose", parents=[_common()],
                                    help="estimate the object from a measured log and find "
@@ -668,8 +675,13 @@ def _non_negative_int(text: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from . import interrupt
+    from oed import interrupt
 
+    # Ipopt's linear algebra (MUMPS over CasADi's bundled OpenBLAS) works on small dense blocks,
+    # where BLAS threads cost more than they save (measured 10-20 % slower on 2 cores), and
+    # `oed compare` already runs one process per core. OpenBLAS reads this when CasADi loads it,
+    # at the first solver; the command line decides it, not the library. Set it to override.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args = build_parser().parse_args(argv)
     previous = interrupt.install() if threading.current_thread() is threading.main_thread() else None
     try:
@@ -679,7 +691,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from . import interrupt
+    from oed import interrupt
 
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")

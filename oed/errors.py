@@ -43,3 +43,7 @@ class InfeasibleDesignError(OedError):
 
 class SolverFailureError(OedError):
     """The solver stopped without a usable result."""
+
+
+class SimulationError(OedError):
+    """Invalid simulator input: a trajectory file, an effect or a setting (named in the message)."""

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import os
+
+# As the command line does (oed.cli.main): one BLAS thread for Ipopt's small dense blocks.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import numpy as np
 import pytest
 
-from oed.robot import RobotModel, load_model
-from oed.wrench import parameters_from_physical
+from oed.model.robot import RobotModel, load_model
+from oed.model.wrench import parameters_from_physical
 
 #: A non-trivial held object: 1.2 kg, COM off every axis, anisotropic inertia
 #: about the COM (principal moments rotated off the sensor axes).
@@ -73,9 +78,9 @@ def sinusoid_motion(robot, seed: int = 0, duration: float = 10.0, rate: float = 
     ``rate`` Hz over ``duration`` s. (The designs' random starts move too slowly to show a
     delay or a compliant mount within a short test log.)
     """
-    from oed.robot import PANDA_HOME
-    from oed.sampling import SampledTrajectory
-    from oed.simulate import Motion, uniform_times
+    from oed.model.robot import PANDA_HOME
+    from oed.model.trajectory import SampledTrajectory
+    from oed.simulate.measurements import Motion, uniform_times
 
     rng = np.random.default_rng(seed)
     w = 2 * np.pi * rng.uniform(0.15, 0.6, 7)

@@ -9,7 +9,7 @@ from test_cli import TINY_PAPER, _write
 from test_design import JOINT_SPACE, _spec
 
 from oed.cli import main
-from oed.design import DesignProblem
+from oed.design.problem import DesignProblem
 from oed.errors import SpecError
 from oed.spec import load_spec
 
@@ -22,12 +22,12 @@ def test_bad_out_is_one_line_before_any_work(tmp_path, capsys, monkeypatch, wher
     foreign.mkdir()
     (foreign / "thesis.tex").write_text("x")
     out = {"file": tmp_path / "afile", "under_file": tmp_path / "afile" / "out", "foreign": foreign}[where]
-    import oed.design
+    import oed.design.problem
 
     def never(*args, **kwargs):
         raise AssertionError("the problem was built before --out was checked")
 
-    monkeypatch.setattr(oed.design.DesignProblem, "__init__", never)
+    monkeypatch.setattr(oed.design.problem.DesignProblem, "__init__", never)
     assert main(["design", str(spec), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"--out {out}" in err and "Traceback" not in err
@@ -123,9 +123,9 @@ def test_a_run_is_reproducible_from_its_own_folder(tmp_path):
 
 def test_an_unreachable_dask_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
     pytest.importorskip("distributed")
-    import oed.campaign
+    import oed.simulate.compare
 
-    monkeypatch.setattr(oed.campaign, "SCHEDULER_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(oed.simulate.compare, "SCHEDULER_TIMEOUT_S", 1.0)
     spec = _write(tmp_path, TINY_PAPER)
     assert main(["compare", str(spec), "--random", "2", "--executor", "dask", "--scheduler",
                  "tcp://127.0.0.1:9", "--out", str(tmp_path / "out"), "-q"]) == 2

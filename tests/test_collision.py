@@ -8,9 +8,10 @@ import pinocchio as pin
 import pytest
 from test_design import JOINT_SPACE, TASK_SPACE, _spec
 
-from oed.collision import CollisionModel, Shape, for_spec, plane
+from oed.collision.check import CollisionModel, for_spec
+from oed.collision.shapes import Shape, plane
 from oed.errors import SpecError
-from oed.robot import PANDA_HOME
+from oed.model.robot import PANDA_HOME
 from oed.spec import ShapeSpec
 
 LOCKED = ("panda_finger_joint1", "panda_finger_joint2")
@@ -131,8 +132,8 @@ def test_bad_obstacles_and_collision_keys_are_named():
 def constrained_and_free():
     """The small Panda spec (one start) holding a 30 cm rod over a table 10 cm above the base,
     designed with collision constraints on and off."""
-    from oed.design import DesignProblem, design
-    from oed.sampling import proxy_samples, sample
+    from oed.design.problem import DesignProblem, design
+    from oed.design.sampling import proxy_samples, sample
 
     rod = {"mass": 1.0, "com": [0, 0, 0.05], "inertia": [0.002, 0.002, 0.002],
            "shape": {"kind": "cylinder", "size": [0.03, 0.3], "position": [0, 0, 0.15]}}
@@ -182,7 +183,7 @@ def test_constrain_needs_check_and_round_trips():
 def test_a_home_the_proxy_cannot_clear_is_named():
     """A table plane 0.45 m up cuts through the arm at home: centred at home no design can clear it,
     and the error names the pair and the keys to change."""
-    from oed.design import DesignProblem
+    from oed.design.problem import DesignProblem
 
     table = {"obstacles": [{"kind": "plane", "height": 0.45}], "constrain": True}
     fixed = {**JOINT_SPACE["excitation"], "center": "home"}

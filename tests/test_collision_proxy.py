@@ -9,8 +9,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from oed.collision import CollisionModel, Shape, plane
-from oed.collision_proxy import (
+from oed.collision.check import CollisionModel
+from oed.collision.proxy import (
     SOFTMIN_LENGTH,
     SPHERES_PER_GEOMETRY,
     ProxyRows,
@@ -21,8 +21,9 @@ from oed.collision_proxy import (
     softmin,
     surface_triangles,
 )
-from oed.collision_rows import CENTRE_EPSILON, proxy_function
-from oed.robot import RobotModel, load_model
+from oed.collision.rows import CENTRE_EPSILON, proxy_function
+from oed.collision.shapes import Shape, plane
+from oed.model.robot import RobotModel, load_model
 
 LOCKED = ("panda_finger_joint1", "panda_finger_joint2")
 

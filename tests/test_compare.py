@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import yaml
 
-from oed.campaign import run_campaign, summary
 from oed.cli import main
+from oed.simulate.compare import run_campaign, summary
 from oed.spec import parse_spec
 
 SMALL = {

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from oed.design import FEASIBILITY_TOLERANCE, DesignProblem, design, random_starts
-from oed.gramian import criteria
-from oed.sampling import dense_violations, sample, sampled_gramian
+from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, design, random_starts
+from oed.design.sampling import dense_violations, sample, sampled_gramian
+from oed.model.gramian import criteria
 from oed.spec import load_spec, parse_spec
 
 TASK_SPACE = {
@@ -225,7 +225,7 @@ def test_node_by_node_jacobian_equals_casadi_jacobian(space, criterion, phase):
 def test_refinement_removes_excess_between_nodes():
     """With 13 nodes the optimum exceeds its velocity limits between nodes; refinement
     re-solves with tightened node bounds until the dense trajectory keeps every limit."""
-    from oed.sampling import dense_excess
+    from oed.design.sampling import dense_excess
 
     outcomes = {}
     for refinements in (0, 3):
@@ -246,8 +246,8 @@ def test_refinement_removes_excess_between_nodes():
 def test_tightening_moves_only_the_two_nodes_around_an_excess():
     """A torque sample 0.3 N·m over its limit between nodes j and j+1, on joint 2: exactly
     those two node bounds move to 1.25 × 0.3 inside the nodes' current torques."""
-    from oed.refine import tighten
-    from oed.sampling import limit_samples
+    from oed.design.refine import tighten
+    from oed.design.sampling import limit_samples
 
     problem = DesignProblem(_spec(JOINT_SPACE))
     x = random_starts(problem, 1, 0)[0]
@@ -273,7 +273,7 @@ def test_tightening_moves_only_the_two_nodes_around_an_excess():
 
 def test_relative_excess_is_unit_free():
     """Excess over each limit divided by its range (or its one finite bound)."""
-    from oed.refine import relative_excess as _relative_excess
+    from oed.design.refine import relative_excess as _relative_excess
 
     samples = {
         "velocity": (np.array([[2.1, 0.0], [-1.0, -3.3]]), np.array([-2.0, -3.0]), np.array([2.0, 3.0])),
@@ -286,7 +286,7 @@ def test_relative_excess_is_unit_free():
 
 def test_tightened_bounds_never_cross():
     """Shifts that would cross a lower and an upper bound leave both at their middle."""
-    from oed.limits import LimitBlock
+    from oed.design.limits import LimitBlock
 
     block = LimitBlock("velocity", slice(0, 3), np.array([-1.0, -2.0, -3.0]), np.array([1.0, 2.0, 3.0]),
                        channels=3, times=np.array([0.0]))

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from conftest import sinusoid_motion
 
-from oed.diagnose import DiagnoseOptions, diagnose, report_payload
-from oed.estimate import is_physical
-from oed.simulate import (
+from oed.identify.diagnose import DiagnoseOptions, diagnose, report_payload
+from oed.identify.estimate import is_physical
+from oed.simulate.measurements import (
     Acquisition,
     Bias,
     Delay,
@@ -177,7 +177,7 @@ def test_little_rotation_cannot_tell_the_inertia(empty_robot):
 
 def _translation_only_log(seed=0):
     """The sensor translates (0.2 m at 0.5–0.9 Hz per axis) without turning: f = m (a − g), τ = m c × (a − g)."""
-    from oed.logs import LogMetadata, MeasuredLog
+    from oed.identify.logs import LogMetadata, MeasuredLog
 
     t = np.arange(2501) / RATE
     w = 2 * np.pi * np.array([0.5, 0.7, 0.9])
@@ -207,9 +207,9 @@ def test_a_log_without_rotation_cannot_tell_the_inertia_at_all():
 
 def test_a_static_log_cannot_tell_the_com_along_gravity(empty_robot):
     """Held still in one pose: the COM along gravity and the inertia are unseen."""
-    from oed.robot import PANDA_HOME
-    from oed.sampling import SampledTrajectory
-    from oed.simulate import Motion, uniform_times
+    from oed.model.robot import PANDA_HOME
+    from oed.model.trajectory import SampledTrajectory
+    from oed.simulate.measurements import Motion, uniform_times
 
     def still(t):
         zeros = np.zeros((len(t), 7))
@@ -274,7 +274,7 @@ def test_a_mode_already_ringing_when_the_log_starts(motions):
 def test_a_noisy_accelerometer_does_not_bias_the_mass(motions):
     """Errors in variables: a 1 m/s² accelerometer noise at 250 Hz biases plain least squares towards a
     smaller mass (by σ²/(σ² + var(a − g)) per axis); the smoothed regressor does not."""
-    from oed.wrench import regressor_samples
+    from oed.model.wrench import regressor_samples
 
     log = _log(motions, Effects(), "A", 2, {"form": "pose"})
     rng = np.random.default_rng(5)

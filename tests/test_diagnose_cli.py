@@ -10,9 +10,9 @@ import pytest
 from conftest import sinusoid_motion
 
 from oed.cli import main
-from oed.logs import write_log
-from oed.output import write_trajectory_csv
-from oed.simulate import Acquisition, Bias, Effects, GroundTruth, simulate_measurements
+from oed.identify.logs import write_log
+from oed.reports.output import write_trajectory_csv
+from oed.simulate.measurements import Acquisition, Bias, Effects, GroundTruth, simulate_measurements
 
 ESTIMATE_KEYS = {"mass", "com", "inertia", "residual_rms", "residual_rms_holdout"}
 

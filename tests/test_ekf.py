@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from oed.design import DesignProblem
-from oed.ekf import Ekf, output_model
-from oed.excitation import AngularVelocitySegments
-from oed.sampling import sample, sampled_gramian
-from oed.simulate import body_signals, simulate_log
+from oed.design.problem import DesignProblem
+from oed.design.sampling import sample, sampled_gramian
+from oed.identify.ekf import Ekf, output_model
+from oed.model.excitation import AngularVelocitySegments
+from oed.model.wrench import parameters_from_physical
+from oed.simulate.measurements import body_signals, simulate_log
 from oed.spec import parse_spec
-from oed.wrench import parameters_from_physical
 
 MASS, COM = 1.3, np.array([0.02, -0.01, 0.06])
 INERTIA_COM = np.array([[0.004, 0.0002, 0.0], [0.0002, 0.003, 0.0001], [0.0, 0.0001, 0.002]])

@@ -7,17 +7,12 @@ import numpy as np
 import pytest
 from conftest import sinusoid_motion
 
-from oed.effects import Context
-from oed.estimate import (
-    Problem,
-    fit,
-    is_physical,
-    physically_consistent,
-    pseudo_inertia,
-)
-from oed.log_kinematics import log_motion
-from oed.residuals import integrated_autocorrelation_time
-from oed.simulate import (
+from oed.identify.effects import Context
+from oed.identify.estimate import Problem, fit, is_physical, physically_consistent, pseudo_inertia
+from oed.identify.kinematics import log_motion
+from oed.identify.residuals import integrated_autocorrelation_time
+from oed.model.wrench import parameters_from_physical, regressor_samples
+from oed.simulate.measurements import (
     Acquisition,
     Delay,
     Effects,
@@ -26,7 +21,6 @@ from oed.simulate import (
     Misalignment,
     simulate_measurements,
 )
-from oed.wrench import parameters_from_physical, regressor_samples
 
 TRUTH = GroundTruth(1.2, (0.03, -0.02, 0.07), ((4e-3, 1e-4, 0), (1e-4, 7e-3, 0), (0, 0, 9e-3)))
 SIGMA = np.r_[np.full(3, 0.05), np.full(3, 0.005)]

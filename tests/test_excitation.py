@@ -6,13 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from oed.excitation import (
-    AngularVelocitySegments,
-    BSplineJoints,
-    FourierJoints,
-    exp_so3,
-    integrate_orientation,
-)
+from oed.model.excitation import AngularVelocitySegments, BSplineJoints, FourierJoints
+from oed.model.rotations import exp_so3, integrate_orientation
 
 STEP = 1e-5  # s, central finite-difference step
 

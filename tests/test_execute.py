@@ -11,8 +11,8 @@ import pytest
 import yaml
 from test_design import JOINT_SPACE
 
-from oed.approach import minimum_jerk
 from oed.cli import main
+from oed.execute.approach import minimum_jerk
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +54,7 @@ def test_every_limit_holds_on_the_whole_file(written, robot):
     import pinocchio as pin
 
     _, table, _, _, _ = written
-    from oed.design import DesignProblem
+    from oed.design.problem import DesignProblem
     from oed.spec import parse_spec
 
     problem = DesignProblem(parse_spec({**JOINT_SPACE, "multistart": {"starts": 1, "seed": 0}}, "<t>"))
@@ -93,7 +93,7 @@ def test_the_runs_closest_approach_is_that_of_every_sample(written):
     """result.json's execute.collision, combined from the excitation's check and the approach and
     return moves, is the closest approach that the check finds on execute.csv as one run (which
     tests/test_collision.py compares with coal's distances of every pair on every sample)."""
-    from oed.collision import CollisionModel
+    from oed.collision.check import CollisionModel
 
     header, table, designed, result, start = written
     arm = CollisionModel("panda", ("panda_finger_joint1", "panda_finger_joint2"), "panda_hand_tcp", None, (),
@@ -113,7 +113,7 @@ def test_a_collision_in_the_approach_alone_is_said(written):
     """The console names a collision that only the (undesigned) approach or return makes."""
     import copy
 
-    from oed.report import DesignReport
+    from oed.reports.design_report import DesignReport
 
     *_, result, _ = written
     payload = copy.deepcopy(result)

@@ -8,16 +8,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from oed.excitation import AngularVelocitySegments
-from oed.gramian import (
-    InformationTerm,
-    Phase,
-    QuadratureRule,
-    criteria,
-    noise_whitening,
-    quadrature,
-)
-from oed.wrench import regressor_samples
+from oed.model.excitation import AngularVelocitySegments
+from oed.model.gramian import InformationTerm, criteria, noise_whitening, quadrature
+from oed.model.wrench import regressor_samples
+from oed.spec.enums import Phase, QuadratureRule
 
 try:
     from hypothesis import given, settings

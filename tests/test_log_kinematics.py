@@ -11,9 +11,9 @@ import pytest
 from conftest import sinusoid_motion
 
 from oed.errors import LogError
-from oed.log_kinematics import log_motion
-from oed.logs import LogMetadata, MeasuredLog
-from oed.simulate import Acquisition, GroundTruth, sensor_motion, simulate_measurements
+from oed.identify.kinematics import log_motion
+from oed.identify.logs import LogMetadata, MeasuredLog
+from oed.simulate.measurements import Acquisition, GroundTruth, sensor_motion, simulate_measurements
 
 TRUTH = GroundTruth(1.0, (0.0, 0.0, 0.05), (0.002, 0.002, 0.002))
 

@@ -6,13 +6,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from oed.design import DesignProblem
+from oed.design.problem import DesignProblem
+from oed.design.sampling import sample
 from oed.errors import LogError
-from oed.logs import read_log, write_log
-from oed.sampling import sample
-from oed.simulate import simulate_log
+from oed.identify.logs import read_log, write_log
+from oed.model.wrench import parameters_from_physical
+from oed.simulate.measurements import simulate_log
 from oed.spec import parse_spec
-from oed.wrench import parameters_from_physical
 
 TRUE = parameters_from_physical(0.9, [0.01, 0.02, 0.04], np.diag([0.002, 0.003, 0.001]))
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from oed.node_maps import hessian_assembly, jacobian_assembly
+from oed.design.node_maps import hessian_assembly, jacobian_assembly
 
 
 def _problem(seed: int = 0, n_nodes: int = 7, d: int = 3, n_x: int = 9):

@@ -9,12 +9,12 @@ import pytest
 from conftest import sinusoidal_joints
 from test_design import JOINT_SPACE, TASK_SPACE, _spec
 
-from oed import wrench
-from oed.criteria import CriterionSlack
-from oed.design import DesignProblem, design, random_starts
+from oed.design.nuisance import marginal
+from oed.design.objective import CriterionSlack
+from oed.design.problem import DesignProblem, design, random_starts
 from oed.errors import SpecError
-from oed.gramian import Criterion
-from oed.nuisance import marginal
+from oed.model import wrench
+from oed.spec.enums import Criterion
 
 
 def _random_information(rng, total: int) -> np.ndarray:
@@ -225,7 +225,7 @@ def test_motion_rates_equal_finite_differences_in_time(robot):
 def test_marginal_on_samples_matches_the_nodes():
     """The dense G̃ of the written trajectory (trapezoid at 1 kHz, rates from the CasADi motion
     rates) agrees with the node quadrature the NLP uses."""
-    from oed.sampling import sample, sampled_information
+    from oed.design.sampling import sample, sampled_information
 
     problem = DesignProblem(_spec(JOINT_SPACE, nuisance=["bias", "delay"],
                                   quadrature={"rule": "trapezoid", "nodes": 161}))

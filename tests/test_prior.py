@@ -11,9 +11,9 @@ from conftest import sinusoid_motion
 from test_design import TASK_SPACE
 
 from oed.cli import main
+from oed.design.prior import apply_prior, read_prior
 from oed.errors import SpecError
-from oed.output import write_trajectory_csv
-from oed.prior import apply_prior, read_prior
+from oed.reports.output import write_trajectory_csv
 from oed.spec import load_spec
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal as sps
 
-from oed.residuals import cross_correlation, ljung_box, motion_band, spectral_peaks, whiteness
+from oed.identify.residuals import cross_correlation, ljung_box, motion_band, spectral_peaks, whiteness
 
 RATE = 500.0
 SIGMA = np.ones(6)

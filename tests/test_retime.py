@@ -6,10 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from oed.design import DesignProblem
-from oed.retime import TIMING_LIMITS, RetimeMode, retime
-from oed.sampling import dense_violations, sample
+from oed.design.problem import DesignProblem
+from oed.design.sampling import dense_violations, sample
+from oed.execute.retime import TIMING_LIMITS, retime
 from oed.spec import parse_spec
+from oed.spec.enums import RetimeMode
 
 SPEC = {
     "name": "retime", "phase": "com", "duration": 4.0, "robot": {},

@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 from oed.errors import ModelError
-from oed.robot import (
+from oed.model.robot import (
     PANDA_ACCELERATION_LIMITS,
     PANDA_HOME,
     PANDA_JERK_LIMITS,
@@ -18,7 +18,7 @@ from oed.robot import (
     find_urdf,
     load_model,
 )
-from oed.wrench import body_regressor, regressor_samples
+from oed.model.wrench import body_regressor, regressor_samples
 
 ATOL = 1e-9
 ARM_JOINTS = [f"panda_joint{i}" for i in range(1, 8)]

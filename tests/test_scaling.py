@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from test_design import TASK_SPACE, _spec
 
-from oed.design import DesignProblem, design, pinned_parameter, random_starts
+from oed.design.problem import DesignProblem, design, pinned_parameter, random_starts
 from oed.errors import SpecError
-from oed.gramian import characteristic_size, criteria
-from oed.report import design_report
+from oed.model.gramian import characteristic_size, criteria
+from oed.reports.design_report import design_report
 
 FULL = {**TASK_SPACE, "phase": "full", "multistart": {"starts": 2, "seed": 0}}
 

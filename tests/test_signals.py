@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
-from oed.signals import (
+from oed.identify.signals import (
     derivative,
     flexible_filter,
     fresh_rows,

@@ -17,15 +17,15 @@ import pytest
 import yaml
 
 from oed.cli import main
-from oed.design import DesignProblem, random_starts
-from oed.logs import read_log
-from oed.output import write_trajectory_csv
-from oed.sampling import sample
-from oed.simulate import (
+from oed.design.problem import DesignProblem, random_starts
+from oed.design.sampling import sample
+from oed.errors import SimulationError
+from oed.identify.logs import read_log
+from oed.reports.output import write_trajectory_csv
+from oed.simulate.measurements import (
     Acquisition,
     Effects,
     GroundTruth,
-    SimulationError,
     motion_from_problem,
     parse_effects,
     simulate_measurements,

@@ -10,8 +10,8 @@ import pytest
 import yaml
 
 from oed.errors import OedError, SpecError
-from oed.gramian import Criterion, Phase, QuadratureRule
 from oed.spec import Spec, load_spec, parse_spec
+from oed.spec.enums import Criterion, Phase, QuadratureRule
 
 PROBLEMS = Path(__file__).parent.parent / "problems"
 PROBLEM_FILES = sorted(PROBLEMS.glob("*.yaml"))

@@ -8,9 +8,9 @@ import pytest
 from conftest import sinusoidal_joints
 from test_design import JOINT_SPACE, TASK_SPACE, _spec
 
-from oed.design import DesignProblem, design, random_starts
+from oed.design.problem import DesignProblem, design, random_starts
+from oed.design.sampling import limit_samples, sample, torque_rates
 from oed.errors import SpecError
-from oed.sampling import limit_samples, sample, torque_rates
 from oed.spec import PANDA_TORQUE_RATE_LIMIT
 
 

@@ -6,11 +6,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from oed.wrench import (
+from oed.model.wrench import (
     COM_SLICE,
     INERTIA_SLICE,
     N_PARAMETERS,
-    PARAMETER_NAMES,
     body_regressor,
     com_block,
     inertia_block,
@@ -21,6 +20,7 @@ from oed.wrench import (
     regressor_samples,
     skew,
 )
+from oed.spec.enums import PARAMETER_NAMES
 
 N_SAMPLES = 25
 

@@ -1,0 +1,2 @@
+"""Collisions: the solids, the mesh check of a trajectory, and the sphere proxy the design keeps
+above the margin (its cover and its CasADi rows)."""

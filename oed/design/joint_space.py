@@ -1,0 +1,364 @@
+"""The joint-space design NLP's pieces: lifted node states, G(x), limit rows, exact derivatives.
+
+The joint trajectory is linear in the decision vector x (Fourier or B-spline coefficients).
+The joint states at the quadrature nodes are lifted into decision variables ``z = B x``, so
+the nonlinear functions (kinematics, Newton–Euler torques) act on separate nodes and their
+derivatives are block sparse: the constraint Jacobian and the Lagrangian Hessian are
+assembled node by node from small SX functions. Symbolic construction only.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import casadi as ca
+import numpy as np
+
+from oed.collision.proxy import proxy_for_spec
+from oed.collision.rows import proxy_function
+from oed.design.limits import LimitBlock, LimitRows
+from oed.design.nuisance import AugmentedInformation
+from oed.design.objective import CriterionSlack
+from oed.errors import SpecError
+from oed.model.excitation import BSplineJoints, FourierJoints
+from oed.model.gramian import InformationTerm, unvech, vech
+from oed.model.robot import PANDA_HOME, RobotModel, closest_frames, load_model
+from oed.spec import Spec
+
+log = logging.getLogger("oed")
+
+#: Limits whose rows are functions of one node's state, with per-node derivative blocks.
+NODE_LIMITS = ("torque", "torque_rate", "table", "collision_proxy")
+
+
+def _check_home(spec: Spec, model, home: np.ndarray, key: str = "home") -> None:
+    """``robot.home`` (or ``robot.approach_from``) has one angle per joint, each inside its range."""
+    if home.size != model.nq:
+        raise SpecError(spec.source, f"robot.{key}",
+                        f"expected {model.nq} joint angles (rad), got {home.size}")
+    lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+    outside = np.flatnonzero((home < lower) | (home > upper))
+    if outside.size:
+        j = int(outside[0])
+        name = model.names[j + 1]  # joint 0 is the universe
+        raise SpecError(spec.source, f"robot.{key}", f"{name} = {home[j]:.4g} rad is outside its range "
+                        f"[{lower[j]:.4g}, {upper[j]:.4g}] rad")
+
+
+class JointSpace:
+    """The NLP pieces of a joint-space spec.
+
+    Attributes:
+        robot: the :class:`RobotModel` carrying the nominal object.
+        excitation: Fourier or B-spline joints; ``x = vec(C)``, C (n_basis, nq).
+        home: (nq,) rad, the centre of the random starts (and of the design with ``center: home``).
+        torque_rate_rows: whether the torque rate is limited at the nodes too (it is always
+            checked densely; see :meth:`oed.design.DesignProblem.solve`).
+        x, z: the decision vector (n_x,) and the lifted node states (orders nq N,), node-major
+            ``z_k = [q_k, dq_k, ddq_k]``, and ``dddq_k`` too when the torque rate is limited or a
+            nuisance effect needs the wrench's rate (``orders`` = 3 or 4).
+        lift: the constant sparse map ``z = lift @ x``.
+        G: the Gramian (n, n) at the nodes, an expression of z.
+        limits: the limit rows at the nodes.
+        proxy: the collision proxy's rows (:class:`oed.collision_proxy.ProxyRows`) kept above
+            ``collision.margin`` at the nodes, or None (``collision.constrain`` off).
+        proxy_function: ``q ↦`` those rows (rows,) m, or None.
+    """
+
+    barrier = "adaptive"
+    expand = False
+    # MUMPS with QAMD ordering, which treats the criterion's rows (dense in the node states) as
+    # quasi-dense: 1.6× faster per iteration on the full phase's 55 such rows, a little on com.
+    solver_options = {"ipopt.mumps_pivot_order": 6}
+
+    def __init__(self, spec: Spec, information: InformationTerm, nodes: np.ndarray, weights: np.ndarray,
+                 object_parameters: np.ndarray, augmented: AugmentedInformation | None = None,
+                 torque_rate_rows: bool = False) -> None:
+        self.spec, self.information, self.nodes, self.weights = spec, information, nodes, weights
+        self.augmented = augmented
+        self.torque_rate_rows = torque_rate_rows and spec.limits.torque_rate is not None
+        needs_jerk = self.torque_rate_rows or (augmented is not None and augmented.needs_rates)
+        self.orders = 4 if needs_jerk else 3
+        rs = spec.robot
+        model = load_model(rs.model, rs.locked_joints)
+        if not model.existFrame(rs.sensor_frame):
+            raise SpecError(spec.source, "robot.sensor_frame", f"the {rs.model} model has no frame named "
+                            f"{rs.sensor_frame!r}{closest_frames(model, rs.sensor_frame)}")
+        self.robot = RobotModel(model, rs.sensor_frame, object_parameters, spec.gravity)
+        self.proxy = proxy_for_spec(spec)
+        self.proxy_function = None if self.proxy is None else proxy_function(self.robot, self.proxy)
+        nq = self.robot.nq
+        for key, value in (("home", rs.home), ("approach_from", rs.approach_from)):
+            if value is not None:
+                _check_home(spec, model, np.asarray(value, dtype=float), key)
+        if spec.excitation.kind == "bspline":
+            self.excitation = BSplineJoints(nq, spec.excitation.control_points, spec.duration)
+        else:
+            self.excitation = FourierJoints(nq, spec.excitation.harmonics, spec.duration)
+        self.home = np.array(rs.home) if rs.home is not None else PANDA_HOME[:nq].copy()
+        if self.proxy is not None:
+            self._check_proxy_at_home()
+        ex, n_nodes = self.excitation, len(nodes)
+        self.n_x = ex.n_basis * ex.n_channels
+        self.x = ca.MX.sym("x", self.n_x)
+        C = ca.reshape(self.x, ex.n_basis, ex.n_channels)
+        basis = [ca.sparsify(ca.DM(ex.basis(nodes, d))) for d in range(4)]
+        orders = self.orders
+        exact = [(basis[d] @ C).T for d in range(orders)]  # (nq, N) each
+        # z is node-major: z_k = [q_k, dq_k, ddq_k(, dddq_k)], so the Hessian is block diagonal.
+        self.lift = ca.sparsify(ca.DM(ca.Function("lift", [self.x], [ca.jacobian(
+            ca.vec(ca.vertcat(*exact)), self.x)])(np.zeros(self.n_x))))
+        self.z = ca.MX.sym("z", orders * nq * n_nodes)
+        nodes_z = ca.reshape(self.z, orders * nq, n_nodes)
+        joints = [nodes_z[d * nq:(d + 1) * nq, :] for d in range(orders)] + [(basis[d] @ C).T
+                                                                              for d in range(orders, 4)]
+        position, omega, domega, specific_force, tau = self.robot.node_function.map(n_nodes)(*joints[:3])
+        if augmented is None:
+            # The specific force a − g is the node function's; no separate gravity input.
+            self.G = information.gramian(omega, domega, specific_force, ca.DM.zeros(3, n_nodes), weights)
+        else:
+            zk, tk, info, _ = self._node_outputs()
+            terms = ca.Function("node_information", [zk, tk], [info]).map(n_nodes)(nodes_z, ca.DM(nodes).T)
+            self.G = unvech(terms @ ca.DM(weights), augmented.n_total)
+        self.limits = LimitRows(nodes)
+        node_rows = {}
+        if self.torque_rate_rows:
+            zk, tk, _, outputs = self._node_outputs()
+            node_rows["torque_rate"] = ca.Function("torque_rate", [zk], [outputs["torque_rate"]]).map(
+                n_nodes)(nodes_z)
+        if self.proxy is not None:
+            node_rows["collision_proxy"] = self.proxy_function.map(n_nodes)(joints[0])
+        self._add_limits(C, joints, position, tau, node_rows)
+
+    def _check_proxy_at_home(self) -> None:
+        """Where a proxy row is under the margin at home: an error when the trajectory is centred
+        there (no design can keep it), a warning otherwise (the random starts search near home)."""
+        spec = self.spec
+        rows = np.asarray(self.proxy_function(self.home)).ravel()
+        below = np.flatnonzero(rows < spec.collision.margin)
+        if below.size == 0:
+            return
+        k = int(below[np.argmin(rows[below])])
+        message = (f"at robot.home the collision proxy of {self.proxy.names[k]} is "
+                   f"{rows[k] * 1e3:.1f} mm, under collision.margin {spec.collision.margin * 1e3:.0f} mm "
+                   "(its spheres lie up to a few cm outside the meshes); move robot.home or the obstacles, "
+                   "lower collision.margin, or set collision.constrain: false")
+        if spec.excitation.center == "home":
+            raise SpecError(spec.source, "collision", message)
+        log.warning("%s: %s", spec.source, message)
+
+    def _add_limits(self, coefficients: ca.MX, joints: list, position: ca.MX, tau: ca.MX,
+                    node_rows: dict[str, ca.MX]) -> None:
+        limits, spec_limits = self.robot.limits, self.spec.limits
+        keep = 1.0 - spec_limits.margin
+        n_nodes, nq = len(self.nodes), self.robot.nq
+
+        def lifted_indices(order: int) -> np.ndarray:
+            """Indices in z of the order-th derivative at every node, as vec of (nq, N)."""
+            return (np.arange(n_nodes)[:, None] * self.orders * nq + order * nq
+                    + np.arange(nq)[None, :]).reshape(-1)
+
+        def column(v):
+            return np.asarray(v, dtype=float).reshape(-1, 1)
+
+        # Position to jerk are linear in x: enforce them on a dense grid (cheap, constant
+        # Jacobian) unless limits.grid is 0, then as bounds on the lifted node states.
+        grid = spec_limits.grid
+        times = np.linspace(0.0, self.spec.duration, grid) if grid else None
+
+        def linear(order: int):
+            if times is None:
+                return joints[order], (lifted_indices(order) if order < self.orders else None)
+            return (ca.sparsify(ca.DM(self.excitation.basis(times, order))) @ coefficients).T, None
+
+        rows = self.limits
+        if spec_limits.position:
+            half_margin = spec_limits.margin / 2 * (limits.upper - limits.lower)
+            expression, lifted = linear(0)
+            rows.add("position", expression, column(limits.lower + half_margin),
+                     column(limits.upper - half_margin), lifted=lifted, times=times)
+        for name, values, order in (("velocity", limits.velocity, 1),
+                                    ("acceleration", limits.acceleration, 2),
+                                    ("jerk", limits.jerk, 3)):
+            if getattr(spec_limits, name):
+                expression, lifted = linear(order)
+                rows.add(name, expression, -keep * column(values), keep * column(values), lifted=lifted,
+                         times=times)
+        if spec_limits.torque:
+            rows.add("torque", tau, -keep * column(limits.effort), keep * column(limits.effort))
+        if self.torque_rate_rows:
+            bound = keep * spec_limits.torque_rate * np.ones((nq, 1))
+            rows.add("torque_rate", node_rows["torque_rate"], -bound, bound)
+        if spec_limits.table_height is not None:
+            rows.add("table", position[2, :], np.array([[spec_limits.table_height]]), np.array([[np.inf]]))
+        if self.proxy is not None:
+            count = len(self.proxy.rows)
+            rows.add("collision_proxy", node_rows["collision_proxy"],
+                     np.full((count, 1), self.spec.collision.margin), np.full((count, 1), np.inf))
+
+    def coefficient_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centres within the joint range (or fixed at home); the other coefficients free."""
+        ex, limits = self.excitation, self.robot.limits
+        lower = np.full((ex.n_basis, ex.n_channels), -np.inf)
+        upper = np.full((ex.n_basis, ex.n_channels), np.inf)
+        if self.spec.excitation.center == "home":
+            lower[0] = upper[0] = self.home
+        else:
+            lower[0], upper[0] = limits.lower, limits.upper
+        return lower.reshape(-1, order="F"), upper.reshape(-1, order="F")
+
+    # --- exact derivatives, node by node ------------------------------------------------------
+
+    def derivatives(self, slack: CriterionSlack, parameter: ca.MX, g: ca.MX,
+                    constraint_blocks: list[tuple[LimitBlock, ca.MX]], hessian: bool,
+                    entry_factor: ca.MX | None = None) -> dict:
+        """Ipopt's ``jac_g`` (and, when ``hessian``, ``hess_lag``) options, assembled node by node.
+
+        ``parameter``: the NLP's p (its first entry the Gramian scale s); ``entry_factor``: the
+        nuisance scaling of each entry of vech G̃, an expression of p, or None."""
+        options = {"jac_g": self._constraint_jacobian(slack, parameter, g, constraint_blocks, entry_factor)}
+        if hessian:
+            options["hess_lag"] = self._lagrangian_hessian(slack, parameter, int(g.numel()),
+                                                           constraint_blocks, entry_factor)
+        return options
+
+    @property
+    def _node_function_options(self) -> dict:
+        """With collision rows, common subexpressions are merged in the node derivative functions:
+        their sphere terms share the forward kinematics, and a panda_com start took 15 % less
+        (17.2 s against 20.1 s, same 185 iterations) for 3 s more build. Without them the build
+        cost (1–5 s per problem) is not paid back."""
+        return {"cse": True} if self.proxy is not None else {}
+
+    def _node_outputs(self):
+        """One node's state z_k (SX, ``orders`` nq) and time t_k (SX), and what depends on them
+        nonlinearly: vech of the node's information term, and the node limits (torque, torque
+        rate, sensor height, collision proxy) by name."""
+        nq = self.robot.nq
+        zk, tk = ca.SX.sym("z_k", self.orders * nq), ca.SX.sym("t_k")
+        state = zk[:3 * nq]
+        position, omega, domega, specific_force, tau = self.robot.node_expressions(
+            zk[:nq], zk[nq:2 * nq], zk[2 * nq:3 * nq])
+        outputs = {"torque": tau, "table": position[2]}
+        if self.proxy_function is not None:
+            outputs["collision_proxy"] = self.proxy_function(zk[:nq])
+        if self.orders == 4:
+            # d/dt of a function of (q, dq, ddq) is its directional derivative along (dq, ddq, dddq).
+            state_rate = zk[nq:]
+            outputs["torque_rate"] = ca.jtimes(tau, state, state_rate)
+        if self.augmented is None:
+            info = self.information.function(omega, domega, specific_force, ca.DM.zeros(3))
+        else:
+            if self.orders == 4:
+                ddomega = ca.jtimes(domega, state, state_rate)
+                specific_force_rate = ca.jtimes(specific_force, state, state_rate)
+            else:  # no effect reads the rates
+                ddomega = specific_force_rate = ca.DM.zeros(3)
+            info = self.augmented.function(omega, domega, ddomega, specific_force, specific_force_rate, tk)
+        return zk, tk, info, outputs
+
+    def _constraint_jacobian(self, slack: CriterionSlack, parameter: ca.MX, g: ca.MX,
+                             constraint_blocks: list[tuple[LimitBlock, ca.MX]],
+                             entry_factor: ca.MX | None) -> ca.Function:
+        """Jacobian of the constraints, assembled from per-node Jacobians.
+
+        Rows: the criterion residual (per-node blocks of ∂vech(Hᵀ R⁻¹ H)/∂z_k, weighted),
+        the slack rows, the lift ``z − B x`` (constant), rows linear in x (constant), and the
+        torque and height rows (block diagonal in z). CasADi's generic Jacobian of the mapped
+        graph is several times slower. ``parameter`` is the NLP's p, its first entry the
+        Gramian scale s; ``entry_factor`` (n_tri,) the nuisance scaling of each entry of vech G,
+        or None.
+        """
+        x, z = self.x, self.z
+        scale = parameter[0]
+        n_nodes = len(self.nodes)
+        width = self.orders * self.robot.nq
+        zk, tk, info, outputs = self._node_outputs()
+        names = [block.name for block, _ in constraint_blocks if block.name in NODE_LIMITS]
+        node_jacobian = ca.Function("node_jacobian", [zk, tk], [ca.jacobian(info, zk)] + [
+            ca.jacobian(outputs[name], zk) for name in names], self._node_function_options)
+        info_jac, *limit_jacs = node_jacobian.map(n_nodes)(ca.reshape(z, width, n_nodes), ca.DM(self.nodes).T)
+        limit_jac = dict(zip(names, limit_jacs, strict=True))
+        column_weights = ca.DM(np.repeat(self.weights, width)).T
+        n_x, n_z, n_v = self.n_x, int(z.numel()), int(slack.variables.numel())
+
+        def per_node_rows(blocks: ca.MX, rows_per_node: int) -> ca.MX:
+            return ca.horzcat(ca.MX(rows_per_node * n_nodes, n_x), ca.diagcat(*ca.horzsplit(blocks, width)),
+                              ca.MX(rows_per_node * n_nodes, n_v))
+
+        n_tri = int(info.numel())
+        v = slack.variables
+        weighted = info_jac * ca.repmat(column_weights, n_tri, 1)
+        if entry_factor is not None:
+            weighted = weighted * ca.repmat(entry_factor, 1, weighted.shape[1])
+        parts = [
+            ca.horzcat(ca.MX(n_tri, n_x), weighted / scale,
+                       -ca.jacobian(vech(slack.matrix), v)),
+            ca.horzcat(ca.MX(slack.rows.numel(), n_x + n_z), ca.jacobian(slack.rows, v)),
+            ca.horzcat(-self.lift, ca.DM.eye(n_z), ca.MX(n_z, n_v)),
+        ]
+        for block, expression in constraint_blocks:
+            if block.name in limit_jac:
+                parts.append(per_node_rows(limit_jac[block.name], block.channels))
+            else:  # linear in x: a constant matrix
+                constant = ca.Function("linear_rows", [x], [ca.jacobian(expression, x)])(np.zeros(n_x))
+                parts.append(ca.horzcat(ca.DM(constant), ca.MX(constant.shape[0], n_z + n_v)))
+        jacobian = ca.vertcat(*parts)
+        w = ca.vertcat(x, z, v)
+        return ca.Function("nlp_jac_g", [w, parameter], [g, jacobian], ["x", "p"], ["g", "jac_g_x"])
+
+    def _lagrangian_hessian(self, slack: CriterionSlack, parameter: ca.MX, n_g: int,
+                            constraint_blocks: list[tuple[LimitBlock, ca.MX]],
+                            entry_factor: ca.MX | None) -> ca.Function:
+        """Exact Hessian of the Lagrangian, assembled node by node.
+
+        The Lagrangian ``σ f + λᵀ g`` depends on the lifted node states only through
+        ``Σ_k (w_k / s) μᵀ vech(Hᵀ R⁻¹ H)(z_k) + Σ_limits λ_kᵀ limit(z_k)`` (torque, torque
+        rate, sensor height, collision proxy), so its Hessian in z is block diagonal with one
+        block per node: a small SX Hessian mapped over the nodes. The criterion's slack
+        variables add their own block; x enters linearly. CasADi's generic Hessian of the same
+        graph is several times slower.
+        """
+        n_nodes, width = len(self.nodes), self.orders * self.robot.nq
+        n_z, n_v = int(self.z.numel()), int(slack.variables.numel())
+        total = slack.n + slack.n_nuisance
+        n_tri = total * (total + 1) // 2
+        n_residual = n_tri + int(slack.rows.numel())
+        zk, tk, info, outputs = self._node_outputs()
+        names = [block.name for block, _ in constraint_blocks if block.name in NODE_LIMITS]
+        channels = {block.name: block.channels for block, _ in constraint_blocks}
+        info_weight = ca.SX.sym("c", n_tri)
+        multiplier_symbols = [ca.SX.sym(f"l_{name}", channels[name]) for name in names]
+        lagrangian = ca.dot(info_weight, info) + sum(
+            (ca.dot(lam, outputs[name]) for lam, name in zip(multiplier_symbols, names, strict=True)),
+            ca.SX(0))
+        node_hessian = ca.Function("node_hessian", [zk, tk, info_weight, *multiplier_symbols],
+                                   [ca.hessian(lagrangian, zk)[0]], self._node_function_options)
+        w = ca.MX.sym("x", self.n_x + n_z + n_v)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
+        scale = parameter[0]
+        mu = lam_g[:n_tri]
+        offsets, offset = {}, n_residual + n_z
+        for block, _ in constraint_blocks:
+            offsets[block.name] = offset
+            offset += block.rows.stop - block.rows.start
+
+        def multipliers(name: str) -> ca.MX:
+            first, rows_per_node = offsets[name], channels[name]
+            return ca.reshape(lam_g[first:first + rows_per_node * n_nodes], rows_per_node, n_nodes)
+
+        z = ca.reshape(w[self.n_x:self.n_x + n_z], width, n_nodes)
+        weighted_mu = mu if entry_factor is None else mu * entry_factor
+        blocks = node_hessian.map(n_nodes)(z, ca.DM(self.nodes).T,
+                                           weighted_mu @ ca.DM(self.weights).T / scale,
+                                           *[multipliers(name) for name in names])
+        sigma, mu_s = ca.MX.sym("sigma"), ca.MX.sym("mu", n_tri)
+        lam_rows = ca.MX.sym("lr", slack.rows.numel())
+        slack_lagrangian = (sigma * slack.objective - ca.dot(mu_s, vech(slack.matrix))
+                            + ca.dot(lam_rows, slack.rows))
+        slack_hessian = ca.Function("slack_hessian", [slack.variables, sigma, mu_s, lam_rows],
+                                    [ca.hessian(slack_lagrangian, slack.variables)[0]])
+        hessian = ca.diagcat(ca.MX(self.n_x, self.n_x), *ca.horzsplit(blocks, width),
+                             slack_hessian(w[self.n_x + n_z:], lam_f, mu, lam_g[n_tri:n_residual]))
+        return ca.Function("nlp_hess_l", [w, parameter, lam_f, lam_g], [ca.triu(hessian)],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])

@@ -1,0 +1,174 @@
+"""Dense sampling of a designed trajectory, its Gramian on the samples, and dense limit checks.
+
+Numeric only: the symbolic graph lives in :mod:`oed.design`. Torques and the
+sensor height on the samples come from the robot's node function (the CasADi
+Newton–Euler pass, tested against Pinocchio's ``rnea``), mapped over samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from oed.model.rotations import integrate_orientation, quaternion_to_rotation
+from oed.model.trajectory import SampledTrajectory, output_times
+from oed.spec.enums import Phase
+
+
+def sample(problem, x: np.ndarray, rate: float) -> SampledTrajectory:
+    """Sample the trajectory of decision vector x (n_x,) of a DesignProblem at ``rate`` Hz."""
+    duration = problem.spec.duration
+    t = output_times(duration, rate)
+    C = problem.coefficients(x)
+    ex = problem.excitation
+    if problem.spec.task_space:
+        return SampledTrajectory(t=t, omega=ex.basis(t, 0) @ C, domega=ex.basis(t, 1) @ C,
+                                 ddomega=ex.basis(t, 2) @ C)
+    q, dq, ddq, dddq = (ex.basis(t, d) @ C for d in range(4))
+    return SampledTrajectory(t=t, q=q, dq=dq, ddq=ddq, dddq=dddq)
+
+
+def body_motion(problem, trajectory: SampledTrajectory):
+    """ω, ω̇, a − g at the samples (each (N, 3), sensor frame), through the robot's node function."""
+    if not trajectory.joint_space:
+        zeros = np.zeros_like(trajectory.omega)
+        return trajectory.omega, trajectory.domega, zeros
+    n = len(trajectory.t)
+    _, omega, domega, specific_force, _ = problem.robot.node_function.map(n)(
+        trajectory.q.T, trajectory.dq.T, trajectory.ddq.T)
+    return (np.asarray(omega).T, np.asarray(domega).T, np.asarray(specific_force).T)
+
+
+def sampled_gramian(problem, trajectory: SampledTrajectory) -> np.ndarray:
+    """G = ∫ Hᵀ R⁻¹ H dt (n, n) by the trapezoid rule over the samples, whitened by the spec's noise."""
+    omega, domega, specific_force = body_motion(problem, trajectory)
+    if problem.spec.phase is Phase.FULL and not trajectory.joint_space:
+        specific_force = -task_space_gravity(problem, trajectory)
+    weights = np.full(len(trajectory.t), trajectory.t[1] - trajectory.t[0])
+    weights[[0, -1]] /= 2
+    G = problem.information.gramian(omega.T, domega.T, specific_force.T, np.zeros_like(omega).T, weights)
+    return np.asarray(G)
+
+
+def sampled_information(problem, trajectory: SampledTrajectory) -> np.ndarray:
+    """G̃ (n_ν + n, n_ν + n) on the samples with the problem's nuisance effects first (trapezoid
+    rule, whitened by the spec's noise); the plain G when the problem has none."""
+    augmented = problem.augmented
+    if augmented is None:
+        return sampled_gramian(problem, trajectory)
+    omega, domega, specific_force = body_motion(problem, trajectory)
+    n = len(trajectory.t)
+    if trajectory.joint_space:
+        ddomega, rate = (np.asarray(v).T for v in problem.robot.motion_rate_function.map(n)(
+            trajectory.q.T, trajectory.dq.T, trajectory.ddq.T, trajectory.dddq.T))
+    else:
+        ddomega = (trajectory.ddomega if trajectory.ddomega is not None
+                   else np.gradient(trajectory.domega, trajectory.t, axis=0))
+        if problem.space.uses_gravity:
+            specific_force = -task_space_gravity(problem, trajectory)
+            rate = -np.cross(omega, specific_force)
+        else:
+            rate = np.zeros_like(omega)
+    weights = np.full(n, trajectory.t[1] - trajectory.t[0])
+    weights[[0, -1]] /= 2
+    return np.asarray(augmented.gramian(omega.T, domega.T, ddomega.T, specific_force.T, rate.T, trajectory.t,
+                                        weights))
+
+
+def task_space_rotations(problem, trajectory: SampledTrajectory) -> np.ndarray:
+    """Sensor → world rotations (N, 3, 3) of a task-space trajectory, integrated from ω."""
+    start = quaternion_to_rotation(problem.spec.excitation.initial_orientation)
+    return integrate_orientation(trajectory.omega, trajectory.t, start)
+
+
+def task_space_gravity(problem, trajectory: SampledTrajectory, rotations: np.ndarray | None = None):
+    """Gravity in the body frame (N, 3) m/s², orientation integrated from ω (task space)."""
+    rotations = task_space_rotations(problem, trajectory) if rotations is None else rotations
+    return np.einsum("kji,j->ki", rotations, np.asarray(problem.spec.gravity))
+
+
+def limit_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.ndarray, ...]]:
+    """Each enforced limit on the samples: name → (values (N, channels), lower, upper (channels,)).
+
+    Joint space: ``position``, ``velocity``, ``acceleration``, ``jerk``, ``torque``,
+    ``torque_rate`` (nq channels, N·m/s) as enabled in the spec, and ``table`` (1 channel, the
+    sensor height, no upper bound); the bounds are the limits themselves, not the margined ones. Task space:
+    ``velocity``, the ω box (3 channels).
+    """
+    spec_limits = problem.spec.limits
+    if not trajectory.joint_space:
+        bound = np.full(3, problem.spec.excitation.omega_max)
+        return {"velocity": (trajectory.omega, -bound, bound)}
+    limits = problem.robot.limits
+    out: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    if spec_limits.position:
+        out["position"] = (trajectory.q, limits.lower, limits.upper)
+    for name, values, bound in (("velocity", trajectory.dq, limits.velocity),
+                                ("acceleration", trajectory.ddq, limits.acceleration),
+                                ("jerk", trajectory.dddq, limits.jerk)):
+        if getattr(spec_limits, name):
+            out[name] = (values, -bound, bound)
+    if spec_limits.torque or spec_limits.torque_rate is not None or spec_limits.table_height is not None:
+        n = len(trajectory.t)
+        position, _, _, _, tau = problem.robot.node_function.map(n)(
+            trajectory.q.T, trajectory.dq.T, trajectory.ddq.T)
+        tau = np.asarray(tau).T
+        if spec_limits.torque:
+            out["torque"] = (tau, -limits.effort, limits.effort)
+        if spec_limits.table_height is not None:
+            out["table"] = (np.asarray(position)[2].reshape(-1, 1), np.array([spec_limits.table_height]),
+                            np.array([np.inf]))
+        if spec_limits.torque_rate is not None:
+            # Central differences of the dense torques: at the output rate their error (dt² τ⃛ / 6)
+            # is far below the limit's scale, and they cost nothing beside the analytic rate
+            # (torque_rates), whose third-derivative graph takes ~50 µs a sample.
+            bound = np.full(problem.robot.nq, spec_limits.torque_rate)
+            out["torque_rate"] = (np.gradient(tau, trajectory.t, axis=0), -bound, bound)
+    return out
+
+
+def proxy_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.ndarray, ...]]:
+    """The collision proxy on the samples, like :func:`limit_samples`: ``{"collision_proxy": (values
+    (N, rows) m, lower = collision.margin (rows,), upper = inf)}``, or {} when the design does not keep
+    it (task space, ``collision.constrain`` off). It is the NLP's row, not a real limit: the
+    meshes are checked by :mod:`oed.collision`."""
+    space = problem.space
+    if space.proxy is None:
+        return {}
+    values = np.asarray(space.proxy_function.map(len(trajectory.t))(trajectory.q.T)).T
+    count = values.shape[1]
+    margin = problem.spec.collision.margin
+    return {"collision_proxy": (values, np.full(count, margin), np.full(count, np.inf))}
+
+
+def torques(robot, trajectory: SampledTrajectory) -> np.ndarray:
+    """τ (N, nq) N·m on the samples: Newton–Euler with the nominal object (``robot.node_function``)."""
+    n = len(trajectory.t)
+    tau = robot.node_function.map(n)(trajectory.q.T, trajectory.dq.T, trajectory.ddq.T)[4]
+    return np.asarray(tau).T
+
+
+def torque_rates(robot, trajectory: SampledTrajectory) -> np.ndarray:
+    """dτ/dt (N, nq) N·m/s on the samples, nominal object included (``robot.torque_rate_function``)."""
+    n = len(trajectory.t)
+    return np.asarray(robot.torque_rate_function.map(n)(
+        trajectory.q.T, trajectory.dq.T, trajectory.ddq.T, trajectory.dddq.T)).T
+
+
+def channel_excess(samples: dict[str, tuple[np.ndarray, ...]]) -> dict[str, np.ndarray]:
+    """Largest excess over each limit of :func:`limit_samples` output, per channel (≥ 0)."""
+    return {name: np.maximum(np.maximum(values - upper, lower - values).max(axis=0), 0.0)
+            for name, (values, lower, upper) in samples.items()}
+
+
+def dense_excess(problem, trajectory: SampledTrajectory) -> dict[str, np.ndarray]:
+    """Largest excess over each limit (not the margined one) on the samples, per channel.
+
+    The keys of :func:`limit_samples`; values (channels,) ≥ 0, 0 where the limit holds
+    everywhere.
+    """
+    return channel_excess(limit_samples(problem, trajectory))
+
+
+def dense_violations(problem, trajectory: SampledTrajectory) -> dict[str, float]:
+    """Largest excess over each limit on the samples, the keys of :func:`dense_excess`; 0 when none."""
+    return {name: float(values.max()) for name, values in dense_excess(problem, trajectory).items()}

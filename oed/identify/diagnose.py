@@ -1,0 +1,494 @@
+"""The measured-data loop: estimate, find what the model lacks, add it, report before and after.
+
+1. The log is split in time: the last ``holdout`` fraction is held out and never used to
+   choose an effect or fit a parameter; it only scores the models (contract).
+2. The rigid body is fitted to the first part (:mod:`oed.estimate`).
+3. Every candidate effect is tested by **blocked cross-validation** on the first part:
+   it is cut into ``folds`` contiguous blocks; for each block the current model, with and
+   without the candidate, is fitted to the other blocks and predicts the block. The
+   candidate's columns are its first-order change of the logged wrench about "no effect"
+   (:mod:`oed.effects`); the current model's transforms enter with their sensitivities,
+   so every fold re-estimates everything jointly. Blocks, not samples, are the unit:
+   the residual is autocorrelated, so a random split or a likelihood ratio over all
+   samples would overstate the evidence. The evidence of a candidate is a one-sided
+   t-test on the per-block log ratios of the held-out losses without and with it; a candidate counts only if
+   its p-value is below ALPHA divided by the number of candidates (Bonferroni).
+4. The candidate with the largest held-out loss reduction among those that count is
+   added; everything is refitted jointly (Gauss–Newton from the screening estimate).
+5. The effects added before are tested again against the model without each (backward
+   step): one that no longer counts now that others explain the data is taken out.
+6. Repeat until no candidate counts. The final residual's whiteness (:mod:`oed.residuals`)
+   says whether something remains ``unexplained``.
+
+Nothing here prints or plots; :func:`diagnose` returns a :class:`Diagnosis`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import stats
+
+from oed.errors import LogError, OedError
+from oed.identify.effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context, apply_transforms
+from oed.identify.estimate import (
+    Fit,
+    Problem,
+    design_columns,
+    evaluate_loss,
+    fit,
+    is_physical,
+    noise_sigma,
+    pack_transforms,
+    physical_covariance,
+    physically_consistent,
+    regressor_of,
+    rigid_prediction,
+    sensitivities,
+    solve_normal_matrix,
+    whitened,
+)
+from oed.identify.kinematics import LogMotion, log_motion
+from oed.identify.logs import MeasuredLog
+from oed.identify.residuals import (
+    ALPHA,
+    Whiteness,
+    autocorrelation,
+    cross_correlation,
+    motion_band,
+    spectral_peaks,
+    whiteness,
+)
+from oed.model.wrench import inertia_matrix
+
+#: The largest fraction of a log that may be held out (the rest must still fit the model).
+MAX_HOLDOUT = 0.9
+#: Contiguous blocks of the fitting part for cross-validation (fewer on short logs, see :func:`folds_for`).
+FOLDS = 20
+#: Fewest samples in one cross-validation block.
+MIN_BLOCK_SAMPLES = 50
+#: Scale floors for identifiability: a 1 cm object (physical, not tuned to any data).
+LENGTH_FLOOR_M = 0.01
+#: A quantity is identifiable when its standard error is below this fraction of its scale (z ≥ 3).
+IDENTIFIABLE_RELATIVE_STD = 1.0 / 3.0
+
+
+@dataclass(frozen=True)
+class DiagnoseOptions:
+    """``holdout``: fraction at the end held out; ``candidates``: effects that may be added;
+    ``mass``: a known mass (kg) or None; ``folds``: cross-validation blocks."""
+
+    holdout: float = 0.2
+    candidates: tuple[str, ...] = tuple(EFFECTS)
+    mass: float | None = None
+    folds: int = FOLDS
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.holdout < MAX_HOLDOUT:
+            raise OedError(f"holdout: expected a fraction in (0, {MAX_HOLDOUT:g}), got {self.holdout!r}")
+        unknown = [n for n in self.candidates if n not in EFFECTS]
+        if unknown:
+            raise OedError(f"candidates: unknown effect {unknown[0]!r}; expected some of "
+                           f"{', '.join(EFFECTS)}")
+        if self.mass is not None and not self.mass > 0:
+            raise OedError(f"mass: expected a number > 0 (kg), got {self.mass!r}")
+        if self.folds < 3:
+            raise OedError(f"folds: expected at least 3 cross-validation blocks, got {self.folds!r}")
+
+
+def folds_for(samples: int, folds: int) -> int:
+    """Blocks for ``samples`` fit rows: ``folds``, fewer if a block would hold < MIN_BLOCK_SAMPLES (≥ 3)."""
+    return int(max(min(folds, samples // MIN_BLOCK_SAMPLES), 3))
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """The cross-validated evidence for one candidate in one round."""
+
+    name: str
+    loss_reduction: float  # held-out loss reduction over all blocks, relative to the current model's
+    t_statistic: float
+    p_value: float
+    threshold: float
+    coefficients: np.ndarray
+
+    @property
+    def supported(self) -> bool:
+        return self.loss_reduction > 0 and self.p_value < self.threshold
+
+    def evidence(self) -> dict:
+        return {"test": "blocked cross-validation, one-sided t-test on per-block log held-out loss ratios",
+                "heldout_loss_reduction": self.loss_reduction, "t_statistic": self.t_statistic,
+                "p_value": self.p_value, "p_threshold": self.threshold}
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """What the loop found: the fits before and after, the rounds, the residual statistics."""
+
+    motion: LogMotion
+    problem: Problem
+    fit_rows: np.ndarray
+    holdout_rows: np.ndarray
+    before: Fit
+    after: Fit
+    added: list[tuple[str, Candidate]]
+    rounds: list[list[Candidate]]
+    whiteness_before: Whiteness
+    whiteness_after: Whiteness
+    after_pi: np.ndarray  # the reported π: physically consistent
+    before_pi: np.ndarray
+    options: DiagnoseOptions
+    removed: list[tuple[str, Candidate]] = field(default_factory=list)
+    analysis: dict = field(default_factory=dict)
+
+    @property
+    def unexplained(self) -> bool:
+        return not self.whiteness_after.passed
+
+
+def _initial_sigma(log: MeasuredLog) -> np.ndarray:
+    force = log.metadata.noise_force or 1.0
+    torque = log.metadata.noise_torque or 0.1
+    return np.r_[np.full(3, force), np.full(3, torque)]
+
+
+def holdout_boundary(t: np.ndarray, holdout: float) -> float:
+    """Time (s) from which the last ``holdout`` fraction of the duration of times t is held out."""
+    return float(t[0] + (1.0 - holdout) * (t[-1] - t[0]))
+
+
+def split_rows(motion: LogMotion, boundary: float) -> tuple[np.ndarray, np.ndarray]:
+    """(fit rows, held-out rows) (M,) bool: grid times from ``boundary`` (s) on are held out."""
+    fit_rows = motion.valid & (motion.t < boundary)
+    return fit_rows, motion.valid & ~fit_rows
+
+
+def _base_columns(problem: Problem, current: Fit) -> tuple[np.ndarray, np.ndarray]:
+    """Columns (M, 6, p) of the current model, linearised in its transforms, and the target."""
+    X, y = design_columns(problem, current.effects, current.transforms)
+    names, z = pack_transforms(current.effects, current.transforms)
+    if names:
+        rigid = rigid_prediction(problem, current.pi)
+        X = np.concatenate([X, sensitivities(problem, names, z, rigid)], axis=2)
+    return X, y
+
+
+def _candidate_columns(problem: Problem, current: Fit, name: str) -> np.ndarray:
+    effect = EFFECTS[name]
+    if effect.linear:
+        return np.asarray(effect.columns(problem.ctx))
+    return effect.screening_columns(current.prediction, problem.ctx)
+
+
+def _block_statistics(problem: Problem, X: np.ndarray, y: np.ndarray, sigma: np.ndarray, folds: int):
+    """Per block of the fit rows: normal matrix (K, p, p), right side (K, p), ‖y‖² (K,), whitened."""
+    N, v, s = [], [], []
+    for block in np.array_split(np.nonzero(problem.rows)[0], folds):
+        A, b = whitened(X, y, block, sigma)
+        N.append(A.T @ A)
+        v.append(A.T @ b)
+        s.append(b @ b)
+    return np.array(N), np.array(v), np.array(s)
+
+
+def _heldout_losses(N, v, s, columns: np.ndarray) -> np.ndarray:
+    """Held-out loss (K,) of each block for the model made of ``columns`` (indices)."""
+    N, v = N[:, columns][:, :, columns], v[:, columns]
+    total_N, total_v = N.sum(axis=0), v.sum(axis=0)
+    losses = np.empty(len(s))
+    for k in range(len(s)):
+        beta = solve_normal_matrix(total_N - N[k], total_v - v[k])[0]
+        losses[k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta
+    return losses
+
+
+def screen(problem: Problem, current: Fit, candidates: list[str], folds: int) -> list[Candidate]:
+    """Cross-validated evidence for each candidate against the current model (module doc, step 3)."""
+    sigma = current.sigma
+    base, y = _base_columns(problem, current)
+    extra = [_candidate_columns(problem, current, name) for name in candidates]
+    X = np.concatenate([base] + extra, axis=2)
+    N, v, s = _block_statistics(problem, X, y, sigma, folds)
+    p_base = base.shape[2]
+    base_index = np.arange(p_base)
+    base_losses = _heldout_losses(N, v, s, base_index)
+    threshold = ALPHA / max(len(candidates), 1)
+    out, start = [], p_base
+    for name, columns in zip(candidates, extra, strict=True):
+        index = np.r_[base_index, np.arange(start, start + columns.shape[2])]
+        start += columns.shape[2]
+        candidate_losses = _heldout_losses(N, v, s, index)
+        reductions = base_losses - candidate_losses
+        # the test is on log loss ratios: blocks differ in how much the motion excites an
+        # effect, and ratios are far more alike across blocks than differences
+        ratios = np.log(np.maximum(base_losses, 1e-300) / np.maximum(candidate_losses, 1e-300))
+        mean, spread = ratios.mean(), ratios.std(ddof=1)
+        t_stat = mean / (spread / np.sqrt(len(ratios))) if spread > 0 else (np.inf if mean > 0 else 0.0)
+        p_value = float(stats.t.sf(t_stat, len(ratios) - 1))
+        total = solve_normal_matrix(N.sum(axis=0)[np.ix_(index, index)], v.sum(axis=0)[index])[0]
+        coefficients = total[p_base:]
+        relative = float(reductions.sum() / max(base_losses.sum(), 1e-300))
+        out.append(Candidate(name=name, loss_reduction=relative,
+                             t_statistic=float(t_stat), p_value=p_value, threshold=threshold,
+                             coefficients=coefficients))
+    return out
+
+
+def _ordered(effects) -> tuple[str, ...]:
+    return tuple(n for n in TRANSFORM_ORDER + ADDITIVE_ORDER if n in effects)
+
+
+def _refit(problem: Problem, current: Fit, candidate: Candidate) -> Fit:
+    """Everything refitted jointly with the candidate added, from the best of its starts."""
+    effects = _ordered(current.effects + (candidate.name,))
+    sigma = noise_sigma(current, problem)
+    effect = EFFECTS[candidate.name]
+    if effect.linear:
+        return fit(problem, effects, sigma, current.transforms)
+    starts = effect.starts(candidate.coefficients, problem.ctx)
+    losses = [evaluate_loss(problem, effects, dict(current.transforms, **{candidate.name: theta}), sigma)
+              for theta in starts]
+    best = starts[int(np.argmin(losses))]
+    return fit(problem, effects, sigma, dict(current.transforms, **{candidate.name: best}))
+
+
+def _prune(problem: Problem, current: Fit, added: list, folds: int, removed: list,
+           report: Callable[[str], None]) -> tuple[Fit, list]:
+    """The backward step: an effect added earlier that no longer counts, now that others are in, goes.
+
+    Each earlier effect is tested as a candidate against the current model without it (the same
+    blocked cross-validation, at the level ALPHA). One that is not supported is taken out for
+    good (it does not return to the candidates, so the loop cannot cycle).
+    """
+    for name, _ in list(added[:-1]):
+        effects = tuple(e for e in current.effects if e != name)
+        transforms = {k: v for k, v in current.transforms.items() if k != name}
+        reduced = fit(problem, effects, current.sigma, transforms)
+        (evidence,) = screen(problem, reduced, [name], folds)
+        if not evidence.supported:
+            report(f"removing {name}: with the others in, it no longer counts")
+            current = reduced
+            added = [(n, c) for n, c in added if n != name]
+            removed.append((name, evidence))
+    return current, added
+
+
+def _rigid_fit(problem: Problem, sigma: np.ndarray) -> Fit:
+    first = fit(problem, (), sigma)
+    return fit(problem, (), noise_sigma(first, problem))
+
+
+def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), robot=None,
+             progress: Callable[[str], None] | None = None) -> Diagnosis:
+    """Run the loop of the module doc on ``log``; ``progress(message)`` is told of each stage."""
+    report = progress or (lambda message: None)
+    report("kinematics")
+    boundary = holdout_boundary(log.t, options.holdout)
+    motion = log_motion(log, robot, boundary=boundary)
+    Y = regressor_of(motion.omega, motion.domega, motion.specific_force)
+    fit_rows, holdout_rows = split_rows(motion, boundary)
+    needed = 3 * MIN_BLOCK_SAMPLES
+    if fit_rows.sum() < needed or not holdout_rows.any():
+        raise LogError(f"{log.source}: {int(fit_rows.sum())} usable samples before the hold-out and "
+                       f"{int(holdout_rows.sum())} in it; at least {needed} before it (three "
+                       "cross-validation blocks) and one in it are needed (a longer log, or another "
+                       "--holdout)")
+    ctx = Context(t=motion.t, rate=motion.rate, t0=float(motion.t[0]))
+    problem = Problem(Y=Y, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass)
+    report("rigid-body fit")
+    before = _rigid_fit(problem, _initial_sigma(log))
+    current, added, rounds, removed = before, [], [], []
+    remaining = [n for n in EFFECTS if n in options.candidates]
+    folds = folds_for(int(fit_rows.sum()), options.folds)
+    while remaining:
+        report(f"testing {', '.join(remaining)}")
+        results = screen(problem, current, remaining, folds)
+        rounds.append(results)
+        supported = sorted((c for c in results if c.supported), key=lambda c: -c.loss_reduction)
+        for best in supported:  # the best supported candidate whose joint fit does lower the loss
+            report(f"adding {best.name}")
+            refitted = _refit(problem, current, best)
+            if refitted.loss < evaluate_loss(problem, current.effects, current.transforms, refitted.sigma):
+                current = refitted
+                added.append((best.name, best))
+                remaining.remove(best.name)
+                current, added = _prune(problem, current, added, folds, removed, report)
+                break
+        else:
+            break
+    # the last weights follow the last model (no effect added: the rigid fit as it is)
+    after = before
+    if added:
+        after = fit(problem, current.effects, noise_sigma(current, problem), current.transforms)
+    band = motion_band(after.prediction[fit_rows], after.sigma, motion.rate)
+    white_before = whiteness(before.residual(problem)[fit_rows], before.sigma, motion.rate, band)
+    white_after = whiteness(after.residual(problem)[fit_rows], after.sigma, motion.rate, band)
+    diagnosis = Diagnosis(motion=motion, problem=problem, fit_rows=fit_rows, holdout_rows=holdout_rows,
+                          before=before, after=after, added=added, rounds=rounds,
+                          whiteness_before=white_before, whiteness_after=white_after,
+                          after_pi=_consistent(after, options.mass),
+                          before_pi=_consistent(before, options.mass),
+                          options=options, removed=removed)
+    diagnosis.analysis.update(_analysis(diagnosis))
+    return diagnosis
+
+
+def _consistent(result: Fit, mass: float | None) -> np.ndarray:
+    if is_physical(result.pi):
+        return result.pi
+    information = np.linalg.pinv(result.pi_covariance)
+    if mass is not None:
+        information[0, 0] = 1.0
+    return physically_consistent(result.pi, information, mass)
+
+
+def _analysis(d: Diagnosis) -> dict:
+    out = {}
+    for label, result in (("before", d.before), ("after", d.after)):
+        residual = result.residual(d.problem)[d.fit_rows]
+        out[label] = {
+            "spectral_peaks": spectral_peaks(residual, result.sigma, d.motion.rate),
+            # whitened, so that N and N·m weigh alike
+            "cross_correlation": cross_correlation(
+                residual / result.sigma, result.prediction[d.fit_rows] / result.sigma, d.motion.rate),
+            "explained_by_effect": _explained(d, result),
+        }
+    return out
+
+
+def _explained(d: Diagnosis, result: Fit) -> dict:
+    """Fraction of the whitened residual's energy (fit rows) that each effect's columns explain.
+
+    The in-sample correlation of the residual with each candidate's regressor: a quick look
+    at which effect the residual resembles (the loop's decisions use held-out blocks instead).
+    """
+    residual = result.residual(d.problem)
+    out = {}
+    for name in EFFECTS:
+        A, b = whitened(_candidate_columns(d.problem, result, name), residual, d.fit_rows, result.sigma)
+        total = float(b @ b)
+        coefficients = np.linalg.lstsq(A, b, rcond=None)[0]
+        out[name] = float(1.0 - np.sum((b - A @ coefficients) ** 2) / max(total, 1e-300))
+    return out
+
+
+# --- the report's numbers -------------------------------------------------------------------
+
+def _rms(residual: np.ndarray, rows: np.ndarray) -> dict:
+    """RMS over the rows and the three axes of force (N) and of torque (N·m)."""
+    r = residual[rows]
+    return {"force": float(np.sqrt(np.mean(r[:, :3] ** 2))), "torque": float(np.sqrt(np.mean(r[:, 3:] ** 2)))}
+
+
+def identifiability(pi: np.ndarray, result: Fit, mass_known: bool) -> dict:
+    """Which of mass, COM and inertia the log determines (z ≥ 3 against their scale), with the figures.
+
+    Scales: |m| for the mass; max(‖c‖, 1 cm) for the COM; max(λ_max(I_c), m (1 cm)²) for
+    the inertia about the COM. The relative standard error of each group is its largest
+    standard deviation over its scale; a group with a component along a direction the log
+    does not see at all (:func:`~oed.estimate.physical_covariance`) has none (``null``). A
+    gain common to all six axes fitted without a known mass is such a direction: it is the
+    object's scale, so mass and inertia are then known only up to it.
+    """
+    values, covariance, unseen = physical_covariance(pi, result.pi_covariance, result.pi_null)
+    std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+    mass = abs(values[0])
+    inertia = inertia_matrix(values[4:])
+    scales = {"mass": max(mass, 1e-12), "com": max(np.linalg.norm(values[1:4]), LENGTH_FLOOR_M),
+              "inertia": max(np.abs(np.linalg.eigvalsh(inertia)).max(), mass * LENGTH_FLOOR_M**2, 1e-12)}
+    groups = {"mass": slice(0, 1), "com": slice(1, 4), "inertia": slice(4, 10)}
+    relative = {}
+    for name, rows in groups.items():
+        if name == "mass" and mass_known:
+            relative[name] = 0.0
+        elif unseen[rows].any():
+            relative[name] = None
+        else:
+            relative[name] = float(std[rows].max() / scales[name])
+    out = {name: bool(value is not None and value < IDENTIFIABLE_RELATIVE_STD)
+           for name, value in relative.items()}
+    return out | {"relative_std": relative, "rule": "standard error below 1/3 of the quantity's scale"}
+
+
+def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray) -> dict:
+    values, covariance, unseen = physical_covariance(pi, result.pi_covariance, result.pi_null)
+    std = [None if hidden else float(s) for s, hidden in
+           zip(np.sqrt(np.maximum(np.diag(covariance), 0.0)), unseen, strict=True)]
+    residual = d.problem.wrench - prediction_with(d, result, pi)
+    sxx, sxy, syy, sxz, syz, szz = std[4:]
+    return {
+        "mass": float(values[0]), "com": values[1:4].tolist(),
+        "inertia": inertia_matrix(values[4:]).tolist(),
+        "std": {"mass": std[0], "com": std[1:4],
+                "inertia": [[sxx, sxy, sxz], [sxy, syy, syz], [sxz, syz, szz]]},
+        "physically_consistent_projection": bool(not np.allclose(pi, result.pi)),
+        "residual_rms": _rms(residual, d.fit_rows),
+        "residual_rms_holdout": _rms(residual, d.holdout_rows),
+        "noise_sigma": result.sigma.tolist(),
+    }
+
+
+def prediction_with(d: Diagnosis, result: Fit, pi: np.ndarray) -> np.ndarray:
+    """Prediction of a fit with π replaced (the consistent projection keeps the effects' values)."""
+    if np.allclose(pi, result.pi):
+        return result.prediction
+    delta = apply_transforms(rigid_prediction(d.problem, pi - result.pi), result.transforms, d.problem.ctx)
+    return result.prediction + delta
+
+
+def effect_parameters(result: Fit, name: str) -> tuple[dict, dict]:
+    """(parameters, their standard deviations) of an effect of a fit, in the contract's names."""
+    effect = EFFECTS[name]
+    theta = result.linear[name] if effect.linear else result.transforms[name]
+    std_theta = result.parameter_std(name)
+    parameters = effect.parameters(theta)
+    if name == "flexible":  # θ = [ln f, logit ζ]: σ_f = f σ_ln f, σ_ζ = ζ (1 − ζ) σ_logit ζ
+        f, z = parameters["frequency_hz"][0], parameters["damping_ratio"][0]
+        return parameters, {"frequency_hz": [float(f * std_theta[0])],
+                            "damping_ratio": [float(z * (1 - z) * std_theta[1])]}
+    spread = effect.parameters(theta + std_theta)
+    return parameters, {k: np.abs(np.asarray(spread[k]) - np.asarray(v)).tolist()
+                        for k, v in parameters.items()}
+
+
+def report_payload(d: Diagnosis) -> dict:
+    """``report.json`` as ``docs/outputs.md`` says, with more keys for people."""
+    effects = []
+    for name, candidate in d.added:
+        parameters, stds = effect_parameters(d.after, name)
+        entry = {"name": name, "parameters": parameters, "std": stds, "evidence": candidate.evidence()}
+        if name == "flexible" and parameters["damping_ratio"][0] > 0.99:
+            entry["note"] = ("damping ratio at its bound: the data ask for an overdamped, filter-like "
+                             "dynamic rather than a lightly damped mode")
+        effects.append(entry)
+    rounds = [[{"name": c.name, **c.evidence(), "supported": c.supported} for c in round_]
+              for round_ in d.rounds]
+    return {
+        "effects": effects,
+        "unexplained": d.unexplained,
+        "before": _estimate(d, d.before, d.before_pi),
+        "after": _estimate(d, d.after, d.after_pi),
+        "identifiable": identifiability(d.after_pi, d.after, d.options.mass is not None),
+        "removed": [{"name": name, **c.evidence()} for name, c in d.removed],
+        "whiteness": {"before": d.whiteness_before.as_dict(), "after": d.whiteness_after.as_dict()},
+        "rounds": rounds,
+        "residual_analysis": d.analysis,
+        "log": {"samples": int(len(d.motion.t)), "rate_hz": d.motion.rate,
+                "duration_s": float(d.motion.t[-1] - d.motion.t[0]),
+                "fit_samples": int(d.fit_rows.sum()), "holdout_samples": int(d.holdout_rows.sum()),
+                "holdout_fraction": d.options.holdout, "motion_bandwidth_hz": d.motion.bandwidth_hz,
+                "sources": d.motion.sources},
+        "mass_known": d.options.mass,
+        "candidates": list(d.options.candidates),
+    }
+
+
+def residual_autocorrelation(d: Diagnosis, result: Fit,
+                             max_lag_s: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """(lags (L,) s, autocorrelation (L, 6)) of a fit's residual on the fit rows."""
+    lags = int(min(max_lag_s * d.motion.rate, d.fit_rows.sum() // 4))
+    r = (result.residual(d.problem)[d.fit_rows]) / result.sigma
+    return np.arange(lags + 1) / d.motion.rate, autocorrelation(r, lags)

@@ -1,0 +1,530 @@
+"""Estimating the object (and the effects) from a log: weighted least squares with covariance.
+
+The logged wrench is ``Ỹ(θ) π + b + ḃ (t − t₀)`` (:mod:`oed.effects`): linear in the
+object's π and in the additive effects, nonlinear in the transforms' θ. :func:`fit`
+solves it by Gauss–Newton on θ with π, b, ḃ re-solved by weighted least squares at
+every step (variable projection), the sensitivities to θ by central differences of
+the effect chain, each step damped à la Levenberg–Marquardt. Weights are 1/σ² per
+channel, σ the residual's own RMS (feasible generalised least squares), so an axis with a
+large model error does not dominate.
+
+The covariance is ``κ (Jᵀ W J)⁻¹``, J the Jacobian of all parameters, inflated by the
+residual's integrated autocorrelation time κ (samples): real sensors low-pass filter
+their output, so N correlated samples carry the information of about N/κ independent
+ones.
+
+:func:`physically_consistent` projects an estimate whose pseudo-inertia is not positive
+semidefinite (negative mass, violated triangle inequalities) onto the consistent set,
+in the metric of the information matrix, through a log-Cholesky parameterisation of
+the pseudo-inertia (Rucker & Wensing 2022) solved with CasADi and Ipopt.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from functools import cache
+
+import casadi as ca
+import numpy as np
+
+from oed import interrupt
+from oed.identify.effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context, apply_transforms
+from oed.identify.residuals import integrated_autocorrelation_time
+from oed.model.wrench import N_PARAMETERS, inertia_matrix, physical_from_parameters, regressor_samples
+
+#: Gauss–Newton stops when the relative decrease of the weighted loss falls below this.
+LOSS_TOLERANCE = 1e-8
+MAX_ITERATIONS = 25
+#: Levenberg–Marquardt damping of the transforms' steps: start, floor, tries per iteration.
+INITIAL_DAMPING = 1e-3
+MIN_DAMPING = 1e-9
+DAMPING_TRIES = 8
+#: Eigenvalues of the normalised normal matrix below this × the largest count as zero.
+RANK_TOLERANCE = 1e-12
+#: A regressor column whose norm is below this × the largest is rounding noise (a still log's
+#: ω from forward kinematics is 1e-15, not zero): :func:`regressor_of` zeroes it.
+COLUMN_FLOOR = 1e-10
+
+
+def regressor_of(omega: np.ndarray, domega: np.ndarray, specific_force: np.ndarray) -> np.ndarray:
+    """The regressor Y (M, 6, 10) of a log's motion, columns at rounding level set to zero.
+
+    Least squares normalises its columns, which would blow rounding noise (a still log's ω of
+    1e-15 rad/s) up into information; such a column carries none.
+    """
+    Y = regressor_samples(omega, domega, specific_force, np.zeros_like(omega))
+    norms = np.sqrt(np.einsum("mcp,mcp->p", Y, Y))
+    Y[:, :, norms <= COLUMN_FLOOR * max(norms.max(), 1e-300)] = 0.0
+    return Y
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The data of one estimation: regressor Y (M, 6, 10), wrench (M, 6), rows used (M,) bool.
+
+    ``mass``: a known mass (kg) held fixed, or None to estimate it.
+    """
+
+    Y: np.ndarray
+    wrench: np.ndarray
+    rows: np.ndarray
+    ctx: Context
+    mass: float | None = None
+
+
+@dataclass(frozen=True)
+class Fit:
+    """An estimate: π (10,), the effects' parameters, the prediction on every grid time, statistics.
+
+    ``linear``/``transforms``: effect name → θ; ``sigma`` (6,) the channel weights' σ (N, N·m);
+    ``covariance`` of ``[π (or π without m), additive θ, transform θ]`` in that order (the
+    pseudo-inverse: directions the log does not see get no variance there, and are listed in
+    ``pi_null``, (10, k), the π part of those directions);
+    ``pi_covariance`` (10, 10) (zero row/column for a known mass); ``kappa`` the
+    autocorrelation inflation; ``loss`` Σ r²/σ² over the rows used.
+    """
+
+    effects: tuple[str, ...]
+    pi: np.ndarray
+    linear: dict
+    transforms: dict
+    prediction: np.ndarray
+    sigma: np.ndarray
+    covariance: np.ndarray
+    pi_covariance: np.ndarray
+    pi_null: np.ndarray
+    kappa: float
+    loss: float
+    iterations: int
+    layout: dict = field(default_factory=dict)  # name ("pi" or an effect) → slice of ``covariance``
+
+    def parameter_std(self, name: str) -> np.ndarray:
+        """Standard deviations of the parameters θ of an effect (or of π without a known mass)."""
+        return np.sqrt(np.maximum(np.diag(self.covariance)[self.layout[name]], 0.0))
+
+    def residual(self, problem: Problem) -> np.ndarray:
+        """Measured minus predicted wrench (M, 6) on every grid time."""
+        return problem.wrench - self.prediction
+
+
+def design_columns(problem: Problem, effects: tuple[str, ...], transforms: dict):
+    """Columns (M, 6, p) of the linear parameters at θ, the target (M, 6) and the fixed part."""
+    Yt = apply_transforms(problem.Y, transforms, problem.ctx)
+    target = problem.wrench
+    if problem.mass is not None:
+        target = target - problem.mass * Yt[:, :, 0]
+        Yt = Yt[:, :, 1:]
+    blocks = [Yt] + [EFFECTS[n].columns(problem.ctx) for n in ADDITIVE_ORDER if n in effects]
+    blocks += _free_columns(problem, transforms)
+    return np.concatenate(blocks, axis=2), target
+
+
+def _free_columns(problem: Problem, transforms: dict) -> list[np.ndarray]:
+    """Columns of the transforms' own initial states (a mode already ringing when the log starts)."""
+    blocks = []
+    for name in TRANSFORM_ORDER:
+        if name in transforms:
+            columns = EFFECTS[name].free_columns(transforms[name], problem.ctx)
+            if columns is not None:
+                blocks.append(columns)
+    return blocks
+
+
+def whitened(X: np.ndarray, y: np.ndarray, rows, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Columns X (M, 6, p) and target y (M, 6) at ``rows``, whitened by σ (6,) per channel and
+    flattened: (A (n·6, p), b (n·6,))."""
+    w = 1.0 / sigma
+    A = (X[rows] * w[None, :, None]).reshape(-1, X.shape[2])
+    b = (y[rows] * w[None, :]).reshape(-1)
+    return A, b
+
+
+def _weighted(problem: Problem, X: np.ndarray, y: np.ndarray, sigma: np.ndarray):
+    """The problem's rows used, whitened (:func:`whitened`)."""
+    return whitened(X, y, problem.rows, sigma)
+
+
+def solve_normal(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least squares ``min ‖A x − b‖`` by column-normalised normal equations: (x, (AᵀA)⁺).
+
+    Directions that the data do not determine (a rank deficiency, such as a gain common
+    to all axes and the object's scale) get the minimum-norm solution in normalised
+    columns.
+    """
+    return solve_normal_matrix(A.T @ A, A.T @ b)
+
+
+def solve_normal_matrix(N: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``N x = v`` for a normal matrix N = AᵀA (p, p) and v = Aᵀb, as :func:`solve_normal`: (x, N⁺)."""
+    d = np.sqrt(np.maximum(np.diag(N), 0.0))
+    d[d == 0] = 1.0
+    Nn = N / np.outer(d, d)
+    values, vectors = np.linalg.eigh(Nn)
+    keep = values > RANK_TOLERANCE * values.max()
+    inverse = (vectors[:, keep] / values[keep]) @ vectors[:, keep].T
+    return (inverse @ (v / d)) / d, inverse / np.outer(d, d)
+
+
+def null_space(N: np.ndarray, first: int, count: int) -> np.ndarray:
+    """Directions of parameters ``first … first + count`` that a normal matrix N = AᵀA does not see,
+    in their units.
+
+    The eigenvectors of the normalised N that :func:`solve_normal_matrix` leaves out,
+    restricted to those parameters; a direction that barely involves them (less than 1e-3 of
+    its normalised length) is not theirs and is dropped. Returns (count, k).
+    """
+    d = np.sqrt(np.maximum(np.diag(N), 0.0))
+    d[d == 0] = 1.0
+    values, vectors = np.linalg.eigh(N / np.outer(d, d))
+    unseen = vectors[:, values <= RANK_TOLERANCE * values.max()][first:first + count]
+    involved = np.linalg.norm(unseen, axis=0) > 1e-3
+    return unseen[:, involved] / d[first:first + count, None]
+
+
+def _full_pi(problem: Problem, beta: np.ndarray) -> np.ndarray:
+    return beta[:N_PARAMETERS] if problem.mass is None else np.r_[problem.mass, beta[:N_PARAMETERS - 1]]
+
+
+def _n_pi(problem: Problem) -> int:
+    return N_PARAMETERS if problem.mass is None else N_PARAMETERS - 1
+
+
+def pack_transforms(effects, transforms) -> tuple[list[str], np.ndarray]:
+    names = [n for n in TRANSFORM_ORDER if n in effects]
+    return names, (np.concatenate([transforms[n] for n in names]) if names else np.zeros(0))
+
+
+def unpack_transforms(names, z) -> dict:
+    out, i = {}, 0
+    for n in names:
+        out[n] = z[i:i + EFFECTS[n].size]
+        i += EFFECTS[n].size
+    return out
+
+
+def _evaluate(problem, effects, transforms, sigma):
+    X, y = design_columns(problem, effects, transforms)
+    A, b = _weighted(problem, X, y, sigma)
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+        return X, y, np.zeros(A.shape[1]), np.inf  # a step into overflow: rejected by the caller
+    beta, _ = solve_normal(A, b)
+    r = b - A @ beta
+    return X, y, beta, float(r @ r) + prior_loss(transforms)
+
+
+def prior_loss(transforms: dict) -> float:
+    """Σ (θ/σ_prior)² over the transforms that carry a prior (:meth:`Effect.prior_std`)."""
+    total = 0.0
+    for name, theta in transforms.items():
+        std = EFFECTS[name].prior_std()
+        if std is not None:
+            total += float(np.sum((np.asarray(theta) / std) ** 2))
+    return total
+
+
+def _prior_rows(names, z: np.ndarray, n_linear: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows (k, n_linear + len z) and targets (k,) that add the priors to a Gauss–Newton step."""
+    rows, targets, offset = [], [], n_linear
+    for name in names:
+        size, std = EFFECTS[name].size, EFFECTS[name].prior_std()
+        if std is not None:
+            for k in range(size):
+                row = np.zeros(n_linear + len(z))
+                row[offset + k] = 1.0 / std
+                rows.append(row)
+                targets.append(-z[offset - n_linear + k] / std)
+        offset += size
+    return np.array(rows).reshape(-1, n_linear + len(z)), np.array(targets)
+
+
+def evaluate_loss(problem: Problem, effects: tuple[str, ...], transforms: dict, sigma: np.ndarray) -> float:
+    """Weighted loss Σ r²/σ² (plus the priors) at fixed transforms θ, the linear parameters solved."""
+    return _evaluate(problem, effects, transforms, sigma)[3]
+
+
+def rigid_prediction(problem: Problem, pi: np.ndarray) -> np.ndarray:
+    return problem.Y @ pi
+
+
+def _additive_prediction(problem: Problem, effects, beta, transforms: dict) -> np.ndarray:
+    """The part of the prediction (M, 6) that the additive effects and the initial states add."""
+    out = np.zeros_like(problem.wrench)
+    i = _n_pi(problem)
+    for n in ADDITIVE_ORDER:
+        if n in effects:
+            size = EFFECTS[n].size
+            out += EFFECTS[n].columns(problem.ctx) @ beta[i:i + size]
+            i += size
+    for columns in _free_columns(problem, transforms):
+        out += columns @ beta[i:i + columns.shape[2]]
+        i += columns.shape[2]
+    return out
+
+
+def sensitivities(problem: Problem, names, z, rigid: np.ndarray) -> np.ndarray:
+    """∂(logged prediction)/∂z (M, 6, len z) by central differences of the transform chain.
+
+    The chain's output before each effect is computed once; a perturbed effect then runs
+    only itself and the effects after it (the flexible mode, the costly one, comes first).
+    """
+    columns = np.empty(rigid.shape + (len(z),))
+    transforms = unpack_transforms(names, z)
+    prefix, j = rigid, 0
+    for position, name in enumerate(names):
+        effect = EFFECTS[name]
+        suffix = {n: transforms[n] for n in names[position + 1:]}
+        for k, h in enumerate(effect.perturbation(problem.ctx)):
+            up, down = transforms[name].copy(), transforms[name].copy()
+            up[k] += h
+            down[k] -= h
+            ahead = apply_transforms(effect.transform(up, prefix, problem.ctx), suffix, problem.ctx)
+            behind = apply_transforms(effect.transform(down, prefix, problem.ctx), suffix, problem.ctx)
+            columns[:, :, j] = (ahead - behind) / (2 * h)
+            j += 1
+        prefix = effect.transform(transforms[name], prefix, problem.ctx)
+    return columns
+
+
+def _fix_gauge(problem: Problem, names: list[str], z: np.ndarray) -> np.ndarray:
+    """Without a known mass, a gain common to all six axes is the object's scale: keep the force
+    gains' geometric mean at 1 (their θ = ln s sums to 0), so the mass takes a common force gain.
+
+    Pinning the force gains, not all six, also keeps the fit from running off along the
+    nearly flat valley of small force gains and a huge mass.
+
+    ``S/k`` with ``k π`` logs the same wrench, so this moves along a direction the data cannot
+    see (the least-squares π follows by itself) and keeps Gauss–Newton from wandering along it.
+    """
+    if problem.mass is not None or "scale" not in names:
+        return z
+    transforms = unpack_transforms(names, z.copy())
+    theta = transforms["scale"].copy()
+    theta -= theta[:3].mean()
+    transforms["scale"] = theta
+    return pack_transforms(names, transforms)[1]
+
+
+class _NormalEquations:
+    """Levenberg–Marquardt steps of ``min ‖A x − b‖`` with the columns from ``first_damped`` on damped.
+
+    Columns are normalised; the damping λ is added to the normalised diagonal of the damped
+    block (the transforms' θ), so that a direction the data barely see is not followed far
+    (a plain Gauss–Newton step can run along a nearly flat valley, such as the gauge of the
+    gains against the object's scale, into absurd values).
+    """
+
+    def __init__(self, A: np.ndarray, b: np.ndarray, first_damped: int) -> None:
+        self.N, self.v, self.first = A.T @ A, A.T @ b, first_damped
+
+    def step(self, damping: float) -> np.ndarray:
+        """The damped block's step for damping λ (relative to the normalised diagonal, which is 1)."""
+        N = self.N.copy()
+        index = np.arange(self.first, len(N))
+        N[index, index] *= 1.0 + damping
+        return solve_normal_matrix(N, self.v)[0][self.first:]
+
+
+def fit(problem: Problem, effects: tuple[str, ...], sigma: np.ndarray,
+        transforms: dict | None = None) -> Fit:
+    """Fit π and the ``effects`` jointly (Gauss–Newton on the transforms); see the module doc.
+
+    ``transforms``: starting θ of each transform effect (name → θ); every transform in
+    ``effects`` needs one. ``sigma`` (6,): channel σ for the weights.
+    """
+    transforms = {n: np.asarray(v, dtype=float) for n, v in (transforms or {}).items() if n in effects}
+    names, z = pack_transforms(effects, transforms)
+    z = _fix_gauge(problem, names, z)
+    X, y, beta, loss = _evaluate(problem, effects, unpack_transforms(names, z), sigma)
+    iterations, damping = 0, INITIAL_DAMPING
+    for iterations in range(1, MAX_ITERATIONS + 1):  # noqa: B007 (the count is reported)
+        if not names:
+            break
+        rigid = rigid_prediction(problem, _full_pi(problem, beta))
+        S = sensitivities(problem, names, z, rigid)
+        A, b = _weighted(problem, np.concatenate([X, S], axis=2), y, sigma)
+        prior_rows, prior_targets = _prior_rows(names, z, X.shape[2])
+        normal = _NormalEquations(np.vstack([A, prior_rows]), np.r_[b, prior_targets],
+                                  first_damped=X.shape[2])
+        improved = False
+        for _ in range(DAMPING_TRIES):
+            trial = _fix_gauge(problem, names, z + normal.step(damping))
+            X_t, y_t, beta_t, loss_t = _evaluate(problem, effects, unpack_transforms(names, trial), sigma)
+            if loss_t < loss:
+                improved = True
+                damping = max(damping / 3.0, MIN_DAMPING)
+                break
+            damping *= 10.0
+        if not improved:
+            break
+        decrease = (loss - loss_t) / max(loss, 1e-300)
+        z, X, y, beta, loss = trial, X_t, y_t, beta_t, loss_t
+        if decrease < LOSS_TOLERANCE:
+            break
+    transforms = unpack_transforms(names, z)
+    return _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, iterations)
+
+
+def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, iterations) -> Fit:
+    pi = _full_pi(problem, beta)
+    rigid = rigid_prediction(problem, pi)
+    prediction = (apply_transforms(rigid, transforms, problem.ctx)
+                  + _additive_prediction(problem, effects, beta, transforms))
+    S = sensitivities(problem, names, z, rigid) if names else np.zeros(X.shape[:2] + (0,))
+    A, _ = _weighted(problem, np.concatenate([X, S], axis=2), y, sigma)
+    whitened = ((problem.wrench - prediction)[problem.rows] / sigma)
+    kappa = integrated_autocorrelation_time(whitened)
+    normal = A.T @ A
+    covariance = kappa * solve_normal_matrix(normal, np.zeros(len(normal)))[1]
+    n_pi = _n_pi(problem)
+    unseen = null_space(normal, 0, n_pi)
+    pi_cov = np.zeros((N_PARAMETERS, N_PARAMETERS))
+    index = np.arange(N_PARAMETERS) if problem.mass is None else np.arange(1, N_PARAMETERS)
+    pi_cov[np.ix_(index, index)] = covariance[:n_pi, :n_pi]
+    pi_null = np.zeros((N_PARAMETERS, unseen.shape[1]))
+    pi_null[index] = unseen
+    linear, layout, i = {}, {"pi": slice(0, n_pi)}, n_pi
+    for n in [n for n in ADDITIVE_ORDER if n in effects] + names:
+        layout[n] = slice(i, i + EFFECTS[n].size)
+        if n in ADDITIVE_ORDER:
+            linear[n] = beta[layout[n]]
+        i += EFFECTS[n].size
+    return Fit(effects=tuple(effects), pi=pi, linear=linear, transforms=transforms, prediction=prediction,
+               sigma=np.asarray(sigma, dtype=float), covariance=covariance, pi_covariance=pi_cov,
+               pi_null=pi_null, kappa=kappa, loss=loss, iterations=iterations, layout=layout)
+
+
+def channel_rms(residual: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """RMS (6,) of each channel of a residual (M, 6) over the rows used."""
+    return np.sqrt(np.mean(residual[rows] ** 2, axis=0))
+
+
+def noise_sigma(fit_: Fit, problem: Problem) -> np.ndarray:
+    """Channel σ (6,) for the next weights: the residual RMS, floored at 1e-9 of the wrench's scale."""
+    rms = channel_rms(fit_.residual(problem), problem.rows)
+    scale = np.sqrt(np.mean(problem.wrench[problem.rows] ** 2, axis=0))
+    return np.maximum(rms, 1e-9 * np.maximum(scale, 1e-12))
+
+
+# --- physical consistency --------------------------------------------------------------------
+
+def pseudo_inertia(pi) -> np.ndarray:
+    """4×4 pseudo-inertia J = [[½ tr(I_o) 1 − I_o, m c], [m cᵀ, m]] of π; J ⪰ 0 ⟺ physically consistent."""
+    pi = np.asarray(pi, dtype=float)
+    inertia_o = inertia_matrix(pi[4:10])
+    J = np.zeros((4, 4))
+    J[:3, :3] = 0.5 * np.trace(inertia_o) * np.eye(3) - inertia_o
+    J[:3, 3] = J[3, :3] = pi[1:4]
+    J[3, 3] = pi[0]
+    return J
+
+
+def is_physical(pi) -> bool:
+    """Mass > 0 and the pseudo-inertia positive semidefinite (the triangle inequalities included)."""
+    J = pseudo_inertia(pi)
+    return bool(pi[0] > 0 and np.linalg.eigvalsh(J / max(abs(pi[0]), 1e-12)).min() >= -1e-12)
+
+
+def _pi_from_cholesky(u):
+    """π (10,) CasADi from the 10 log-Cholesky numbers of J = U Uᵀ (U upper triangular, exp diagonal)."""
+    U = ca.SX.zeros(4, 4) if isinstance(u, ca.SX) else ca.MX.zeros(4, 4)
+    for i in range(4):
+        U[i, i] = ca.exp(u[i])
+    for k, (i, j) in enumerate([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]):
+        U[i, j] = u[4 + k]
+    J = U @ U.T
+    sigma = J[:3, :3]
+    inertia_o = ca.trace(sigma) * ca.DM.eye(3) - sigma
+    return ca.vertcat(J[3, 3], J[0, 3], J[1, 3], J[2, 3], inertia_o[0, 0], inertia_o[0, 1],
+                      inertia_o[1, 1], inertia_o[0, 2], inertia_o[1, 2], inertia_o[2, 2])
+
+
+def _cholesky_start(pi: np.ndarray, mass_floor: float) -> np.ndarray:
+    J = pseudo_inertia(pi)
+    values, vectors = np.linalg.eigh(J)
+    scale = max(values.max(), mass_floor)
+    J = (vectors * np.maximum(values, 1e-6 * scale)) @ vectors.T
+    if J[3, 3] < mass_floor:
+        J[3, 3] = mass_floor + J[3, :3] @ np.linalg.solve(J[:3, :3], J[:3, 3])
+    flip = np.eye(4)[::-1]
+    L = np.linalg.cholesky(flip @ J @ flip)
+    U = flip @ L @ flip
+    return np.r_[np.log(np.diag(U)), U[0, 1], U[0, 2], U[0, 3], U[1, 2], U[1, 3], U[2, 3]]
+
+
+@cache
+def _consistent_solver(mass_fixed: bool) -> tuple[ca.Function, ca.Function]:
+    """The projection NLP, built once: (Ipopt solver of u given π̂, scale, F, π(u))."""
+    u = ca.SX.sym("u", 10)
+    pi_hat, scale = ca.SX.sym("pi_hat", 10), ca.SX.sym("scale", 10)
+    F = ca.SX.sym("F", 10, 10)
+    pi = _pi_from_cholesky(u)
+    d = (pi - pi_hat) * scale
+    constraints = ca.vertcat(pi[0] - pi_hat[0]) if mass_fixed else ca.vertcat()
+    nlp = {"x": u, "p": ca.vertcat(pi_hat, scale, ca.vec(F)), "f": 0.5 * ca.dot(d, F @ d), "g": constraints}
+    solver = ca.nlpsol("consistent", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
+                                                   "ipopt.sb": "yes", "ipopt.max_iter": 500,
+                                                   "ipopt.tol": 1e-12})
+    return solver, ca.Function("pi", [u], [pi])
+
+
+def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
+                          mass: float | None = None) -> np.ndarray:
+    """The consistent π closest to π̂ in the metric of ``information`` (10, 10).
+
+    Minimises ``(π − π̂)ᵀ F (π − π̂)`` over π = π(J), J = U Uᵀ ⪰ 0 (log-Cholesky), with Ipopt.
+    A known ``mass`` is held fixed. Every u is a body, so the result is physical whatever
+    Ipopt's status; when it stops short of converging (a projection onto the boundary drives
+    a log-diagonal to −∞), the closest point is approximate and a warning is logged.
+    """
+    pi_hat = np.asarray(pi_hat, dtype=float)
+    if mass is not None:
+        pi_hat = np.r_[mass, pi_hat[1:]]
+    F = 0.5 * (information + information.T)
+    scale = np.sqrt(np.maximum(np.diag(F), 1e-300))
+    Fn = F / np.outer(scale, scale)
+    solver, to_pi = _consistent_solver(mass is not None)
+    mass_floor = 1e-6 * max(abs(pi_hat[0]), 1e-3)
+    bounds = {"lbg": 0.0, "ubg": 0.0} if mass is not None else {}
+    parameters = np.r_[pi_hat, scale, Fn.reshape(-1, order="F")]
+    solution = solver(x0=_cholesky_start(pi_hat, mass_floor), p=parameters,
+                      lbx=np.r_[np.full(4, -30.0), np.full(6, -np.inf)],
+                      ubx=np.r_[np.full(4, 30.0), np.full(6, np.inf)], **bounds)
+    interrupt.check()  # Ipopt ends its run on Ctrl-C and returns: stop here
+    status = solver.stats()["return_status"]
+    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small"):
+        logging.getLogger("oed").warning("consistent projection stopped with %s: the body is physical, "
+                                         "its distance to the estimate approximately least", status)
+    return np.asarray(to_pi(solution["x"])).reshape(-1)
+
+
+# --- physical quantities with their uncertainty ---------------------------------------------
+
+def physical_covariance(pi: np.ndarray, pi_covariance: np.ndarray,
+                        pi_null: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """[m, c (3), I_c: xx, xy, yy, xz, yz, zz] with its covariance (delta method) and what the log cannot see.
+
+    Returns (values (10,), covariance (10, 10), unseen (10,) bool): a quantity is unseen when
+    its gradient has a component along a direction of π the log does not determine
+    (``pi_null``, :attr:`Fit.pi_null`), so its variance is unbounded, not the covariance's.
+    """
+    def physical(p):
+        m, c, inertia = physical_from_parameters(p)
+        return np.r_[m, c, inertia[0, 0], inertia[0, 1], inertia[1, 1], inertia[0, 2], inertia[1, 2],
+                     inertia[2, 2]]
+
+    values = physical(pi)
+    J = np.empty((10, 10))
+    for j in range(10):
+        h = 1e-6 * max(abs(pi[j]), 1e-6)
+        up, down = pi.copy(), pi.copy()
+        up[j] += h
+        down[j] -= h
+        J[:, j] = (physical(up) - physical(down)) / (2 * h)
+    unseen = np.zeros(10, dtype=bool)
+    if pi_null is not None and pi_null.size:
+        directions = pi_null / np.maximum(np.linalg.norm(pi_null, axis=0), 1e-300)
+        along = np.abs(J @ directions)
+        scale = np.linalg.norm(J, axis=1)[:, None] + 1e-300
+        unseen = np.any(along > 1e-6 * scale, axis=1)
+    return values, J @ pi_covariance @ J.T, unseen

@@ -1,0 +1,254 @@
+"""From a :class:`~oed.design.DesignResult` to the files and the summary of ``oed design``."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from oed import __version__
+from oed.collision.check import for_spec
+from oed.design.limits import margined
+from oed.design.nuisance import marginal
+from oed.design.problem import DesignProblem, DesignResult
+from oed.design.sampling import (
+    dense_violations,
+    limit_samples,
+    proxy_samples,
+    sample,
+    sampled_gramian,
+    sampled_information,
+    torques,
+)
+from oed.execute.approach import APPROACH, RETURN, Executed, executable
+from oed.execute.retime import retime
+from oed.model.gramian import criteria
+from oed.model.trajectory import SampledTrajectory
+from oed.reports.output import write_atomically, write_execute_csv, write_json, write_trajectory_csv
+from oed.spec import spec_to_dict
+
+#: The unit of each limit's excess in result.json's max_violation.
+LIMIT_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s²", "jerk": "rad/s³",
+               "torque": "N·m", "torque_rate": "N·m/s", "table": "m", "collision": "m"}
+
+
+@dataclass(frozen=True)
+class DesignReport:
+    """The designed trajectory as written, its Gramian and checks, and result.json's payload."""
+
+    trajectory: SampledTrajectory
+    trajectory_initial: SampledTrajectory
+    gramian: np.ndarray
+    payload: dict
+    executed: Executed | None = None  # joint space: approach, excitation and return
+
+    def summary(self) -> str:
+        p = self.payload
+        ratio = p["lambda_min"] / p["lambda_min_initial"] if p["lambda_min_initial"] > 0 else float("inf")
+        violations = ", ".join(f"{k} {v:.3g}" for k, v in p["max_violation"].items() if v > 0) or "none"
+        lines = [
+            f"{p['name']}: phase {p['phase']}, criterion {p['criterion']}, solver {p['status']} "
+            f"after {p['iterations']} iterations",
+            f"  λ_min(G) {p['lambda_min']:.4g} (initial guess {p['lambda_min_initial']:.4g}, ×{ratio:.3g}; "
+            f"median random start {p['random_starts']['lambda_min_median']:.4g})",
+            f"  condition number {p['condition_number']:.3g}, eigenvalues "
+            + " ".join(f"{v:.3g}" for v in p["eigenvalues"]),
+            f"  build {p['build_time_s']:.2f} s, solve {p['solve_time_s']:.2f} s "
+            f"(median per start {p['solve_time_median_s']:.2f} s)",
+            f"  timing: {p['retime']['applied']} ({p['retime']['duration_s']:.2f} s; λ_min at the designed "
+            f"timing {p['lambda_min_designed']:.4g})",
+            f"  limit violations on the {p['output_rate']:g} Hz trajectory: {violations}",
+        ]
+        if "collision" in p:
+            c = p["collision"]
+            lines.append(f"  closest approach: {c['pair'][0]} – {c['pair'][1]} at {c['time_s']:.2f} s, "
+                         f"{c['distance_m'] * 1e3:.1f} mm (safety distance {c['margin_m'] * 1e3:.0f} mm)"
+                         + (" — COLLISION" if c["distance_m"] < c["margin_m"] else ""))
+            if c.get("constrained"):
+                kept = c["proxy_min_m"] >= c["margin_m"] - 1e-6
+                lines.append(f"  avoided in the design: its sphere proxy (never above the mesh distance) "
+                             f"comes to {c['proxy_min_m'] * 1e3:.1f} mm ({c['proxy_pair']})"
+                             + ("" if kept else " — under the margin between the nodes"))
+            else:
+                lines.append("  collision.constrain is off: the design does not avoid collisions")
+            run = p.get("execute", {}).get("collision")
+            if run is not None and run["distance_m"] < run["margin_m"] <= c["distance_m"]:
+                lines.append(f"  execute.csv's approach or return (not designed, only checked) brings "
+                             f"{run['pair'][0]} – {run['pair'][1]} to {run['distance_m'] * 1e3:.1f} mm at "
+                             f"{run['time_s']:.2f} s — COLLISION; choose another robot.approach_from")
+        if any(v != 1 for v in p["parameter_scales"]):
+            lines.append("  parameters over their magnitudes ("
+                         + ", ".join(f"{v:.3g}" for v in p["parameter_scales"])
+                         + f"); in SI units λ_min {p['lambda_min_raw']:.4g}, eigenvalues "
+                         + " ".join(f"{v:.3g}" for v in p["eigenvalues_raw"]))
+        if p.get("nuisance"):
+            lines.append(f"  nuisance {', '.join(p['nuisance'])}: λ_min of the object block after "
+                         f"marginalising them {p['lambda_min_marginal']:.4g} (initial guess "
+                         f"{p['lambda_min_marginal_initial']:.4g})")
+        return "\n".join(lines)
+
+
+def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
+    """Sample the best and its initial guess at the output rate, recompute G there, check limits."""
+    spec = problem.spec
+    best = result.best
+    designed = sample(problem, best.x, spec.output_rate)
+    retimed = retime(problem, best.x, spec.retime, spec.output_rate)
+    trajectory = retimed.trajectory
+    initial = sample(problem, best.x_initial, spec.output_rate)
+    G = sampled_gramian(problem, trajectory)
+    values = criteria(G)
+    values_initial = criteria(sampled_gramian(problem, initial))
+    random_lambdas = [r.criteria_initial["lambda_min"] for r in result.starts]
+    payload = {
+        "version": __version__,
+        "name": spec.name,
+        "seed": spec.multistart.seed,
+        "spec_source": spec.source,
+        "spec": spec_to_dict(spec),
+        "criterion": spec.criterion.value,
+        "phase": spec.phase.value,
+        "parameters": list(spec.phase.parameter_names),
+        "lambda_min": values["lambda_min"],
+        "eigenvalues": values["eigenvalues"],
+        "lambda_min_initial": values_initial["lambda_min"],
+        "eigenvalues_initial": values_initial["eigenvalues"],
+        "log_det": values["log_det"],
+        "trace_inverse": values["trace_inverse"],
+        "condition_number": values["condition_number"],
+        "gramian": G.tolist(),
+        "status": best.status,
+        "success": best.success,
+        "iterations": best.iterations,
+        "build_time_s": result.build_time_s,
+        "solve_time_s": best.solve_time_s,
+        "solve_time_median_s": float(np.median([r.solve_time_s for r in result.starts])),
+        "max_violation": (violations := dense_violations(problem, trajectory)),
+        "max_violation_units": {name: LIMIT_UNITS[name] for name in violations},
+        "lambda_min_designed": criteria(sampled_gramian(problem, designed))["lambda_min"],
+        "retime": {"requested": spec.retime.value, "applied": retimed.mode.value,
+                   "duration_s": retimed.duration_s,
+                   "time_optimal_duration_s": retimed.time_optimal_duration_s},
+        "output_rate": spec.output_rate,
+        "duration": retimed.duration_s,
+        "coefficients": problem.coefficients(best.x).tolist(),
+        "random_starts": {
+            "lambda_min": random_lambdas,
+            "lambda_min_median": float(np.median(random_lambdas)),
+            "lambda_min_optimal": [r.criteria["lambda_min"] for r in result.starts],
+            "status": [r.status for r in result.starts],
+        },
+    }
+    raw = criteria(problem.raw(G))
+    payload["parameter_scales"] = problem.scales.tolist()
+    payload["lambda_min_raw"], payload["eigenvalues_raw"] = raw["lambda_min"], raw["eigenvalues"]
+    if spec.nuisance:
+        n_nuisance = problem.n_nuisance
+        payload["nuisance"] = list(spec.nuisance)
+        payload["lambda_min_marginal"] = criteria(marginal(sampled_information(problem, trajectory),
+                                                           n_nuisance))["lambda_min"]
+        payload["lambda_min_marginal_initial"] = criteria(marginal(sampled_information(problem, initial),
+                                                                   n_nuisance))["lambda_min"]
+        payload["random_starts"]["lambda_min_marginal"] = [
+            r.criteria_marginal_initial["lambda_min"] for r in result.starts]
+    collisions = for_spec(spec)
+    if collisions is not None:
+        closest = collisions.closest(trajectory.t, trajectory.q)
+        payload["max_violation"]["collision"] = closest.violation_m
+        payload["max_violation_units"]["collision"] = LIMIT_UNITS["collision"]
+        payload["collision"] = {**_approach_payload(closest), "constrained": spec.collision.constrain}
+        proxy = proxy_samples(problem, trajectory).get("collision_proxy")
+        if proxy is not None:
+            sample_index, row = np.unravel_index(np.argmin(proxy[0]), proxy[0].shape)
+            payload["collision"]["proxy_min_m"] = float(proxy[0][sample_index, row])
+            payload["collision"]["proxy_pair"] = problem.space.proxy.names[row]
+    executed = None
+    if trajectory.joint_space:
+        robot_spec = spec.robot
+        start = (robot_spec.approach_from or robot_spec.home)
+        start = problem.home if start is None else np.asarray(start, dtype=float)
+        executed = executable(problem, trajectory, start, spec.output_rate)
+        whole = dense_violations(problem, executed.trajectory)
+        if collisions is not None:
+            closest = _run_closest(collisions, executed, closest)
+            whole["collision"] = closest.violation_m
+        payload["execute"] = {"file": "execute.csv", "from": start.tolist(),
+                              "approach_s": executed.approach_s, "return_s": executed.return_s,
+                              "duration_s": float(executed.trajectory.t[-1]), "max_violation": whole,
+                              **({"collision": _approach_payload(closest)} if collisions is not None else {})}
+    return DesignReport(trajectory=trajectory, trajectory_initial=initial, gramian=G, payload=payload,
+                        executed=executed)
+
+
+def write_design(out_dir: Path, problem: DesignProblem, result: DesignResult, report: DesignReport,
+                 plots: bool = True) -> None:
+    """Write trajectory.csv, result.json and the figures into out_dir, all or nothing."""
+    from oed.reports import plots as figures
+
+    writers = {
+        "trajectory.csv": lambda path: write_trajectory_csv(path, report.trajectory),
+        "result.json": lambda path: write_json(path, report.payload),
+    }
+    if report.executed is not None:
+        executed = report.executed
+        writers["execute.csv"] = lambda path: write_execute_csv(
+            path, executed.trajectory, executed.segment, torques(problem.robot, executed.trajectory))
+    if plots:
+        p = report.payload
+        writers["spectrum.png"] = lambda path: figures.gramian_spectrum(
+            path, p["eigenvalues"], p["eigenvalues_initial"], p["parameters"],
+            p["random_starts"]["lambda_min"])
+        writers["joints.png" if report.trajectory.joint_space else "omega.png"] = (
+            lambda path: _trajectory_figure(path, problem, report.trajectory))
+    write_atomically(out_dir, writers)
+
+
+def _run_closest(collisions, executed, excitation):
+    """The closest approach of the whole run: the approach and return moves checked here, the
+    excitation's own (``excitation``, already checked sample by sample) on the run's clock."""
+    run = executed.trajectory
+    found = [dataclasses.replace(excitation, time_s=excitation.time_s + executed.approach_s)]
+    for code in (APPROACH, RETURN):
+        part = executed.segment == code
+        if part.any():
+            found.append(collisions.closest(run.t[part], run.q[part]))
+    return min(found, key=lambda approach: approach.distance_m)
+
+
+def _approach_payload(closest) -> dict:
+    return {"pair": list(closest.pair), "time_s": closest.time_s, "distance_m": closest.distance_m,
+            "margin_m": closest.margin_m}
+
+
+#: Row labels of joints.png / omega.png, one per limit of :func:`oed.sampling.limit_samples`.
+FIGURE_ROWS = {"position": "q [rad]", "velocity": "dq [rad/s]", "acceleration": "ddq [rad/s²]",
+               "jerk": "dddq [rad/s³]", "torque": "τ [N·m]", "torque_rate": "dτ/dt [N·m/s]",
+               "table": "sensor z [m]"}
+
+
+def _trajectory_figure(path: Path, problem: DesignProblem, trajectory: SampledTrajectory) -> None:
+    """Every limited quantity of the written trajectory against its limit and the design's
+    margined limit (joints.png), or ω and ω̇ with the ω box (omega.png)."""
+    from oed.reports import plots as figures
+
+    spec = problem.spec
+    if not trajectory.joint_space:
+        bound = np.full(3, spec.excitation.omega_max)
+        figures.joint_trajectories(path, trajectory.t, {"ω [rad/s]": trajectory.omega,
+                                                        "ω̇ [rad/s²]": trajectory.domega},
+                                   {"ω [rad/s]": (-bound, bound)}, channels=["ωx", "ωy", "ωz"])
+        return
+    samples = limit_samples(problem, trajectory)
+    if "position" not in samples:
+        limits = problem.robot.limits
+        samples = {"position": (trajectory.q, limits.lower, limits.upper), **samples}
+    series, bounds, kept = {}, {}, {}
+    for name in (n for n in FIGURE_ROWS if n in samples):
+        values, lower, upper = samples[name]
+        label = FIGURE_ROWS[name]
+        series[label], bounds[label] = values, (lower, upper)
+        if name != "table":  # the table height has no margin: no second line
+            kept[label] = margined(name, lower, upper, spec.limits.margin)
+    figures.joint_trajectories(path, trajectory.t, series, bounds, kept)

@@ -1,0 +1,34 @@
+"""Problem specifications: YAML → frozen, validated dataclasses, and the spec's vocabulary.
+
+Imports no CasADi, Pinocchio or coal, so anything that only reads a spec stays light.
+"""
+
+from oed.spec.enums import Criterion, Phase, QuadratureRule, RetimeMode
+from oed.spec.parse import (
+    PANDA_TORQUE_RATE_LIMIT,
+    PLANE_EXTENT,
+    PLANE_THICKNESS,
+    SHAPE_SIZES,
+    CollisionSpec,
+    ExcitationSpec,
+    LimitsSpec,
+    MultistartSpec,
+    NoiseSpec,
+    ObjectSpec,
+    QuadratureSpec,
+    RobotSpec,
+    ShapeSpec,
+    SolverSpec,
+    Spec,
+    load_spec,
+    parse_spec,
+    rpy_matrix,
+    spec_to_dict,
+)
+
+__all__ = [
+    "PANDA_TORQUE_RATE_LIMIT", "PLANE_EXTENT", "PLANE_THICKNESS", "SHAPE_SIZES", "CollisionSpec", "Criterion",
+    "ExcitationSpec", "LimitsSpec", "MultistartSpec", "NoiseSpec", "ObjectSpec", "Phase", "QuadratureRule",
+    "QuadratureSpec", "RetimeMode", "RobotSpec", "ShapeSpec", "SolverSpec", "Spec", "load_spec", "parse_spec",
+    "rpy_matrix", "spec_to_dict",
+]
