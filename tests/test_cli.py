@@ -5,29 +5,12 @@ from __future__ import annotations
 import csv
 import json
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
+from support import TINY_PAPER, write_spec
 
 from oed.cli import main
-
-TINY_PAPER = {
-    "name": "tiny_paper", "phase": "com", "criterion": "E", "duration": 2.0,
-    "excitation": {"kind": "segments", "segments": 4, "omega_max": 1.0},
-    "object": {"mass": 0.8, "com": [0.0, 0.01, 0.04], "inertia": [0.001, 0.001, 0.001]},
-    "noise": {"force": 0.05, "torque": 0.005},
-    "quadrature": {"rule": "trapezoid", "nodes": 41},
-    "multistart": {"starts": 2, "seed": 0},
-    "output_rate": 500,
-}
-
-
-def _write(tmp_path: Path, data: dict, name: str = "spec.yaml") -> Path:
-    path = tmp_path / name
-    path.write_text(yaml.safe_dump(data))
-    return path
 
 
 def _skew(v):
@@ -35,7 +18,7 @@ def _skew(v):
 
 
 def test_design_writes_the_contract(tmp_path, capsys):
-    spec = _write(tmp_path, TINY_PAPER)
+    spec = write_spec(tmp_path, TINY_PAPER)
     out = tmp_path / "out"
     assert main(["design", str(spec), "--out", str(out), "--quiet"]) == 0
     assert {"trajectory.csv", "result.json", "spectrum.png", "omega.png"} <= {p.name for p in out.iterdir()}
@@ -65,7 +48,7 @@ def test_design_writes_the_contract(tmp_path, capsys):
 
 
 def test_same_seed_same_result(tmp_path):
-    spec = _write(tmp_path, TINY_PAPER)
+    spec = write_spec(tmp_path, TINY_PAPER)
     for name in ("a", "b"):
         assert main(["design", str(spec), "--out", str(tmp_path / name), "--quiet", "--no-plots"]) == 0
     assert (tmp_path / "a" / "trajectory.csv").read_text() == (tmp_path / "b" / "trajectory.csv").read_text()
@@ -77,7 +60,7 @@ def test_same_seed_same_result(tmp_path):
     ({"excitation": {"kind": "spline"}}, r"excitation\.kind: expected one of fourier, bspline, segments"),
 ])
 def test_bad_spec_is_one_clear_error_and_writes_nothing(tmp_path, capsys, change, pattern):
-    spec = _write(tmp_path, {**TINY_PAPER, **change})
+    spec = write_spec(tmp_path, {**TINY_PAPER, **change})
     out = tmp_path / "out"
     assert main(["design", str(spec), "--out", str(out)]) == 2
     err = capsys.readouterr().err
@@ -89,7 +72,7 @@ def test_bad_spec_is_one_clear_error_and_writes_nothing(tmp_path, capsys, change
 
 
 def test_bad_option_exits_non_zero(tmp_path, capsys):
-    spec = _write(tmp_path, TINY_PAPER)
+    spec = write_spec(tmp_path, TINY_PAPER)
     with pytest.raises(SystemExit) as exit_info:
         main(["design", str(spec), "--out", str(tmp_path / "o"), "--starts", "0"])
     assert exit_info.value.code == 2

@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import pytest
 import yaml
-from test_cli import TINY_PAPER, _write
-from test_design import JOINT_SPACE, _spec
+from support import JOINT_SPACE, TINY_PAPER, tiny_spec, write_spec
 
 from oed.cli import main
 from oed.design.problem import DesignProblem
@@ -16,7 +15,7 @@ from oed.spec import load_spec
 
 @pytest.mark.parametrize("where", ["file", "under_file", "foreign"])
 def test_bad_out_is_one_line_before_any_work(tmp_path, capsys, monkeypatch, where):
-    spec = _write(tmp_path, TINY_PAPER)
+    spec = write_spec(tmp_path, TINY_PAPER)
     (tmp_path / "afile").write_text("x")
     foreign = tmp_path / "notes"
     foreign.mkdir()
@@ -35,7 +34,7 @@ def test_bad_out_is_one_line_before_any_work(tmp_path, capsys, monkeypatch, wher
 
 
 def test_an_earlier_output_is_replaced_whole_and_force_replaces_any(tmp_path, capsys):
-    spec = _write(tmp_path, TINY_PAPER)
+    spec = write_spec(tmp_path, TINY_PAPER)
     out = tmp_path / "out"
     assert main(["design", str(spec), "--out", str(out), "--quiet"]) == 0
     (out / "joints.png").write_text("from an earlier joint-space run")  # a name design writes
@@ -60,7 +59,7 @@ def test_verbose_works_before_and_after_the_subcommand():
 
 
 def test_one_message_for_the_starts_rule(tmp_path, capsys):
-    spec = _write(tmp_path, TINY_PAPER)
+    spec = write_spec(tmp_path, TINY_PAPER)
     messages = []
     for value in ("0", "-2", "two"):
         with pytest.raises(SystemExit) as exit_:
@@ -88,14 +87,14 @@ def test_an_output_rate_the_machine_cannot_hold_is_refused_with_the_reason(tmp_p
 
 def test_a_mistyped_sensor_frame_names_the_key_and_suggests_frames():
     with pytest.raises(SpecError, match="closest: panda_hand") as error:
-        DesignProblem(_spec(JOINT_SPACE, robot={"model": "panda", "sensor_frame": "panda_hnd"}))
+        DesignProblem(tiny_spec(JOINT_SPACE, robot={"model": "panda", "sensor_frame": "panda_hnd"}))
     assert error.value.key == "robot.sensor_frame"
 
 
 def test_a_home_outside_the_joint_range_names_the_joint():
     home = [0.0, -0.785, 0.0, -3.5, 0.0, 1.571, 0.785]
     with pytest.raises(SpecError, match=r"panda_joint4 = -3.5 rad is outside its range") as error:
-        DesignProblem(_spec(JOINT_SPACE, robot={"model": "panda", "sensor_frame": "panda_hand_tcp", "home": home}))
+        DesignProblem(tiny_spec(JOINT_SPACE, robot={"model": "panda", "sensor_frame": "panda_hand_tcp", "home": home}))
     assert error.value.key == "robot.home"
 
 
@@ -107,7 +106,7 @@ def test_a_run_is_reproducible_from_its_own_folder(tmp_path):
     from oed import __version__
     from oed.spec import parse_spec
 
-    spec_path = _write(tmp_path, TINY_PAPER)
+    spec_path = write_spec(tmp_path, TINY_PAPER)
     first = tmp_path / "first"
     assert main(["design", str(spec_path), "--out", str(first), "--seed", "4", "--quiet", "--no-plots"]) == 0
     result = json.loads((first / "result.json").read_text())
@@ -115,7 +114,7 @@ def test_a_run_is_reproducible_from_its_own_folder(tmp_path):
     assert parse_spec(result["spec"], str(spec_path)) == parse_spec({**TINY_PAPER, "multistart": {
         "starts": 2, "seed": 4}}, str(spec_path))
     assert set(result["max_violation_units"]) == set(result["max_violation"])
-    again = _write(tmp_path, result["spec"], "again.yaml")
+    again = write_spec(tmp_path, result["spec"], "again.yaml")
     second = tmp_path / "second"
     assert main(["design", str(again), "--out", str(second), "--quiet", "--no-plots"]) == 0
     assert json.loads((second / "result.json").read_text())["coefficients"] == result["coefficients"]
@@ -126,7 +125,7 @@ def test_an_unreachable_dask_scheduler_is_one_line(tmp_path, capsys, monkeypatch
     import oed.simulate.compare
 
     monkeypatch.setattr(oed.simulate.compare, "SCHEDULER_TIMEOUT_S", 1.0)
-    spec = _write(tmp_path, TINY_PAPER)
+    spec = write_spec(tmp_path, TINY_PAPER)
     assert main(["compare", str(spec), "--random", "2", "--executor", "dask", "--scheduler",
                  "tcp://127.0.0.1:9", "--out", str(tmp_path / "out"), "-q"]) == 2
     err = capsys.readouterr().err
@@ -137,7 +136,7 @@ def test_an_unreachable_dask_scheduler_is_one_line(tmp_path, capsys, monkeypatch
 def test_simulate_from_a_design_folder_takes_its_spec_noise_and_object(tmp_path):
     """`oed simulate DIR` reads DIR/trajectory.csv and, from DIR/result.json's spec, the nominal
     object (the default truth) and the noise."""
-    spec = _write(tmp_path, {**TINY_PAPER, "noise": {"force": 0.3, "torque": 0.01},
+    spec = write_spec(tmp_path, {**TINY_PAPER, "noise": {"force": 0.3, "torque": 0.01},
                              "object": {"mass": 1.7, "com": [0.01, 0.0, 0.03], "inertia": [0.002, 0.003, 0.004]}})
     out = tmp_path / "design"
     assert main(["design", str(spec), "--out", str(out), "--quiet", "--no-plots"]) == 0

@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import sinusoid_motion
+from support import sinusoid_motion
 
 from oed.cli import main
 from oed.identify.logs import write_log

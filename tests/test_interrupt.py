@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from test_design import JOINT_SPACE
+from support import JOINT_SPACE
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="POSIX signals, /proc")
 

@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import sinusoidal_joints
-from test_design import JOINT_SPACE, TASK_SPACE, _spec
+from support import JOINT_SPACE, TASK_SPACE, sinusoidal_joints, tiny_spec
 
 from oed.design.problem import DesignProblem, design, random_starts
 from oed.design.sampling import limit_samples, sample, torque_rates
@@ -34,10 +33,10 @@ def test_torque_rate_equals_finite_differences_of_pinocchio_rnea(robot):
 
 
 def test_panda_limits_the_torque_rate_by_default_and_the_key_sets_or_removes_it():
-    assert _spec(JOINT_SPACE).limits.torque_rate == PANDA_TORQUE_RATE_LIMIT == 1000.0
-    assert _spec(JOINT_SPACE, limits={"torque_rate": 250}).limits.torque_rate == 250.0
-    assert _spec(JOINT_SPACE, limits={"torque_rate": False}).limits.torque_rate is None
-    assert _spec(TASK_SPACE).limits.torque_rate is None
+    assert tiny_spec(JOINT_SPACE).limits.torque_rate == PANDA_TORQUE_RATE_LIMIT == 1000.0
+    assert tiny_spec(JOINT_SPACE, limits={"torque_rate": 250}).limits.torque_rate == 250.0
+    assert tiny_spec(JOINT_SPACE, limits={"torque_rate": False}).limits.torque_rate is None
+    assert tiny_spec(TASK_SPACE).limits.torque_rate is None
 
 
 @pytest.mark.parametrize(("base", "value", "pattern"), [
@@ -45,13 +44,13 @@ def test_panda_limits_the_torque_rate_by_default_and_the_key_sets_or_removes_it(
     (TASK_SPACE, True, "task-space problem has no joint torques")])
 def test_bad_torque_rate_is_named(base, value, pattern):
     with pytest.raises(SpecError, match=pattern) as error:
-        _spec(base, limits={"torque_rate": value})
+        tiny_spec(base, limits={"torque_rate": value})
     assert error.value.key == "limits.torque_rate"
 
 
 def test_dense_check_reports_the_torque_rate():
     """The dense check's central differences of the torques agree with the analytic rate."""
-    problem = DesignProblem(_spec(JOINT_SPACE))
+    problem = DesignProblem(tiny_spec(JOINT_SPACE))
     trajectory = sample(problem, random_starts(problem, 1, 0)[0], 1000.0)
     values, lower, upper = limit_samples(problem, trajectory)["torque_rate"]
     analytic = torque_rates(problem.robot, trajectory)
@@ -63,9 +62,9 @@ def test_dense_check_reports_the_torque_rate():
 def test_a_low_torque_rate_limit_is_kept_on_the_dense_trajectory():
     """At 60 N·m/s the unconstrained optimum breaks the limit; the design re-solves with the
     torque rate limited at the nodes and ends inside it at the output rate."""
-    free = _spec(JOINT_SPACE, multistart={"starts": 1, "seed": 0},
+    free = tiny_spec(JOINT_SPACE, multistart={"starts": 1, "seed": 0},
                  limits={"margin": 0.1, "table_height": 0.2, "torque_rate": False})
-    limited = _spec(JOINT_SPACE, multistart={"starts": 1, "seed": 0},
+    limited = tiny_spec(JOINT_SPACE, multistart={"starts": 1, "seed": 0},
                     limits={"margin": 0.1, "table_height": 0.2, "torque_rate": 60})
     unconstrained = design(free)
     problem = DesignProblem(limited)

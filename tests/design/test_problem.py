@@ -2,46 +2,19 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from support import JOINT_SPACE, PROBLEMS, TASK_SPACE, tiny_spec
 
 from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, design, random_starts
 from oed.design.sampling import dense_violations, sample, sampled_gramian
 from oed.model.gramian import criteria
-from oed.spec import load_spec, parse_spec
-
-TASK_SPACE = {
-    "name": "tiny_task", "phase": "com", "criterion": "E", "duration": 4.0,
-    "excitation": {"kind": "segments", "segments": 6, "omega_max": 1.0},
-    "quadrature": {"rule": "trapezoid", "nodes": 49},
-    "multistart": {"starts": 3, "seed": 3},
-}
-
-JOINT_SPACE = {
-    "name": "tiny_panda", "phase": "com", "criterion": "E", "duration": 4.0,
-    "robot": {"model": "panda", "sensor_frame": "panda_hand_tcp"},
-    "excitation": {"kind": "fourier", "harmonics": 3, "center": "free", "center_range": 0.3},
-    "limits": {"margin": 0.1, "table_height": 0.2},
-    "quadrature": {"rule": "trapezoid", "nodes": 41},
-    "solver": {"tol": 1e-6, "max_iter": 200},
-    "multistart": {"starts": 2, "seed": 0},
-    "output_rate": 200,
-    # the tests of the design's other parts leave collisions to tests/test_collision.py, which
-    # designs with the constraints on (the default) and off
-    "collision": {"constrain": False},
-}
-
-
-def _spec(base: dict, **changes):
-    data = {**base, **changes}
-    return parse_spec(data, "<test>")
+from oed.spec import load_spec
 
 
 @pytest.fixture(scope="module")
 def task_result():
-    spec = _spec(TASK_SPACE)
+    spec = tiny_spec(TASK_SPACE)
     problem = DesignProblem(spec)
     return problem, design(spec, problem=problem)
 
@@ -52,14 +25,14 @@ BSPLINE_SPACE = {**JOINT_SPACE, "name": "tiny_panda_bspline",
 
 @pytest.fixture(scope="module")
 def bspline_result():
-    spec = _spec(BSPLINE_SPACE)
+    spec = tiny_spec(BSPLINE_SPACE)
     problem = DesignProblem(spec)
     return problem, design(spec, problem=problem)
 
 
 @pytest.fixture(scope="module")
 def joint_result():
-    spec = _spec(JOINT_SPACE)
+    spec = tiny_spec(JOINT_SPACE)
     problem = DesignProblem(spec)
     return problem, design(spec, problem=problem)
 
@@ -99,7 +72,7 @@ def test_random_starts_are_feasible_and_seeded(joint_result):
 def test_paper_com_quadrature_is_within_its_stated_accuracy():
     """paper_com's 100 Gauss nodes give G within 2e-4 of the trapezoid rule on 20 kHz samples
     (whose own error is ~1e-8), at random starts: the accuracy its spec states."""
-    problem = DesignProblem(load_spec(Path(__file__).parent.parent / "problems" / "paper_com.yaml"))
+    problem = DesignProblem(load_spec(PROBLEMS / "paper_com.yaml"))
     for x in random_starts(problem, 3, 5):
         dense = sampled_gramian(problem, sample(problem, x, 20000.0))
         assert np.abs(problem.gramian(x) - dense).max() < 2e-4 * np.abs(dense).max()
@@ -138,7 +111,7 @@ def test_joint_space_gramian_matches_pinocchio(joint_result):
 
 @pytest.mark.parametrize("criterion, key, better", [("D", "log_det", max), ("A", "trace_inverse", min)])
 def test_other_criteria_improve_their_own_value(criterion, key, better):
-    spec = _spec(TASK_SPACE, criterion=criterion, multistart={"starts": 2, "seed": 1})
+    spec = tiny_spec(TASK_SPACE, criterion=criterion, multistart={"starts": 2, "seed": 1})
     result = design(spec)
     initial = [s.criteria_initial[key] for s in result.starts]
     value = result.best.criteria[key]
@@ -147,7 +120,7 @@ def test_other_criteria_improve_their_own_value(criterion, key, better):
 
 
 def test_full_phase_task_space_runs_and_improves():
-    spec = _spec(TASK_SPACE, phase="full", multistart={"starts": 2, "seed": 0})
+    spec = tiny_spec(TASK_SPACE, phase="full", multistart={"starts": 2, "seed": 0})
     result = design(spec)
     assert result.best.criteria["lambda_min"] > max(s.criteria_initial["lambda_min"] for s in result.starts)
 
@@ -165,7 +138,7 @@ COLLISION_SPACE = {**JOINT_SPACE, "quadrature": {"rule": "trapezoid", "nodes": 5
 
 def _assembled_problem(space: str, criterion: str, phase: str) -> DesignProblem:
     base = {"joint": JOINT_SPACE, "bspline": BSPLINE_SPACE, "collision": COLLISION_SPACE, "task": TASK_SPACE}[space]
-    return DesignProblem(_spec(base, criterion=criterion, phase=phase))
+    return DesignProblem(tiny_spec(base, criterion=criterion, phase=phase))
 
 
 @pytest.mark.parametrize(("space", "criterion", "phase"), ASSEMBLED)
@@ -193,7 +166,7 @@ def test_node_by_node_hessian_equals_casadi_hessian(space, criterion, phase):
     np.testing.assert_allclose(mine, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
 
 
-@pytest.mark.parametrize("path", sorted((Path(__file__).parent.parent / "problems").glob("*.yaml")),
+@pytest.mark.parametrize("path", sorted((PROBLEMS).glob("*.yaml")),
                          ids=lambda p: p.stem)
 def test_every_problem_builds_and_its_random_start_is_feasible(path):
     problem = DesignProblem(load_spec(path))
@@ -229,7 +202,7 @@ def test_refinement_removes_excess_between_nodes():
 
     outcomes = {}
     for refinements in (0, 3):
-        spec = _spec(JOINT_SPACE, quadrature={"rule": "trapezoid", "nodes": 13},
+        spec = tiny_spec(JOINT_SPACE, quadrature={"rule": "trapezoid", "nodes": 13},
                      limits={"margin": 0.1, "table_height": 0.2, "refinements": refinements})
         problem = DesignProblem(spec)
         x0 = random_starts(problem, 1, 0)[0]
@@ -249,7 +222,7 @@ def test_tightening_moves_only_the_two_nodes_around_an_excess():
     from oed.design.refine import tighten
     from oed.design.sampling import limit_samples
 
-    problem = DesignProblem(_spec(JOINT_SPACE))
+    problem = DesignProblem(tiny_spec(JOINT_SPACE))
     x = random_starts(problem, 1, 0)[0]
     trajectory = sample(problem, x, problem.spec.output_rate)
     samples = limit_samples(problem, trajectory)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import sinusoid_motion
+from support import sinusoid_motion
 
 from oed.identify.effects import Context
 from oed.identify.estimate import Problem, fit, is_physical, physically_consistent, pseudo_inertia

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from test_design import JOINT_SPACE, TASK_SPACE, _spec
+from support import JOINT_SPACE, TASK_SPACE, tiny_spec
 
 from oed.collision.check import CollisionModel, for_spec
 from oed.collision.shapes import Shape, plane
@@ -85,19 +85,19 @@ def test_the_closest_approach_is_the_brute_force_minimum(arm_only):
 
 
 def test_the_spec_builds_the_model_and_the_task_space_has_none():
-    spec = _spec(JOINT_SPACE, object={"mass": 1.0, "shape": {"kind": "box", "size": [0.05, 0.05, 0.25],
+    spec = tiny_spec(JOINT_SPACE, object={"mass": 1.0, "shape": {"kind": "box", "size": [0.05, 0.05, 0.25],
                                                              "position": [0, 0, 0.125]}},
                  collision={"margin": 0.02, "obstacles": [{"kind": "plane", "height": 0.0},
                                                          {"kind": "box", "size": [0.3, 0.3, 0.3],
                                                           "position": [0.6, 0, 0.15]}]})
     model = for_spec(spec)
     assert model.margin == 0.02 and sum("obstacle1" in pair for pair in model.names) > 0
-    assert for_spec(_spec(TASK_SPACE)) is None
+    assert for_spec(tiny_spec(TASK_SPACE)) is None
 
 
 def test_the_nominal_inertia_defaults_from_the_shape():
     """A uniform box about its centre, m/12 (b² + c², …), rotated by rpy; the COM at its centre."""
-    spec = _spec(JOINT_SPACE, object={"mass": 2.0, "shape": {"kind": "box", "size": [0.1, 0.2, 0.3],
+    spec = tiny_spec(JOINT_SPACE, object={"mass": 2.0, "shape": {"kind": "box", "size": [0.1, 0.2, 0.3],
                                                              "position": [0.01, 0.0, 0.15],
                                                              "rpy": [0.0, 0.0, np.pi / 2]}})
     expected = 2.0 / 12 * np.diag([0.1**2 + 0.3**2, 0.2**2 + 0.3**2, 0.1**2 + 0.2**2])  # x and y swapped
@@ -115,16 +115,16 @@ def test_the_nominal_inertia_defaults_from_the_shape():
     ({"kind": "box", "size": [0.1, 0.1, 0.1], "colour": "red"}, "object.shape.colour", "unknown key")])
 def test_bad_shapes_are_named(shape, key, pattern):
     with pytest.raises(SpecError, match=pattern) as error:
-        _spec(JOINT_SPACE, object={"mass": 1.0, "shape": shape})
+        tiny_spec(JOINT_SPACE, object={"mass": 1.0, "shape": shape})
     assert error.value.key == key
 
 
 def test_bad_obstacles_and_collision_keys_are_named():
     with pytest.raises(SpecError, match="expected one of box, cylinder, sphere, plane") as error:
-        _spec(JOINT_SPACE, collision={"obstacles": [{"kind": "wall"}]})
+        tiny_spec(JOINT_SPACE, collision={"obstacles": [{"kind": "wall"}]})
     assert error.value.key == "collision.obstacles[0].kind"
     with pytest.raises(SpecError, match="task-space problem has no arm") as error:
-        _spec(TASK_SPACE, collision={"check": True})
+        tiny_spec(TASK_SPACE, collision={"check": True})
     assert error.value.key == "collision.check"
 
 
@@ -139,7 +139,7 @@ def constrained_and_free():
            "shape": {"kind": "cylinder", "size": [0.03, 0.3], "position": [0, 0, 0.15]}}
     out = {}
     for constrain in (True, False):
-        spec = _spec({**JOINT_SPACE, "multistart": {"starts": 1, "seed": 0}}, object=rod,
+        spec = tiny_spec({**JOINT_SPACE, "multistart": {"starts": 1, "seed": 0}}, object=rod,
                      collision={"constrain": constrain, "obstacles": [{"kind": "plane", "height": 0.1}]})
         problem = DesignProblem(spec)
         result = design(spec, problem=problem)
@@ -171,12 +171,12 @@ def test_the_collision_constraints_do_work(constrained_and_free):
 
 def test_constrain_needs_check_and_round_trips():
     with pytest.raises(SpecError, match=r"collision\.constrain.*check"):
-        _spec(JOINT_SPACE, collision={"check": False, "constrain": True})
-    spec = _spec(JOINT_SPACE, collision={"check": False})
+        tiny_spec(JOINT_SPACE, collision={"check": False, "constrain": True})
+    spec = tiny_spec(JOINT_SPACE, collision={"check": False})
     assert not spec.collision.constrain  # off with the check, unless asked
     from oed.spec import parse_spec, spec_to_dict
 
-    again = parse_spec(spec_to_dict(_spec(JOINT_SPACE, collision={"constrain": False})), "<again>")
+    again = parse_spec(spec_to_dict(tiny_spec(JOINT_SPACE, collision={"constrain": False})), "<again>")
     assert again.collision.check and not again.collision.constrain
 
 
@@ -189,6 +189,6 @@ def test_a_home_the_proxy_cannot_clear_is_named():
     fixed = {**JOINT_SPACE["excitation"], "center": "home"}
     with pytest.raises(SpecError, match=r"collision: at robot\.home the collision proxy of panda_\w+–obstacle0 "
                                         r"is -?\d+\.\d mm.*collision\.constrain: false"):
-        DesignProblem(_spec(JOINT_SPACE, excitation=fixed, collision=table))
+        DesignProblem(tiny_spec(JOINT_SPACE, excitation=fixed, collision=table))
     with pytest.raises(SpecError, match=r"constrain: a task-space problem has no arm"):
-        _spec(TASK_SPACE, collision={"constrain": True})
+        tiny_spec(TASK_SPACE, collision={"constrain": True})

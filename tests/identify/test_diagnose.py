@@ -8,7 +8,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import sinusoid_motion
+from support import sinusoid_motion
 
 from oed.identify.diagnose import DiagnoseOptions, diagnose, report_payload
 from oed.identify.estimate import is_physical

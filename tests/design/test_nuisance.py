@@ -6,8 +6,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import sinusoidal_joints
-from test_design import JOINT_SPACE, TASK_SPACE, _spec
+from support import JOINT_SPACE, TASK_SPACE, sinusoidal_joints, tiny_spec
 
 from oed.design.nuisance import marginal
 from oed.design.objective import CriterionSlack
@@ -101,7 +100,7 @@ def test_joint_space_nuisance_columns_match_pinocchio_and_finite_differences():
     differences in time of the nominal wrench), misalignment S(f), scale diag(f)."""
 
     names = ["bias", "drift", "delay", "misalignment", "scale"]
-    problem = DesignProblem(_spec(JOINT_SPACE, nuisance=names, limits={"margin": 0.1, "table_height": 0.2,
+    problem = DesignProblem(tiny_spec(JOINT_SPACE, nuisance=names, limits={"margin": 0.1, "table_height": 0.2,
                                                                         "torque_rate": False}))
     x = random_starts(problem, 1, 4)[0]
     robot, C, spec = problem.robot, problem.coefficients(x), problem.spec
@@ -138,7 +137,7 @@ NUISANCE_CASES = [("joint", "E", "com", ["bias", "delay"]), ("joint", "D", "iner
 
 def _nuisance_problem(space, criterion, phase, names, **extra) -> DesignProblem:
     base = {"joint": JOINT_SPACE, "task": TASK_SPACE}[space]
-    return DesignProblem(_spec(base, criterion=criterion, phase=phase, nuisance=names, **extra))
+    return DesignProblem(tiny_spec(base, criterion=criterion, phase=phase, nuisance=names, **extra))
 
 
 @pytest.mark.parametrize(("space", "criterion", "phase", "names"), NUISANCE_CASES)
@@ -181,8 +180,8 @@ def test_nuisance_derivatives_equal_casadi_and_finite_differences(space, criteri
 def test_bias_aware_design_beats_the_plain_design_at_the_marginal_criterion():
     """Designed with ``nuisance: [bias]``, the motion leaves the COM more information once the
     bias is estimated too than the plain design does, evaluated the same way."""
-    aware = DesignProblem(_spec(TASK_SPACE, nuisance=["bias"]))
-    plain = DesignProblem(_spec(TASK_SPACE))
+    aware = DesignProblem(tiny_spec(TASK_SPACE, nuisance=["bias"]))
+    plain = DesignProblem(tiny_spec(TASK_SPACE))
     aware_result, plain_result = design(aware.spec, problem=aware), design(plain.spec, problem=plain)
     aware_marginal = np.linalg.eigvalsh(aware.marginal_gramian(aware_result.best.x))[0]
     plain_marginal = np.linalg.eigvalsh(aware.marginal_gramian(plain_result.best.x))[0]
@@ -197,12 +196,12 @@ def test_bias_aware_design_beats_the_plain_design_at_the_marginal_criterion():
     (["bias", "bias"], "listed twice"), (3, "expected a list of effect names")])
 def test_bad_nuisance_key_is_named(value, pattern):
     with pytest.raises(SpecError, match=pattern) as error:
-        _spec(TASK_SPACE, nuisance=value)
+        tiny_spec(TASK_SPACE, nuisance=value)
     assert error.value.key == "nuisance"
 
 
 def test_nuisance_columns_follow_one_order():
-    spec = _spec(TASK_SPACE, nuisance=["delay", "bias"])
+    spec = tiny_spec(TASK_SPACE, nuisance=["delay", "bias"])
     assert spec.nuisance == ("bias", "delay")
 
 
@@ -227,7 +226,7 @@ def test_marginal_on_samples_matches_the_nodes():
     rates) agrees with the node quadrature the NLP uses."""
     from oed.design.sampling import sample, sampled_information
 
-    problem = DesignProblem(_spec(JOINT_SPACE, nuisance=["bias", "delay"],
+    problem = DesignProblem(tiny_spec(JOINT_SPACE, nuisance=["bias", "delay"],
                                   quadrature={"rule": "trapezoid", "nodes": 161}))
     x = random_starts(problem, 1, 2)[0]
     dense = sampled_information(problem, sample(problem, x, 1000.0))
@@ -241,7 +240,7 @@ def test_full_phase_columns_match_pinocchio_with_one_rotation_for_force_and_torq
     """Full phase: bias I₆, misalignment [S(f); S(τ)] (one rotation turns both), scale diag(w) with
     the force gains' geometric mean at 1, and the object's Y diag(scales); w = Y π from Pinocchio."""
 
-    problem = DesignProblem(_spec(JOINT_SPACE, phase="full", nuisance=["bias", "misalignment", "scale"],
+    problem = DesignProblem(tiny_spec(JOINT_SPACE, phase="full", nuisance=["bias", "misalignment", "scale"],
                                   limits={"margin": 0.1, "table_height": 0.2, "torque_rate": False}))
     x = random_starts(problem, 1, 1)[0]
     robot, C, spec = problem.robot, problem.coefficients(x), problem.spec

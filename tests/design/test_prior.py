@@ -7,8 +7,7 @@ import json
 import numpy as np
 import pytest
 import yaml
-from conftest import sinusoid_motion
-from test_design import TASK_SPACE
+from support import TASK_SPACE, sinusoid_motion
 
 from oed.cli import main
 from oed.design.prior import apply_prior, read_prior

@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 import yaml
-from test_design import JOINT_SPACE
+from support import JOINT_SPACE
 
 from oed.cli import main
 from oed.execute.approach import minimum_jerk

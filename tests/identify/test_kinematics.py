@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import sinusoid_motion
+from support import sinusoid_motion
 
 from oed.errors import LogError
 from oed.identify.kinematics import log_motion

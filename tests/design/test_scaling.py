@@ -7,7 +7,7 @@ import logging
 
 import numpy as np
 import pytest
-from test_design import TASK_SPACE, _spec
+from support import TASK_SPACE, tiny_spec
 
 from oed.design.problem import DesignProblem, design, pinned_parameter, random_starts
 from oed.errors import SpecError
@@ -20,8 +20,8 @@ FULL = {**TASK_SPACE, "phase": "full", "multistart": {"starts": 2, "seed": 0}}
 def test_scaled_gramian_is_the_congruence_of_the_raw_one():
     """G of θ/scales is D G D (D = diag(scales)), and ``raw`` undoes it."""
     scales = np.random.default_rng(1).uniform(0.01, 3.0, 10)
-    scaled = DesignProblem(_spec(FULL, parameter_scales=scales.tolist()))
-    raw = DesignProblem(_spec(FULL, parameter_scales=[1.0] * 10))
+    scaled = DesignProblem(tiny_spec(FULL, parameter_scales=scales.tolist()))
+    raw = DesignProblem(tiny_spec(FULL, parameter_scales=[1.0] * 10))
     for x in random_starts(raw, 2, 0):
         G = raw.gramian(x)
         np.testing.assert_allclose(scaled.gramian(x), np.outer(scales, scales) * G, rtol=1e-10,
@@ -30,20 +30,20 @@ def test_scaled_gramian_is_the_congruence_of_the_raw_one():
 
 
 def test_default_scales_are_mass_moment_and_inertia_of_the_nominal_object():
-    spec = _spec(FULL, object={"mass": 2.0, "com": [0, 0, 0.05], "inertia": [0.01, 0.02, 0.03]})
+    spec = tiny_spec(FULL, object={"mass": 2.0, "com": [0, 0, 0.05], "inertia": [0.01, 0.02, 0.03]})
     size = characteristic_size(2.0, np.diag([0.01, 0.02, 0.03]))
     assert size == pytest.approx(np.sqrt(0.06 / 2.0))
     np.testing.assert_allclose(spec.scales, np.r_[2.0, [2 * size] * 3, [2 * size**2] * 6])
-    given = _spec(FULL, object={"mass": 2.0, "size": 0.1})
+    given = tiny_spec(FULL, object={"mass": 2.0, "size": 0.1})
     np.testing.assert_allclose(given.scales, np.r_[2.0, [0.2] * 3, [0.02] * 6])
-    np.testing.assert_array_equal(_spec(TASK_SPACE).scales, np.ones(3))
+    np.testing.assert_array_equal(tiny_spec(TASK_SPACE).scales, np.ones(3))
 
 
 @pytest.mark.parametrize(("value", "pattern"), [([1.0] * 9, "expected a list of 10 numbers"),
                                                 ([1.0] * 9 + [-1.0], "positive magnitudes")])
 def test_bad_parameter_scales_are_named(value, pattern):
     with pytest.raises(SpecError, match=pattern) as error:
-        _spec(FULL, parameter_scales=value)
+        tiny_spec(FULL, parameter_scales=value)
     assert error.value.key == "parameter_scales"
 
 
@@ -51,7 +51,7 @@ def test_wide_spectrum_is_scaled_by_its_smallest_eigenvalue():
     """trace/n for com (eigenvalues within a decade); the median λ_min where λ_min < 1e-3 trace/n."""
     wide_spectrum = {**FULL, "parameter_scales": [1e-3] + [1.0] * 9}
     for data, wide in ((TASK_SPACE, False), (wide_spectrum, True)):
-        problem = DesignProblem(_spec(data))
+        problem = DesignProblem(tiny_spec(data))
         starts = random_starts(problem, 3, 0)
         matrices = [problem.gramian(x) for x in starts]
         traces = np.median([np.trace(G) / len(G) for G in matrices])
@@ -63,7 +63,7 @@ def test_wide_spectrum_is_scaled_by_its_smallest_eigenvalue():
 def test_a_criterion_no_motion_can_change_is_reported(caplog):
     """With the mass's scale a thousandth of its value, its information (T |g|² / σ_f² in task
     space, the same for every motion) is the smallest eigenvalue: λ_min is pinned by m."""
-    spec = _spec(FULL, parameter_scales=[1e-3] + [1.0] * 9)
+    spec = tiny_spec(FULL, parameter_scales=[1e-3] + [1.0] * 9)
     problem = DesignProblem(spec)
     with caplog.at_level(logging.WARNING, logger="oed"):
         result = design(spec, problem=problem)
@@ -79,7 +79,7 @@ def test_a_criterion_no_motion_can_change_is_reported(caplog):
 
 
 def test_a_movable_criterion_is_not_reported_as_pinned(caplog):
-    spec = _spec(FULL)
+    spec = tiny_spec(FULL)
     problem = DesignProblem(spec)
     with caplog.at_level(logging.WARNING, logger="oed"):
         result = design(spec, problem=problem)
