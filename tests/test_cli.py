@@ -71,12 +71,24 @@ def test_bad_spec_is_one_clear_error_and_writes_nothing(tmp_path, capsys, change
     assert list(tmp_path.iterdir()) == [spec]
 
 
-def test_bad_option_exits_non_zero(tmp_path, capsys):
+def test_bad_option_is_one_line_naming_it_exit_2(tmp_path, capsys):
     spec = write_spec(tmp_path, TINY_PAPER)
-    with pytest.raises(SystemExit) as exit_info:
-        main(["design", str(spec), "--out", str(tmp_path / "o"), "--starts", "0"])
-    assert exit_info.value.code == 2
-    assert "expected an integer ≥ 1" in capsys.readouterr().err
+    assert main(["design", str(spec), "--out", str(tmp_path / "o"), "--starts", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("oed: error: argument --starts: expected an integer ≥ 1")
+    assert "oed design --help" in err
+
+
+@pytest.mark.parametrize("argv, pattern", [
+    (["design"], "the following arguments are required: SPEC, --out"),
+    (["design", "s.yaml", "--out", "o", "--wobble"], "unrecognized arguments: --wobble"),
+    (["nonsense"], "invalid choice: 'nonsense'"),
+    (["simulate", "t.csv", "--out", "o", "--form", "legs"], "argument --form: invalid choice: 'legs'"),
+])
+def test_any_bad_command_line_is_one_line_exit_2(capsys, argv, pattern):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("oed: error: ") and pattern in err, err
 
 
 def test_help_teaches(capsys):

@@ -62,9 +62,7 @@ def test_one_message_for_the_starts_rule(tmp_path, capsys):
     spec = write_spec(tmp_path, TINY_PAPER)
     messages = []
     for value in ("0", "-2", "two"):
-        with pytest.raises(SystemExit) as exit_:
-            main(["design", str(spec), "--out", str(tmp_path / "out"), "--starts", value])
-        assert exit_.value.code == 2
+        assert main(["design", str(spec), "--out", str(tmp_path / "out"), "--starts", value]) == 2
         messages.append(capsys.readouterr().err.strip().splitlines()[-1].replace(repr(value), "V"))
     assert len(set(messages)) == 1 and "expected an integer ≥ 1" in messages[0]
 

@@ -78,9 +78,9 @@ def test_effects_none_and_no_plots(tmp_path, empty_robot):
     (["--mass", "-1"], "expected a number > 0"),
 ])
 def test_bad_options_exit_2(tmp_path, capsys, extra, pattern):
-    with pytest.raises(SystemExit) as exit_:
-        main(["diagnose", str(tmp_path / "x.csv"), "--out", str(tmp_path / "out"), *extra])
-    assert exit_.value.code == 2 and pattern in capsys.readouterr().err
+    assert main(["diagnose", str(tmp_path / "x.csv"), "--out", str(tmp_path / "out"), *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and pattern in err
     assert not (tmp_path / "out").exists()
 
 

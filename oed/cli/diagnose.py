@@ -1,0 +1,129 @@
+"""``oed diagnose``: a measured log to the object, the effects its model lacks, and the error
+before and after."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from oed.cli.options import OUT_HELP, check_out, common, positive_float, wrote
+
+DIAGNOSE_HELP = """\
+Estimate the held object from a measured log, find what the model lacks, add it, and
+report the error before and after.
+
+Reads LOG.csv and LOG.yaml (the measured-log format: kinematics joints or pose).
+The last --holdout fraction of the log is held out: it never chooses an effect or
+fits a parameter, it only scores the models. On the rest:
+
+  1. the rigid body is fitted (weighted least squares over m, m c, I);
+  2. every candidate effect is tested by blocked cross-validation: the fitting part
+     is cut into contiguous blocks, and the model with and without the effect,
+     fitted to the other blocks, predicts each block; an effect counts when its
+     held-out improvement is significant (one-sided t-test, p < 0.01 / candidates);
+  3. the best effect that counts is added and everything is refitted jointly;
+  4. effects added earlier are tested again without each; one that no longer
+     counts is taken out;
+  5. repeat until no candidate counts. If the residual still fails the whiteness
+     test, the report says something remains unexplained.
+
+Candidate effects (what each stands for physically):
+  bias          the sensor's zero differs from its tare            force, torque [3]
+  drift         the zero walks linearly in time (warm-up)           force_rate, torque_rate [3]
+  delay         the wrench stream lags the kinematics (clocks, filters)  delay_s
+  misalignment  the sensor axes are rotated from the model's        rotation_vector [3] rad
+  scale         per-axis gains are off (calibration)                force, torque [3] gains
+  flexible      a lightly damped mode between sensor and object
+                (compliant grasp, ringing tool)                     frequency_hz, damping_ratio
+
+Writes into DIR:
+  report.json        effects found, before/after estimates, residual RMS in-sample
+                     and on the hold-out, identifiable, unexplained (see cli-contract.md)
+  report.md          the same for a person, with the evidence round by round
+  residual.png       residual wrench over time, before and after
+  spectrum.png       residual spectrum, before and after
+  autocorrelation.png  residual autocorrelation, before and after
+
+example:
+  oed diagnose run1.csv --out out/run1
+  oed diagnose run1.csv --out out/run1 --effects bias,delay --mass 1.2
+  oed diagnose run1.csv --out out/plain --effects none
+"""
+
+
+def add_parser(commands) -> None:
+    from oed.identify.effects import EFFECTS
+
+    diagnose = commands.add_parser("diagnose", parents=[common()],
+                                   help="estimate the object from a measured log and find "
+                                   "the effects the model lacks", description=DIAGNOSE_HELP,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    diagnose.add_argument("log", metavar="LOG", help="measured log: LOG.csv with LOG.yaml beside it")
+    diagnose.add_argument("--out", metavar="DIR", required=True, help=OUT_HELP)
+    diagnose.add_argument("--force", action="store_true",
+                          help="replace an existing --out folder whole, even one not written by oed")
+    diagnose.add_argument("--holdout", type=holdout_fraction, default=0.2, metavar="F",
+                          help="fraction of the duration at the end held out for scoring (default 0.2)")
+    diagnose.add_argument("--effects", type=effect_list, default=tuple(EFFECTS), metavar="LIST",
+                          help="candidate effects, comma separated (default: all of "
+                          f"{','.join(EFFECTS)}); 'none' for the plain rigid-body estimate")
+    diagnose.add_argument("--mass", type=positive_float, metavar="KG",
+                          help="the object's mass when known (held fixed; makes a common gain identifiable)")
+    diagnose.add_argument("--no-plots", action="store_true", help="write no figures")
+    diagnose.add_argument("-q", "--quiet", action="store_true", help="no progress messages")
+    diagnose.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import time
+
+    from oed.identify.diagnose import DiagnoseOptions, diagnose
+    from oed.identify.logs import read_log
+    from oed.reports.diagnosis_report import write_diagnosis
+
+    start = time.perf_counter()
+    replacing = check_out(args, "diagnose")
+    log = read_log(args.log)
+    options = DiagnoseOptions(holdout=args.holdout, candidates=args.effects, mass=args.mass)
+
+    def progress(message: str) -> None:
+        if not args.quiet:
+            print(f"[{time.perf_counter() - start:6.1f} s] {message}", file=sys.stderr)
+
+    progress(f"read {log.source}: {len(log.t)} rows, kinematics {log.metadata.kinematics}")
+    diagnosis = diagnose(log, options, progress=progress)
+    progress("writing the report")
+    payload = write_diagnosis(Path(args.out), diagnosis, plots=not args.no_plots,
+                              log_name=Path(log.source).name)
+    found = ", ".join(e["name"] for e in payload["effects"]) or "none"
+    before, after = payload["before"], payload["after"]
+    print(f"effects found: {found}" + ("; something remains unexplained" if payload["unexplained"] else ""))
+    print(f"mass {before['mass']:.4g} → {after['mass']:.4g} kg; residual RMS held out: force "
+          f"{before['residual_rms_holdout']['force']:.3g} → {after['residual_rms_holdout']['force']:.3g} N, "
+          f"torque {before['residual_rms_holdout']['torque']:.3g} → "
+          f"{after['residual_rms_holdout']['torque']:.3g} N·m")
+    wrote(args, replacing)
+    return 0
+
+
+def holdout_fraction(text: str) -> float:
+    from oed.identify.diagnose import MAX_HOLDOUT
+
+    expected = f"expected a fraction in (0, {MAX_HOLDOUT:g}) (the part held out), got {text!r}"
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(expected) from None
+    if not 0.0 < value < MAX_HOLDOUT:
+        raise argparse.ArgumentTypeError(expected)
+    return value
+
+
+def effect_list(text: str) -> tuple[str, ...]:
+    from oed.identify.effects import parse_effect_names
+
+    try:
+        return parse_effect_names(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None

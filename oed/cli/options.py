@@ -1,0 +1,110 @@
+"""What every command shares: the option types, --out and the common options.
+
+An option type raises ``argparse.ArgumentTypeError`` with what was expected; the parser turns
+it into one line naming the option (see :class:`oed.cli.OneLineParser`)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+OUT_HELP = "output folder (created; an earlier output of the same command there is replaced whole)"
+
+
+def common() -> argparse.ArgumentParser:
+    """Options every subcommand takes after its name too: -v (SUPPRESS keeps the global value
+    when it is not given there)."""
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                        help="log each solver start")
+    return common
+
+
+def check_out(args: argparse.Namespace, command: str) -> str | None:
+    """--out checked before any work (see :func:`oed.output.check_output_folder`)."""
+    from oed.reports.output import check_output_folder
+
+    return check_output_folder(Path(args.out), command, args.force)
+
+
+def wrote(args: argparse.Namespace, replacing: str | None) -> None:
+    """The last line of a command that wrote --out."""
+    print(f"wrote {args.out}/" + (f" ({replacing})" if replacing else ""), file=sys.stderr)
+
+
+def positive_int(text: str) -> int:
+    """An option type: an integer ≥ 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """An option type: a number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """An option type: an integer ≥ 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 0, got {text!r}")
+    return value
+
+
+def number(low: float | None = None, strict: bool = False):
+    """An option type: a finite number, ≥ ``low`` (> with ``strict``) when given."""
+    bound = "" if low is None else f" {'>' if strict else '≥'} {low:g}"
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value) or (low is not None and (value <= low if strict else value < low)):
+            raise argparse.ArgumentTypeError(f"expected a number{bound}, got {text!r}")
+        return value
+
+    return parse
+
+
+def fraction(text: str) -> float:
+    """An option type: a fraction in [0, 1)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 1), got {text!r}")
+    return value
+
+
+def numbers(*counts: int):
+    """An option type: comma-separated finite numbers, as many as one of ``counts``."""
+    expected = " or ".join(str(c) for c in counts)
+
+    def parse(text: str) -> tuple[float, ...]:
+        try:
+            values = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            values = ()
+        if len(values) not in counts or not all(math.isfinite(v) for v in values):
+            raise argparse.ArgumentTypeError(f"expected {expected} comma-separated numbers, got {text!r}")
+        return values
+
+    return parse
