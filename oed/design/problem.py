@@ -33,9 +33,17 @@ from oed.design.objective import CriterionSlack, criterion_value
 from oed.design.refine import Refined, refine
 from oed.design.starts import gramian_scale, random_start, random_starts
 from oed.design.task_space import TaskSpace
+from oed.design.validate import validate_spec
 from oed.errors import InfeasibleDesignError, SolverFailureError
 from oed.model import wrench
-from oed.model.gramian import InformationTerm, criteria, noise_whitening, quadrature, vech
+from oed.model.gramian import (
+    InformationTerm,
+    criteria,
+    noise_whitening,
+    quadrature,
+    spec_parameter_scales,
+    vech,
+)
 from oed.spec import Spec
 from oed.spec.enums import Criterion
 
@@ -111,6 +119,7 @@ class DesignProblem:
         """``torque_rate_rows``: limit the torque rate at the nodes too, not only on the dense
         trajectory (:meth:`solve` builds this twin when a design needs it)."""
         started = time.perf_counter()
+        spec = validate_spec(spec)
         self.spec, self.phase = spec, spec.phase
         rule = spec.quadrature
         self.nodes, self.weights = quadrature(rule.rule, rule.nodes, spec.duration, rule.order)
@@ -119,7 +128,7 @@ class DesignProblem:
         whitening = noise_whitening(spec.phase, spec.noise.force, spec.noise.torque)
         # The criterion compares like with like: G of the parameters over their magnitudes
         # (the full phase mixes kg, kg·m and kg·m²; see oed.gramian.parameter_scales).
-        self.scales = spec.scales
+        self.scales = spec_parameter_scales(spec)
         scales = None if np.all(self.scales == 1.0) else self.scales
         self.information = InformationTerm.build(spec.phase, whitening, spec.object.mass, scales)
         self.augmented = None

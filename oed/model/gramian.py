@@ -84,6 +84,15 @@ def parameter_scales(phase: Phase, mass: float, size: float) -> np.ndarray:
     return np.r_[mass, np.full(3, mass * size), np.full(6, mass * size**2)]
 
 
+def spec_parameter_scales(spec) -> np.ndarray:
+    """The parameters' characteristic magnitudes (n,) of a spec: its ``parameter_scales``, or the
+    phase's defaults from the nominal object (:func:`parameter_scales`)."""
+    if spec.parameter_scales is not None:
+        return np.asarray(spec.parameter_scales, dtype=float)
+    size = spec.object.size or characteristic_size(spec.object.mass, spec.object.inertia)
+    return parameter_scales(spec.phase, spec.object.mass, size)
+
+
 def triangle_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Row and column indices of the lower triangle of an n×n matrix, row by row."""
     return np.tril_indices(n)

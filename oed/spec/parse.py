@@ -208,17 +208,6 @@ class Spec:
     def task_space(self) -> bool:
         return self.excitation.kind == "segments"
 
-    @property
-    def scales(self):
-        """The parameters' characteristic magnitudes (n,): ``parameter_scales``, or the phase's
-        defaults from the nominal object (:func:`oed.gramian.parameter_scales`)."""
-        from oed.model.gramian import characteristic_size, parameter_scales
-
-        if self.parameter_scales is not None:
-            return np.asarray(self.parameter_scales, dtype=float)
-        size = self.object.size or characteristic_size(self.object.mass, self.object.inertia)
-        return parameter_scales(self.phase, self.object.mass, size)
-
 
 class _Section:
     """Reads one mapping of the YAML, tracking the key path and the keys used."""
@@ -457,26 +446,18 @@ def _parameter_scales(top: _Section, phase: Phase) -> tuple[float, ...] | None:
     return value
 
 
-def _nuisance(top: _Section, phase: Phase) -> tuple[str, ...]:
-    """``nuisance``: a list of sensor effects whose parameters the design marginalises."""
-    from oed.design.nuisance import NUISANCE_EFFECTS
-
+def _nuisance(top: _Section) -> tuple[str, ...]:
+    """``nuisance``: a list of distinct sensor-effect names whose parameters the design
+    marginalises. Which names a design can marginalise is checked against the effect models by
+    :func:`oed.design.validate.validate_spec`, the one validation step that needs them."""
     value = top.raw("nuisance", [])
     if isinstance(value, str):
         value = [value]
     if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
-        raise top.error("nuisance", f"expected a list of effect names ({', '.join(NUISANCE_EFFECTS)}), "
-                        f"got {value!r}")
-    for name in value:
-        if name not in NUISANCE_EFFECTS:
-            hint = (" (a flexible mode is not linear in a parameter the design can marginalise)"
-                    if name == "flexible" else "")
-            raise top.error("nuisance", f"unknown effect {name!r}{hint}; expected some of "
-                            f"{', '.join(NUISANCE_EFFECTS)}")
+        raise top.error("nuisance", f"expected a list of effect names, got {value!r}")
     if len(set(value)) != len(value):
         raise top.error("nuisance", f"an effect is listed twice: {value!r}")
-    # The columns follow one fixed order, whatever the spec's.
-    return tuple(name for name in NUISANCE_EFFECTS if name in value)
+    return tuple(value)
 
 
 def parse_spec(data: Any, source: str = "<spec>") -> Spec:
@@ -528,7 +509,7 @@ def parse_spec(data: Any, source: str = "<spec>") -> Spec:
         multistart=multistart,
         output_rate=top.number("output_rate", 1000.0, low=0, strict_low=True),
         retime=RetimeMode(top.choice("retime", RetimeMode.AUTO.value, [m.value for m in RetimeMode])),
-        gravity=top.vector("gravity", [0.0, 0.0, -9.81], 3), nuisance=_nuisance(top, phase),
+        gravity=top.vector("gravity", [0.0, 0.0, -9.81], 3), nuisance=_nuisance(top),
         parameter_scales=_parameter_scales(top, phase), collision=_collision(top.section("collision"), robot),
         source=source)
     top.finish()

@@ -11,6 +11,7 @@ from support import JOINT_SPACE, TASK_SPACE, sinusoidal_joints, tiny_spec
 from oed.design.nuisance import marginal
 from oed.design.objective import CriterionSlack
 from oed.design.problem import DesignProblem, design, random_starts
+from oed.design.validate import validate_spec
 from oed.errors import SpecError
 from oed.model import wrench
 from oed.spec.enums import Criterion
@@ -195,14 +196,16 @@ def test_bias_aware_design_beats_the_plain_design_at_the_marginal_criterion():
     (["bias", "wobble"], "unknown effect 'wobble'"), (["flexible"], "flexible mode"),
     (["bias", "bias"], "listed twice"), (3, "expected a list of effect names")])
 def test_bad_nuisance_key_is_named(value, pattern):
+    """Caught when parsed (the list's form) or in the one validation step that knows the effects."""
     with pytest.raises(SpecError, match=pattern) as error:
-        tiny_spec(TASK_SPACE, nuisance=value)
-    assert error.value.key == "nuisance"
+        validate_spec(tiny_spec(TASK_SPACE, nuisance=value))
+    assert error.value.key == "nuisance" and error.value.source == "<test>"
 
 
 def test_nuisance_columns_follow_one_order():
-    spec = tiny_spec(TASK_SPACE, nuisance=["delay", "bias"])
+    spec = validate_spec(tiny_spec(TASK_SPACE, nuisance=["delay", "bias"]))
     assert spec.nuisance == ("bias", "delay")
+    assert DesignProblem(tiny_spec(TASK_SPACE, nuisance=["delay", "bias"])).spec.nuisance == ("bias", "delay")
 
 
 def test_motion_rates_equal_finite_differences_in_time(robot):

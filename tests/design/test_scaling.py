@@ -11,7 +11,7 @@ from support import TASK_SPACE, tiny_spec
 
 from oed.design.problem import DesignProblem, design, pinned_parameter, random_starts
 from oed.errors import SpecError
-from oed.model.gramian import characteristic_size, criteria
+from oed.model.gramian import characteristic_size, criteria, spec_parameter_scales
 from oed.reports.design_report import design_report
 
 FULL = {**TASK_SPACE, "phase": "full", "multistart": {"starts": 2, "seed": 0}}
@@ -33,10 +33,10 @@ def test_default_scales_are_mass_moment_and_inertia_of_the_nominal_object():
     spec = tiny_spec(FULL, object={"mass": 2.0, "com": [0, 0, 0.05], "inertia": [0.01, 0.02, 0.03]})
     size = characteristic_size(2.0, np.diag([0.01, 0.02, 0.03]))
     assert size == pytest.approx(np.sqrt(0.06 / 2.0))
-    np.testing.assert_allclose(spec.scales, np.r_[2.0, [2 * size] * 3, [2 * size**2] * 6])
+    np.testing.assert_allclose(spec_parameter_scales(spec), np.r_[2.0, [2 * size] * 3, [2 * size**2] * 6])
     given = tiny_spec(FULL, object={"mass": 2.0, "size": 0.1})
-    np.testing.assert_allclose(given.scales, np.r_[2.0, [0.2] * 3, [0.02] * 6])
-    np.testing.assert_array_equal(tiny_spec(TASK_SPACE).scales, np.ones(3))
+    np.testing.assert_allclose(spec_parameter_scales(given), np.r_[2.0, [0.2] * 3, [0.02] * 6])
+    np.testing.assert_array_equal(spec_parameter_scales(tiny_spec(TASK_SPACE)), np.ones(3))
 
 
 @pytest.mark.parametrize(("value", "pattern"), [([1.0] * 9, "expected a list of 10 numbers"),
