@@ -6,6 +6,9 @@ import os
 
 # As the command line does (oed.cli.main): one BLAS thread for Ipopt's small dense blocks.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# The suite builds dozens of problem structures, each compiled once for a few solves: the virtual
+# machine is faster there. tests/design/test_compiled.py compiles and compares both.
+os.environ.setdefault("OED_COMPILE", "0")
 
 import numpy as np
 import pytest

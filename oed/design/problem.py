@@ -25,6 +25,7 @@ import casadi as ca
 import numpy as np
 
 from oed import interrupt
+from oed.design.compiled import compiled_functions
 from oed.design.ipopt import Ipopt, Layout, ipopt_options
 from oed.design.joint_space import JointSpace
 from oed.design.limits import FEASIBILITY_TOLERANCE, LimitBlock, limit_excess, node_bounds
@@ -187,9 +188,11 @@ class DesignProblem:
         nlp = {"x": ca.vertcat(x, z, slack.variables), "p": parameter, "f": slack.objective,
                "g": ca.densify(ca.vertcat(residual_vech, slack.rows, z - self.lift @ x, rows))}
         options = {**ipopt_options(self.spec.solver, space.barrier, space.expand), **space.solver_options}
-        options.update(space.derivatives(slack, parameter, nlp["g"], constraint_blocks,
-                                         hessian=self.spec.solver.hessian == "exact",
-                                         entry_factor=entry_factor))
+        derivatives = space.derivatives(slack, parameter, nlp["g"], constraint_blocks,
+                                        hessian=self.spec.solver.hessian == "exact",
+                                        entry_factor=entry_factor)
+        # the node-by-node derivatives dominate a joint-space start: compiled, cached per machine
+        options.update(compiled_functions(derivatives) if not self.spec.task_space else derivatives)
         self.ipopt = Ipopt(nlp, options)
 
     @property
