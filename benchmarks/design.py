@@ -28,7 +28,7 @@ from scipy.optimize import minimize
 from oed.collision.check import for_spec
 from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, random_starts
 from oed.design.sampling import sample
-from oed.spec import ShapeSpec, load_spec
+from oed.spec import Shape, load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -201,7 +201,7 @@ def collision_on_off(spec_path: Path, length: float, starts: int, repeats: int) 
     with collision constraints on and off from the same starts: per start the solve time, λ_min
     and the closest approach of the meshes (coal, at the output rate), then the ratios."""
     base = load_spec(spec_path)
-    rod = ShapeSpec("cylinder", (0.03, length), (0.0, 0.0, length / 2))
+    rod = Shape("cylinder", (0.03, length), (0.0, 0.0, length / 2))
     base = dataclasses.replace(base, object=dataclasses.replace(base.object, shape=rod),
                                multistart=dataclasses.replace(base.multistart, starts=starts))
     print(f"\n== {base.name} holding a {100 * length:.0f} cm cylinder: collision constraints on and off ==")

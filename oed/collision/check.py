@@ -3,7 +3,8 @@
 The arm's collision meshes and the pairs its SRDF leaves enabled come from example-robot-data
 through Pinocchio's collision support (the ``coal`` library the ``pin`` wheels ship). The held
 object is a simple shape in the sensor frame (``object.shape``) and the workspace a list of
-obstacles (``collision.obstacles``: a horizontal plane, boxes), both from the spec. Pairs:
+obstacles (``collision.obstacles``: planes, which are coal half-spaces, boxes, cylinders,
+spheres), all :class:`oed.spec.Shape`. Pairs:
 
 * self: every pair of arm geometries the SRDF does not disable;
 * object: the object against every arm geometry on another joint than the one that carries
@@ -19,14 +20,18 @@ grid for the closest approach. Numeric only.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import lru_cache
+from types import MappingProxyType
 
 import numpy as np
 import pinocchio as pin
 
-from oed.collision.shapes import Obstacle, Shape
+from oed.collision.shapes import coal_geometry, placement
 from oed.errors import ModelError
-from oed.model.robot import find_urdf
+from oed.model.robot import find_urdf, load_model
+from oed.spec.shapes import Shape
 
 #: Samples between two closest-approach distance evaluations.
 DISTANCE_STRIDE = 50
@@ -59,69 +64,78 @@ def for_spec(spec) -> CollisionModel | None:
     if spec.robot is None or not spec.collision.check:
         return None
     rs = spec.robot
-    return model_of(rs.model, rs.locked_joints, rs.sensor_frame, spec.object.shape, spec.collision.obstacles,
-                    spec.collision.margin)
+    return CollisionModel(rs.model, rs.locked_joints, rs.sensor_frame, spec.object.shape,
+                          spec.collision.obstacles, spec.collision.margin)
 
 
-def model_of(robot_model: str, locked_joints: tuple[str, ...], sensor_frame: str, object_shape,
-             obstacles: tuple, margin: float) -> CollisionModel:
-    """The collision model for shapes given as :class:`oed.spec.ShapeSpec` (or None)."""
+@dataclass(frozen=True)
+class CollisionGeometry:
+    """The loaded geometry of one robot, object shape and set of obstacles (shared, read only)."""
 
-    def shape(s) -> Shape:
-        return Shape(s.kind, tuple(s.size), tuple(s.position), tuple(s.rpy))
+    model: pin.Model  # the reduced robot model (locked joints fixed)
+    geometry: pin.GeometryModel  # the arm's meshes, the object and the obstacles, with their pairs
+    object_index: int | None  # the object's geometry index
+    obstacles: Mapping[int, Shape]  # geometry index → the obstacle's shape (for the NLP's proxy)
+    names: tuple[tuple[str, str], ...]  # each pair's two geometry names
 
-    return CollisionModel(robot_model, locked_joints, sensor_frame,
-                          shape(object_shape) if object_shape is not None else None,
-                          tuple(shape(o) for o in obstacles), margin)
+
+@lru_cache(maxsize=8)
+def collision_geometry(robot_model: str, locked_joints: tuple[str, ...], sensor_frame: str,
+                       object_shape: Shape | None, obstacles: tuple[Shape, ...]) -> CollisionGeometry:
+    """The meshes, read once per robot, object shape and obstacles (the check and the proxy share
+    them); an unknown locked joint is refused as :func:`oed.model.robot.load_model` refuses it."""
+    urdf = find_urdf(robot_model)
+    model = load_model(robot_model, locked_joints)
+    # On the reduced model, buildGeomFromUrdf gives what buildReducedModel makes of the full
+    # model's geometry, exactly (the same objects, parents and placements).
+    geometry = pin.buildGeomFromUrdf(model, urdf, pin.GeometryType.COLLISION,
+                                     package_dirs=_package_dirs(urdf))
+    geometry.addAllCollisionPairs()
+    srdf = os.path.join(os.path.dirname(os.path.dirname(urdf)), "srdf", f"{robot_model}.srdf")
+    if not os.path.isfile(srdf):
+        raise ModelError(f"cannot find the SRDF {srdf} that lists the pairs that cannot collide")
+    pin.removeCollisionPairs(model, geometry, srdf)
+    arm = list(range(geometry.ngeoms))
+    frame = model.frames[model.getFrameId(sensor_frame)]
+    carrier = frame.parentJoint
+    object_index = None
+    if object_shape is not None and object_shape.kind == "plane":
+        raise ValueError("the held object is a solid, not a plane")
+    if object_shape is not None:
+        object_index = geometry.addGeometryObject(pin.GeometryObject(
+            "object", carrier, model.getFrameId(sensor_frame), frame.placement * placement(object_shape),
+            coal_geometry(object_shape)))
+        for k in arm:
+            if geometry.geometryObjects[k].parentJoint != carrier:
+                geometry.addCollisionPair(pin.CollisionPair(k, object_index))
+    movers = [k for k in arm if geometry.geometryObjects[k].parentJoint != 0]
+    if object_index is not None:
+        movers.append(object_index)
+    indices = {}
+    for number, shape in enumerate(obstacles):
+        index = geometry.addGeometryObject(pin.GeometryObject(
+            f"obstacle{number}", 0, 0, placement(shape), coal_geometry(shape)))
+        for k in movers:
+            geometry.addCollisionPair(pin.CollisionPair(k, index))
+        indices[index] = shape
+    names = tuple((geometry.geometryObjects[p.first].name, geometry.geometryObjects[p.second].name)
+                  for p in geometry.collisionPairs)
+    return CollisionGeometry(model, geometry, object_index, MappingProxyType(indices), names)
 
 
 class CollisionModel:
-    """The collision geometry of one spec (see the module doc)."""
+    """The collision geometry of one spec (see the module doc), with its own work data."""
 
     def __init__(self, robot_model: str, locked_joints: tuple[str, ...], sensor_frame: str,
                  object_shape: Shape | None, obstacles: tuple[Shape, ...], margin: float) -> None:
-        urdf = find_urdf(robot_model)
-        full = pin.buildModelFromUrdf(urdf)
-        geometry = pin.buildGeomFromUrdf(full, urdf, pin.GeometryType.COLLISION,
-                                         package_dirs=_package_dirs(urdf))
-        ids = [full.getJointId(name) for name in locked_joints if full.existJointName(name)]
-        if ids:
-            model, (geometry,) = pin.buildReducedModel(full, [geometry], ids, pin.neutral(full))
-        else:
-            model = full
-        geometry.addAllCollisionPairs()
-        srdf = os.path.join(os.path.dirname(os.path.dirname(urdf)), "srdf", f"{robot_model}.srdf")
-        if not os.path.isfile(srdf):
-            raise ModelError(f"cannot find the SRDF {srdf} that lists the pairs that cannot collide")
-        pin.removeCollisionPairs(model, geometry, srdf)
-        arm = list(range(geometry.ngeoms))
-        frame = model.frames[model.getFrameId(sensor_frame)]
-        carrier = frame.parentJoint
-        self.object_index = None
-        if object_shape is not None:
-            self.object_index = geometry.addGeometryObject(pin.GeometryObject(
-                "object", carrier, model.getFrameId(sensor_frame), frame.placement * object_shape.placement(),
-                object_shape.geometry()))
-            for k in arm:
-                if geometry.geometryObjects[k].parentJoint != carrier:
-                    geometry.addCollisionPair(pin.CollisionPair(k, self.object_index))
-        movers = [k for k in arm if geometry.geometryObjects[k].parentJoint != 0]
-        if self.object_index is not None:
-            movers.append(self.object_index)
-        # geometry index → the obstacle's exact description (for the NLP's proxy)
-        self.obstacles: dict[int, Obstacle] = {}
-        for number, shape in enumerate(obstacles):
-            index = geometry.addGeometryObject(pin.GeometryObject(
-                f"obstacle{number}", 0, 0, shape.placement(), shape.geometry()))
-            for k in movers:
-                geometry.addCollisionPair(pin.CollisionPair(k, index))
-            self.obstacles[index] = shape.obstacle()
-        self.model, self.geometry, self.margin = model, geometry, margin
-        self.data, self.geometry_data = model.createData(), pin.GeometryData(geometry)
+        loaded = collision_geometry(robot_model, tuple(locked_joints), sensor_frame, object_shape,
+                                    tuple(obstacles))
+        self.model, self.geometry, self.margin = loaded.model, loaded.geometry, margin
+        self.object_index, self.obstacles = loaded.object_index, loaded.obstacles
+        self.names = list(loaded.names)
+        self.data, self.geometry_data = self.model.createData(), pin.GeometryData(self.geometry)
         for request in self.geometry_data.collisionRequests:
             request.security_margin = margin
-        self.names = [(geometry.geometryObjects[p.first].name, geometry.geometryObjects[p.second].name)
-                      for p in geometry.collisionPairs]
 
     def within_margin(self, q: np.ndarray) -> np.ndarray:
         """(pairs,) bool: which pairs come closer than the safety distance at configuration q."""

@@ -22,14 +22,14 @@ caps, and a sphere its own cover. On the Panda, the link radii come out at 5–1
 fingers' at 2 cm. Where two bodies are within 8 cm, the proxy lies a median 4.2 cm below coal's
 mesh distance, 90 % of the time under 7.4 cm (400 random configurations). Two spheres per
 geometry give 5.3 cm; four give 4.3 cm, at 1.6× the cost per node; so three it is.
-tests/test_collision_proxy.py checks the bound.
+tests/collision/test_proxy.py checks the bound.
 
 The rows (:class:`ProxyRows`) are one per pair of bodies that :class:`oed.collision.CollisionModel`
 pairs: the SRDF-enabled self pairs, the object against the arm, and each obstacle against what
 moves. Each row is the soft minimum :func:`softmin` over its sphere pairs, which is never above
 their minimum. Obstacles are exact: a sphere's signed distance to the plane, box, cylinder or
 sphere, minus its radius (:func:`obstacle_distance`). Numeric only; the CasADi rows are in
-:mod:`oed.collision_rows`.
+:mod:`oed.collision.rows`.
 """
 
 from __future__ import annotations
@@ -40,7 +40,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from oed.collision.shapes import Obstacle
+from oed.collision.shapes import frame, half_extents
+from oed.errors import ModelError
+from oed.spec.shapes import Shape
 
 #: Spheres per geometry (fewer where a geometry has fewer triangles).
 SPHERES_PER_GEOMETRY = 3
@@ -163,7 +165,8 @@ def surface_triangles(shape) -> np.ndarray | None:
         vertices = np.asarray(shape.vertices())
         triangles = np.array([[shape.tri_indices(k)[i] for i in range(3)] for k in range(shape.num_tris)])
     else:
-        raise ValueError(f"no sphere cover for a coal {kind}")
+        raise ModelError(f"no sphere cover for a coal {kind}: the collision proxy covers meshes, boxes, "
+                         "cylinders and spheres (collision.constrain: false designs without it)")
     return vertices[triangles]
 
 
@@ -210,7 +213,7 @@ class ProxyRow:
     name: str  # "body_a–body_b"
     first: Side
     second: Side | None
-    obstacle: Obstacle | None = None
+    obstacle: Shape | None = None
 
 
 def softmin(values: np.ndarray, length: float = SOFTMIN_LENGTH) -> float:
@@ -219,19 +222,20 @@ def softmin(values: np.ndarray, length: float = SOFTMIN_LENGTH) -> float:
     return low - length * float(np.log(np.sum(np.exp(-(np.asarray(values) - low) / length))))
 
 
-def obstacle_distance(obstacle: Obstacle, points: np.ndarray) -> np.ndarray:
+def obstacle_distance(obstacle: Shape, points: np.ndarray) -> np.ndarray:
     """(P,) m: the signed distance of world points (P, 3) to an obstacle's solid (negative inside:
     minus the depth to its nearest face), so that it has a gradient inside too."""
-    local = (np.asarray(points, dtype=float) - obstacle.translation) @ obstacle.rotation
+    rotation, translation = frame(obstacle)
+    half = half_extents(obstacle)
+    local = (np.asarray(points, dtype=float) - translation) @ rotation
     if obstacle.kind == "plane":
         return local[:, 2]
     if obstacle.kind == "sphere":
-        return np.linalg.norm(local, axis=1) - obstacle.size[0]
+        return np.linalg.norm(local, axis=1) - half[0]
     if obstacle.kind == "box":
-        excess = np.abs(local) - np.asarray(obstacle.size)
+        excess = np.abs(local) - np.asarray(half)
     else:  # cylinder: radial and axial excess
-        excess = np.c_[np.linalg.norm(local[:, :2], axis=1) - obstacle.size[0],
-                       np.abs(local[:, 2]) - obstacle.size[1]]
+        excess = np.c_[np.linalg.norm(local[:, :2], axis=1) - half[0], np.abs(local[:, 2]) - half[1]]
     outside = np.linalg.norm(np.maximum(excess, 0.0), axis=1)
     return outside + np.minimum(excess.max(axis=1), 0.0)
 
@@ -249,8 +253,14 @@ class ProxyRows:
             if k not in obstacles:
                 members.setdefault(body_name(geometry_object.name), []).append(k)
         for name, ks in members.items():
-            if len({objects[k].parentJoint for k in ks}) > 1:
-                raise ValueError(f"the geometries of body {name} move with different joints")
+            joints = sorted({int(objects[k].parentJoint) for k in ks})
+            if len(joints) > 1:
+                geometries = ", ".join(objects[k].name for k in ks)
+                joint_names = ", ".join(collision_model.model.names[j] for j in joints)
+                raise ModelError(
+                    f"robot.model: the collision geometries of body {name} ({geometries}) move with "
+                    f"different joints ({joint_names}), and the collision proxy covers a body with "
+                    "spheres on one joint (collision.constrain: false designs without the proxy)")
         #: body name → its covering spheres, in the frame of the joint it moves with
         self.bodies = {}
         for name, ks in members.items():
@@ -312,6 +322,6 @@ def proxy_for_spec(spec) -> ProxyRows | None:
 
 @lru_cache(maxsize=8)
 def _proxy_rows(robot_model, locked_joints, sensor_frame, object_shape, obstacles) -> ProxyRows:
-    from oed.collision.check import model_of
+    from oed.collision.check import CollisionModel
 
-    return ProxyRows(model_of(robot_model, locked_joints, sensor_frame, object_shape, obstacles, 0.0))
+    return ProxyRows(CollisionModel(robot_model, locked_joints, sensor_frame, object_shape, obstacles, 0.0))

@@ -1,6 +1,6 @@
 """The collision proxy as CasADi rows of the joint angles, for the design NLP.
 
-Each row of :class:`oed.collision_proxy.ProxyRows` becomes a smooth function of q: sphere
+Each row of :class:`oed.collision.proxy.ProxyRows` becomes a smooth function of q: sphere
 centres placed by the robot's own forward kinematics (:meth:`oed.robot.RobotModel.joint_placements`),
 centre distances regularised at zero by :data:`CENTRE_EPSILON`, and the soft minimum over the
 row's sphere pairs. The tests compare the rows with ProxyRows' Pinocchio evaluation. Symbolic
@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import casadi as ca
 
-from oed.collision.proxy import SOFTMIN_LENGTH, Obstacle, ProxyRows, Side
+from oed.collision.proxy import SOFTMIN_LENGTH, ProxyRows, Side
+from oed.collision.shapes import frame, half_extents
 from oed.errors import ModelError
+from oed.spec.shapes import Shape
 
 #: m: distances are sqrt(|Δ|² + ε²) − ε, smooth where |Δ| vanishes (deep inside a collision).
 CENTRE_EPSILON = 1e-6
@@ -36,18 +38,20 @@ def _world_centres(placements: list, side: Side) -> list:
     return [rotation @ ca.DM(c) + translation for c in side.centres]
 
 
-def obstacle_distance(obstacle: Obstacle, point) -> ca.SX:
+def obstacle_distance(obstacle: Shape, point) -> ca.SX:
     """The signed distance of a world point (3,) to an obstacle's solid, negative inside (see
-    :func:`oed.collision_proxy.obstacle_distance`, its numeric twin)."""
-    local = ca.DM(obstacle.rotation).T @ (point - ca.DM(obstacle.translation))
+    :func:`oed.collision.proxy.obstacle_distance`, its numeric twin)."""
+    rotation, translation = frame(obstacle)
+    half = half_extents(obstacle)
+    local = ca.DM(rotation).T @ (point - ca.DM(translation))
     if obstacle.kind == "plane":
         return local[2]
     if obstacle.kind == "sphere":
-        return _norm(local) - obstacle.size[0]
+        return _norm(local) - half[0]
     if obstacle.kind == "box":
-        excess = ca.fabs(local) - ca.DM(obstacle.size)
+        excess = ca.fabs(local) - ca.DM(half)
     else:  # cylinder
-        excess = ca.vertcat(_norm(local[:2]) - obstacle.size[0], ca.fabs(local[2]) - obstacle.size[1])
+        excess = ca.vertcat(_norm(local[:2]) - half[0], ca.fabs(local[2]) - half[1])
     return _norm(ca.fmax(excess, 0)) + ca.fmin(ca.mmax(excess), 0)
 
 

@@ -6,9 +6,6 @@ Imports no CasADi, Pinocchio or coal, so anything that only reads a spec stays l
 from oed.spec.enums import Criterion, Phase, QuadratureRule, RetimeMode
 from oed.spec.parse import (
     PANDA_TORQUE_RATE_LIMIT,
-    PLANE_EXTENT,
-    PLANE_THICKNESS,
-    SHAPE_SIZES,
     CollisionSpec,
     ExcitationSpec,
     LimitsSpec,
@@ -17,18 +14,17 @@ from oed.spec.parse import (
     ObjectSpec,
     QuadratureSpec,
     RobotSpec,
-    ShapeSpec,
     SolverSpec,
     Spec,
     load_spec,
     parse_spec,
-    rpy_matrix,
     spec_to_dict,
 )
+from oed.spec.shapes import SHAPE_KINDS, SHAPE_SIZES, Shape, rpy_matrix
 
 __all__ = [
-    "PANDA_TORQUE_RATE_LIMIT", "PLANE_EXTENT", "PLANE_THICKNESS", "SHAPE_SIZES", "CollisionSpec", "Criterion",
-    "ExcitationSpec", "LimitsSpec", "MultistartSpec", "NoiseSpec", "ObjectSpec", "Phase", "QuadratureRule",
-    "QuadratureSpec", "RetimeMode", "RobotSpec", "ShapeSpec", "SolverSpec", "Spec", "load_spec", "parse_spec",
-    "rpy_matrix", "spec_to_dict",
+    "PANDA_TORQUE_RATE_LIMIT", "SHAPE_KINDS", "SHAPE_SIZES", "CollisionSpec", "Criterion", "ExcitationSpec",
+    "LimitsSpec", "MultistartSpec", "NoiseSpec", "ObjectSpec", "Phase", "QuadratureRule", "QuadratureSpec",
+    "RetimeMode", "RobotSpec", "Shape", "SolverSpec", "Spec", "load_spec", "parse_spec", "rpy_matrix",
+    "spec_to_dict",
 ]

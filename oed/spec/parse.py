@@ -19,9 +19,7 @@ import yaml
 
 from oed.errors import SpecError
 from oed.spec.enums import Criterion, Phase, QuadratureRule, RetimeMode
-
-#: A plane obstacle is a box this wide (m) and this thick below its top.
-PLANE_EXTENT, PLANE_THICKNESS = 20.0, 1.0
+from oed.spec.shapes import SHAPE_SIZES, Shape
 
 
 @dataclass(frozen=True)
@@ -46,48 +44,7 @@ class ObjectSpec:
     # m: the object's characteristic size L for the full phase's parameter scales (m, m L, m L²);
     # None: the radius of gyration sqrt(trace(I_c)/m)
     size: float | None = None
-    shape: ShapeSpec | None = None  # its solid, for the collision checks (sensor frame)
-
-
-@dataclass(frozen=True)
-class ShapeSpec:
-    """A simple solid (see :class:`oed.collision.Shape`): box (full edges x, y, z m), cylinder
-    (radius, length along z, m) or sphere (radius m), placed by position m and rpy rad."""
-
-    kind: str
-    size: tuple[float, ...]
-    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def inertia_about_centre(self, mass: float) -> np.ndarray:
-        """(3, 3) kg·m² of a uniform solid of ``mass`` about its centre, in the placing frame."""
-        if self.kind == "box":
-            x, y, z = self.size
-            local = mass / 12 * np.diag([y**2 + z**2, x**2 + z**2, x**2 + y**2])
-        elif self.kind == "cylinder":
-            r, h = self.size
-            side = mass * (3 * r**2 + h**2) / 12
-            local = np.diag([side, side, mass * r**2 / 2])
-        else:
-            local = np.eye(3) * 2 / 5 * mass * self.size[0] ** 2
-        rotation = rpy_matrix(*self.rpy)
-        return rotation @ local @ rotation.T
-
-
-def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll) (3, 3), the URDF convention."""
-    def about(axis: int, angle: float) -> np.ndarray:
-        c, s = np.cos(angle), np.sin(angle)
-        i, j = [k for k in range(3) if k != axis]
-        R = np.eye(3)
-        R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
-        return R if axis != 1 else R.T  # about y the signs of the sines swap
-
-    return about(2, yaw) @ about(1, pitch) @ about(0, roll)
-
-
-#: The number of size entries of each shape kind.
-SHAPE_SIZES = {"box": 3, "cylinder": 2, "sphere": 1}
+    shape: Shape | None = None  # its solid, for the collision checks (sensor frame)
 
 
 @dataclass(frozen=True)
@@ -98,7 +55,7 @@ class CollisionSpec:
     margin: float = 0.01  # m, the safety distance every pair must keep
     # keep the sphere proxy (oed.collision_proxy) above the margin at the nodes of the design
     constrain: bool = True
-    obstacles: tuple[ShapeSpec, ...] = ()  # world frame; a plane is a box whose top is at its height
+    obstacles: tuple[Shape, ...] = ()  # world frame; planes, boxes, cylinders, spheres
 
 
 @dataclass(frozen=True)
@@ -310,15 +267,14 @@ def _robot(sec: _Section) -> RobotSpec:
     return spec
 
 
-def _shape(sec: _Section, plane: bool = False) -> ShapeSpec:
+def _shape(sec: _Section, plane: bool = False) -> Shape:
     """One solid: kind, size, position, rpy (or, for an obstacle, a plane at a height)."""
     kinds = [*SHAPE_SIZES, *(["plane"] if plane else [])]
     kind = sec.choice("kind", "box", kinds)
     if kind == "plane":
         height = sec.number("height", 0.0)
         sec.finish()
-        return ShapeSpec("box", (PLANE_EXTENT, PLANE_EXTENT, PLANE_THICKNESS),
-                         (0.0, 0.0, height - PLANE_THICKNESS / 2))
+        return Shape.plane(height)
     count = SHAPE_SIZES[kind]
     what = {"box": "edge lengths x, y, z", "cylinder": "radius and length", "sphere": "radius"}[kind]
     if not sec.has("size"):
@@ -327,8 +283,8 @@ def _shape(sec: _Section, plane: bool = False) -> ShapeSpec:
     size = sec.vector("size", None, count)
     if min(size) <= 0:
         raise sec.error("size", f"expected {count} positive numbers ({what}, m), got {list(size)}")
-    shape = ShapeSpec(kind, size, sec.vector("position", [0.0, 0.0, 0.0], 3),
-                      sec.vector("rpy", [0.0, 0.0, 0.0], 3))
+    shape = Shape(kind, size, sec.vector("position", [0.0, 0.0, 0.0], 3),
+                  sec.vector("rpy", [0.0, 0.0, 0.0], 3))
     sec.finish()
     return shape
 
@@ -610,7 +566,10 @@ def spec_to_dict(spec: Spec) -> dict:
     return data
 
 
-def _shape_dict(shape: ShapeSpec) -> dict:
+def _shape_dict(shape: Shape) -> dict:
+    """A shape as the spec spells it (a plane by its height)."""
+    if shape.kind == "plane":
+        return {"kind": "plane", "height": shape.height}
     return {"kind": shape.kind, "size": list(shape.size), "position": list(shape.position),
             "rpy": list(shape.rpy)}
 

@@ -9,10 +9,9 @@ import pytest
 from support import JOINT_SPACE, TASK_SPACE, tiny_spec
 
 from oed.collision.check import CollisionModel, for_spec
-from oed.collision.shapes import Shape, plane
 from oed.errors import SpecError
 from oed.model.robot import PANDA_HOME
-from oed.spec import ShapeSpec
+from oed.spec import Shape
 
 LOCKED = ("panda_finger_joint1", "panda_finger_joint2")
 
@@ -26,7 +25,7 @@ def test_pairs_are_the_srdf_pruned_pairs_plus_object_and_obstacles(arm_only):
     names = {frozenset(pair) for pair in arm_only.names}
     assert frozenset(("panda_link0_0", "panda_link1_0")) not in names  # adjacent links: disabled
     assert frozenset(("panda_link1_0", "panda_hand_0")) in names
-    with_object = CollisionModel("panda", LOCKED, "panda_hand_tcp", Shape("sphere", (0.05,)), (plane(0.0),), 0.01)
+    with_object = CollisionModel("panda", LOCKED, "panda_hand_tcp", Shape("sphere", (0.05,)), (Shape.plane(0.0),), 0.01)
     extra = [pair for pair in with_object.names if "object" in pair or "obstacle0" in pair]
     assert ("object", "obstacle0") in extra
     # nothing that moves with the object is paired with it; the base (on the universe) not with the table
@@ -55,7 +54,7 @@ def test_the_margin_test_agrees_with_pinocchio_distances(arm_only):
 def test_a_long_object_into_the_table_is_found_with_its_pair_and_time(arm_only):
     """The hand pointing down at home: a 0.6 m rod below the TCP reaches through a table at z = 0.2 m."""
     rod = Shape("cylinder", (0.02, 0.6), (0.0, 0.0, 0.3))
-    model = CollisionModel("panda", LOCKED, "panda_hand_tcp", rod, (plane(0.2),), 0.01)
+    model = CollisionModel("panda", LOCKED, "panda_hand_tcp", rod, (Shape.plane(0.2),), 0.01)
     t = np.linspace(0, 1, 11)
     q = np.tile(PANDA_HOME, (11, 1))
     q[:, 3] += np.linspace(0, 0.6, 11)  # the elbow opens: the hand goes down
@@ -71,7 +70,7 @@ def test_the_closest_approach_is_the_brute_force_minimum(arm_only):
     """Measuring only the flagged pairs finds the same closest approach (pair, time, distance) as
     every pair's distance on every sample, on a sweep that stays near contact for many samples."""
     rod = Shape("cylinder", (0.02, 0.5), (0.0, 0.0, 0.25))
-    model = CollisionModel("panda", LOCKED, "panda_hand_tcp", rod, (plane(0.2),), 0.05)
+    model = CollisionModel("panda", LOCKED, "panda_hand_tcp", rod, (Shape.plane(0.2),), 0.05)
     t = np.linspace(0, 1, 120)
     q = np.tile(PANDA_HOME, (t.size, 1))
     q[:, 3] += 0.6 * np.sin(np.pi * t)  # down into the table and back
@@ -103,7 +102,7 @@ def test_the_nominal_inertia_defaults_from_the_shape():
     expected = 2.0 / 12 * np.diag([0.1**2 + 0.3**2, 0.2**2 + 0.3**2, 0.1**2 + 0.2**2])  # x and y swapped
     np.testing.assert_allclose(np.asarray(spec.object.inertia), expected, atol=1e-12)
     assert spec.object.com == (0.01, 0.0, 0.15)
-    cylinder = ShapeSpec("cylinder", (0.05, 0.4)).inertia_about_centre(3.0)
+    cylinder = Shape("cylinder", (0.05, 0.4)).inertia_about_centre(3.0)
     np.testing.assert_allclose(np.diag(cylinder), [3 * (3 * 0.05**2 + 0.4**2) / 12] * 2 + [3 * 0.05**2 / 2])
 
 

@@ -22,8 +22,8 @@ from oed.collision.proxy import (
     surface_triangles,
 )
 from oed.collision.rows import CENTRE_EPSILON, proxy_function
-from oed.collision.shapes import Shape, plane
 from oed.model.robot import RobotModel, load_model
+from oed.spec import Shape
 
 LOCKED = ("panda_finger_joint1", "panda_finger_joint2")
 
@@ -33,7 +33,7 @@ def scene():
     """The arm, a 25 cm cylinder below the hand, a table plane and a box beside the robot."""
     rod = Shape("cylinder", (0.03, 0.25), (0.0, 0.0, 0.125))
     model = CollisionModel("panda", LOCKED, "panda_hand_tcp", rod,
-                           (plane(-0.05), Shape("box", (0.3, 0.3, 0.3), (0.6, 0.0, 0.15), (0.0, 0.0, 0.4))), 0.0)
+                           (Shape.plane(-0.05), Shape("box", (0.3, 0.3, 0.3), (0.6, 0.0, 0.15), (0.0, 0.0, 0.4))), 0.0)
     return model, ProxyRows(model)
 
 
@@ -157,7 +157,7 @@ def test_a_held_sphere_against_each_obstacle_is_coals_distance():
     a rotated box, a tilted cylinder and a sphere equal coal's distances, in the CasADi rows too,
     and inside an obstacle both are negative with a gradient that points out."""
     ball = Shape("sphere", (0.04,), (0.0, 0.0, 0.1))
-    obstacles = (plane(0.1), Shape("box", (0.3, 0.2, 0.4), (0.6, 0.1, 0.2), (0.1, 0.2, 0.5)),
+    obstacles = (Shape.plane(0.1), Shape("box", (0.3, 0.2, 0.4), (0.6, 0.1, 0.2), (0.1, 0.2, 0.5)),
                  Shape("cylinder", (0.1, 0.5), (-0.5, 0.3, 0.25), (0.3, 0.0, 0.0)),
                  Shape("sphere", (0.15,), (0.2, -0.6, 0.4)))
     model = CollisionModel("panda", LOCKED, "panda_hand_tcp", ball, obstacles, 0.0)
