@@ -420,3 +420,61 @@ def test_bspline_excitation(tmp_path):
     wrong = _with(JOINT_SPACE, "excitation", {"kind": "bspline", "harmonics": 5})
     with pytest.raises(SpecError, match="excitation.harmonics"):
         load_spec(_write(tmp_path, wrong))
+
+
+# --- shapes -------------------------------------------------------------------------------------
+
+
+def test_a_plane_round_trips_as_a_plane_and_a_20_by_20_by_1_box_as_a_box():
+    """The table is a plane, written back as {kind: plane, height}; the box a plane once travelled
+    as (20 × 20 × 1 m, top at the plane's height) stays a box both ways."""
+    from oed.spec import Shape, spec_to_dict
+
+    obstacles = [{"kind": "plane", "height": 0.12},
+                 {"kind": "box", "size": [20.0, 20.0, 1.0], "position": [0.0, 0.0, -0.38]}]
+    spec = parse_spec({**JOINT_SPACE, "collision": {"obstacles": obstacles}})
+    assert spec.collision.obstacles == (Shape.plane(0.12), Shape("box", (20.0, 20.0, 1.0), (0.0, 0.0, -0.38)))
+    assert spec.collision.obstacles[0].kind == "plane" and spec.collision.obstacles[0].height == 0.12
+    data = spec_to_dict(spec)
+    assert data["collision"]["obstacles"] == [
+        {"kind": "plane", "height": 0.12},
+        {"kind": "box", "size": [20.0, 20.0, 1.0], "position": [0.0, 0.0, -0.38], "rpy": [0.0, 0.0, 0.0]}]
+    again = parse_spec(yaml.safe_load(yaml.safe_dump(data)), "<again>")
+    assert again.collision.obstacles == spec.collision.obstacles
+    assert again == parse_spec(data, "<again>")
+
+
+def test_a_plane_obstacle_takes_only_a_height_and_an_object_cannot_be_one():
+    bad = {**JOINT_SPACE, "collision": {"obstacles": [{"kind": "plane", "height": 0.1, "size": [1, 1, 1]}]}}
+    with pytest.raises(SpecError, match=r"collision\.obstacles\[0\]\.size: unknown key; valid keys here: "
+                                        r"height, kind") as error:
+        parse_spec(bad)
+    assert error.value.key == "collision.obstacles[0].size"
+    with pytest.raises(SpecError, match=r"collision\.obstacles\[0\]\.height: expected a number, got 'low'"):
+        parse_spec({**JOINT_SPACE, "collision": {"obstacles": [{"kind": "plane", "height": "low"}]}})
+    with pytest.raises(SpecError, match=r"object\.shape\.kind: expected one of box, cylinder, sphere, "
+                                        r"got 'plane'"):
+        parse_spec({**JOINT_SPACE, "object": {"mass": 1.0, "shape": {"kind": "plane", "height": 0.0}}})
+
+
+def test_a_shape_refuses_what_it_cannot_be():
+    from oed.spec import Shape
+
+    with pytest.raises(ValueError, match="a plane is horizontal: build it with Shape.plane"):
+        Shape("plane", (), (0.0, 0.0, 0.1), (0.1, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"a box takes 3 size entries, got \(0.1, 0.2\)"):
+        Shape("box", (0.1, 0.2))
+    with pytest.raises(ValueError, match="a sphere has no height"):
+        _ = Shape("sphere", (0.1,)).height
+
+
+def test_the_spec_and_its_shapes_import_no_casadi_pinocchio_or_coal():
+    """The spec layer stays light: a fresh interpreter that imports it and builds shapes has none of
+    them (parse_spec still imports oed.design.nuisance for the effect names, issue 15 item 3)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, oed.spec as s; s.Shape.plane(0.1).height; s.Shape('box', (1, 2, 3)).inertia_about_centre(1); "
+            "print(sorted(m for m in ('casadi', 'pinocchio', 'coal') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

@@ -3,14 +3,16 @@ and the workspace, against Pinocchio's own collision algorithms; the spec's shap
 
 from __future__ import annotations
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
 from support import JOINT_SPACE, TASK_SPACE, tiny_spec
 
 from oed.collision.check import CollisionModel, for_spec
-from oed.errors import SpecError
-from oed.model.robot import PANDA_HOME
+from oed.collision.proxy import box_surface, proxy_for_spec
+from oed.errors import ModelError, SpecError
+from oed.model.robot import PANDA_HOME, load_model
 from oed.spec import Shape
 
 LOCKED = ("panda_finger_joint1", "panda_finger_joint2")
@@ -94,6 +96,95 @@ def test_the_spec_builds_the_model_and_the_task_space_has_none():
     assert for_spec(tiny_spec(TASK_SPACE)) is None
 
 
+def _coal_distance(first, first_at: pin.SE3, second, second_at: pin.SE3) -> float:
+    """coal's own distance between two geometries placed in the world."""
+    return coal.distance(first, coal.Transform3s(first_at.rotation, first_at.translation), second,
+                         coal.Transform3s(second_at.rotation, second_at.translation),
+                         coal.DistanceRequest(), coal.DistanceResult())
+
+
+def test_a_plane_is_coals_half_space_at_its_height():
+    """A plane obstacle is the half-space z ≤ h. Over random configurations a held ball's distance
+    to it is the height difference (its centre's z − h − radius) and coal's own sphere–Halfspace
+    distance; an arm geometry's is its lowest vertex's height above h where that is positive
+    (inside, coal's mesh depth is not the deepest vertex's, but it is negative too)."""
+    height, radius = 0.3, 0.04
+    model = CollisionModel("panda", LOCKED, "panda_hand_tcp", Shape("sphere", (radius,), (0.0, 0.0, 0.1)),
+                           (Shape.plane(height),), 0.0)
+    table = model.geometry.getGeometryId("obstacle0")
+    assert isinstance(model.geometry.geometryObjects[table].geometry, coal.Halfspace)
+    half_space = coal.Halfspace(np.array([0.0, 0.0, 1.0]), height)
+    pin.seed(4)
+    counts = {"ball": 0, "above": 0, "below": 0}
+    for _ in range(40):
+        q = pin.randomConfiguration(model.model)
+        distances = model.distances(q)  # places the geometries at q too
+        for pair, (name, other) in enumerate(model.names):
+            if other != "obstacle0":
+                continue
+            k = model.geometry.getGeometryId(name)
+            placed, geometry = model.geometry_data.oMg[k], model.geometry.geometryObjects[k].geometry
+            if name == "object":
+                assert distances[pair] == pytest.approx(placed.translation[2] - height - radius, abs=1e-9)
+                assert distances[pair] == pytest.approx(
+                    _coal_distance(coal.Sphere(radius), placed, half_space, pin.SE3.Identity()), abs=1e-12)
+                counts["ball"] += 1
+                continue
+            vertices = (np.asarray(geometry.vertices()) if hasattr(geometry, "vertices")
+                        else box_surface(np.asarray(geometry.halfSide))[0])
+            lowest = (vertices @ placed.rotation.T + placed.translation)[:, 2].min() - height
+            if lowest > 0:
+                assert distances[pair] == pytest.approx(lowest, abs=1e-9), name
+                counts["above"] += 1
+            else:
+                assert distances[pair] < 1e-9, name
+                counts["below"] += 1
+    assert counts["ball"] == 40 and counts["above"] > 100 and counts["below"] > 40
+
+
+def test_a_users_20_by_20_by_1_box_stays_a_box():
+    """The box a plane once travelled as (20 × 20 × 1 m, unrotated), placed by a user as a wall
+    beside the robot (near face at x = 0.3 m, 1 m tall): the spec keeps it a box, coal's distance
+    of a held ball to it is coal's sphere–box distance, not that to the half-space below its top,
+    and so is the proxy's exact row. The check and the proxy share one loaded geometry."""
+    radius = 0.04
+    spec = tiny_spec(JOINT_SPACE, object={"mass": 1.0, "shape": {"kind": "sphere", "size": [radius],
+                                                              "position": [0, 0, 0.1]}},
+                     collision={"constrain": True, "obstacles": [
+                         {"kind": "box", "size": [20.0, 20.0, 1.0], "position": [10.3, 0.0, 0.5]}]})
+    assert spec.collision.obstacles == (Shape("box", (20.0, 20.0, 1.0), (10.3, 0.0, 0.5)),)
+    model, proxy = for_spec(spec), proxy_for_spec(spec)
+    assert proxy.collision_model.geometry is model.geometry  # the meshes are read once
+    pair, row = model.names.index(("object", "obstacle0")), proxy.names.index("object–obstacle0")
+    box_at = pin.SE3(np.eye(3), np.array([10.3, 0.0, 0.5]))
+    top = coal.Halfspace(np.array([0.0, 0.0, 1.0]), 1.0)
+    pin.seed(5)
+    unlike_a_plane = 0
+    for _ in range(40):
+        q = pin.randomConfiguration(model.model)
+        mine = model.distances(q)[pair]
+        ball_at = model.geometry_data.oMg[model.object_index]
+        as_box = _coal_distance(coal.Sphere(radius), ball_at, coal.Box(20.0, 20.0, 1.0), box_at)
+        assert mine == pytest.approx(as_box, abs=1e-9)
+        if as_box > 0:
+            assert proxy.distances(q)[row] == pytest.approx(as_box, abs=1e-9)
+        as_plane = _coal_distance(coal.Sphere(radius), ball_at, top, pin.SE3.Identity())
+        unlike_a_plane += abs(as_box - as_plane) > 0.1
+    assert unlike_a_plane > 20
+
+
+def test_an_unknown_locked_joint_is_refused_as_load_model_refuses_it():
+    with pytest.raises(ModelError, match=r"panda\.urdf: no joint named 'panda_finger_joint9' to lock") as robot:
+        load_model("panda", ("panda_finger_joint1", "panda_finger_joint9"))
+    with pytest.raises(ModelError, match=r"no joint named 'panda_finger_joint9' to lock") as collisions:
+        CollisionModel("panda", ("panda_finger_joint1", "panda_finger_joint9"), "panda_hand_tcp", None, (), 0.01)
+    assert str(collisions.value) == str(robot.value)
+    spec = tiny_spec(JOINT_SPACE, robot={"model": "panda", "sensor_frame": "panda_hand_tcp",
+                                         "locked_joints": ["panda_finger_joint9"]})
+    with pytest.raises(ModelError, match=r"no joint named 'panda_finger_joint9' to lock"):
+        for_spec(spec)
+
+
 def test_the_nominal_inertia_defaults_from_the_shape():
     """A uniform box about its centre, m/12 (b² + c², …), rotated by rpy; the COM at its centre."""
     spec = tiny_spec(JOINT_SPACE, object={"mass": 2.0, "shape": {"kind": "box", "size": [0.1, 0.2, 0.3],
@@ -111,7 +202,8 @@ def test_the_nominal_inertia_defaults_from_the_shape():
     ({"kind": "box", "size": [0.1, 0.2]}, "object.shape.size", "expected a list of 3 numbers"),
     ({"kind": "cylinder", "size": [0.1, -0.2]}, "object.shape.size", "radius and length"),
     ({"kind": "sphere"}, "object.shape.size", "missing; a sphere needs 1 positive number"),
-    ({"kind": "box", "size": [0.1, 0.1, 0.1], "colour": "red"}, "object.shape.colour", "unknown key")])
+    ({"kind": "box", "size": [0.1, 0.1, 0.1], "colour": "red"}, "object.shape.colour", "unknown key"),
+    ({"kind": "plane", "height": 0.0}, "object.shape.kind", "expected one of box, cylinder, sphere, got 'plane'")])
 def test_bad_shapes_are_named(shape, key, pattern):
     with pytest.raises(SpecError, match=pattern) as error:
         tiny_spec(JOINT_SPACE, object={"mass": 1.0, "shape": shape})

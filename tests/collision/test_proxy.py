@@ -4,7 +4,10 @@ independent Pinocchio evaluation (values and finite-difference derivatives)."""
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import casadi as ca
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -22,6 +25,7 @@ from oed.collision.proxy import (
     surface_triangles,
 )
 from oed.collision.rows import CENTRE_EPSILON, proxy_function
+from oed.errors import ModelError, OedError
 from oed.model.robot import RobotModel, load_model
 from oed.spec import Shape
 
@@ -184,3 +188,23 @@ def test_a_held_sphere_against_each_obstacle_is_coals_distance():
         assert np.all(np.linalg.norm(gradient, axis=1) > 1e-3)
         inside += deep.size
     assert outside > 100 and inside > 5
+
+
+def test_a_body_on_two_joints_is_a_model_error_naming_the_key():
+    """Once a ValueError that reached the user as a traceback: a body whose geometries move with
+    different joints (``part_0`` on joint 1, ``part_1`` on joint 2) has no one-joint sphere cover."""
+    model = load_model("panda", LOCKED)
+    geometry = pin.GeometryModel()
+    for k, joint in enumerate((1, 2)):
+        geometry.addGeometryObject(pin.GeometryObject(f"part_{k}", joint, 0, pin.SE3.Identity(), coal.Sphere(0.05)))
+    with pytest.raises(ModelError, match=r"^robot\.model: the collision geometries of body part \(part_0, "
+                                         r"part_1\) move with different joints \(panda_joint1, panda_joint2\).*"
+                                         r"collision\.constrain: false") as error:
+        ProxyRows(SimpleNamespace(model=model, geometry=geometry, obstacles={}))
+    assert isinstance(error.value, OedError)  # the CLI prints it as one line, exit 2
+
+
+def test_a_geometry_without_a_sphere_cover_is_a_model_error():
+    with pytest.raises(ModelError, match=r"no sphere cover for a coal Capsule: the collision proxy covers meshes, "
+                                         r"boxes, cylinders and spheres \(collision\.constrain: false"):
+        surface_triangles(coal.Capsule(0.05, 0.2))
