@@ -24,7 +24,7 @@ mesh distance, 90 % of the time under 7.4 cm (400 random configurations). Two sp
 geometry give 5.3 cm; four give 4.3 cm, at 1.6× the cost per node; so three it is.
 tests/collision/test_proxy.py checks the bound.
 
-The rows (:class:`ProxyRows`) are one per pair of bodies that :class:`oed.collision.CollisionModel`
+The rows (:class:`ProxyRows`) are one per pair of bodies that :class:`oed.collision.check.CollisionModel`
 pairs: the SRDF-enabled self pairs, the object against the arm, and each obstacle against what
 moves. Each row is the soft minimum :func:`softmin` over its sphere pairs, which is never above
 their minimum. Obstacles are exact: a sphere's signed distance to the plane, box, cylinder or
@@ -241,7 +241,7 @@ def obstacle_distance(obstacle: Shape, points: np.ndarray) -> np.ndarray:
 
 
 class ProxyRows:
-    """The proxy's rows for one :class:`oed.collision.CollisionModel` (see the module doc)."""
+    """The proxy's rows for one :class:`oed.collision.check.CollisionModel` (see the module doc)."""
 
     def __init__(self, collision_model) -> None:
         geometry = collision_model.geometry

@@ -1,7 +1,7 @@
 """The collision proxy as CasADi rows of the joint angles, for the design NLP.
 
 Each row of :class:`oed.collision.proxy.ProxyRows` becomes a smooth function of q: sphere
-centres placed by the robot's own forward kinematics (:meth:`oed.robot.RobotModel.joint_placements`),
+centres placed by the robot's own forward kinematics (:meth:`oed.model.robot.RobotModel.joint_placements`),
 centre distances regularised at zero by :data:`CENTRE_EPSILON`, and the soft minimum over the
 row's sphere pairs. The tests compare the rows with ProxyRows' Pinocchio evaluation. Symbolic
 construction only.

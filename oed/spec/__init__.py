@@ -1,11 +1,15 @@
 """Problem specifications: YAML → frozen, validated dataclasses, and the spec's vocabulary.
 
-Imports no CasADi, Pinocchio or coal, so anything that only reads a spec stays light.
+``types`` holds the dataclasses, ``shapes`` the solids, ``parse`` reads YAML into them (with
+``section``), ``dump`` writes them back, ``enums`` names the choices. Imports no CasADi,
+Pinocchio or coal, so anything that only reads a spec stays light.
 """
 
+from oed.spec.dump import spec_to_dict
 from oed.spec.enums import Criterion, Phase, QuadratureRule, RetimeMode
-from oed.spec.parse import (
-    PANDA_TORQUE_RATE_LIMIT,
+from oed.spec.parse import PANDA_TORQUE_RATE_LIMIT, load_spec, parse_spec
+from oed.spec.shapes import SHAPE_KINDS, SHAPE_SIZES, Shape, rpy_matrix
+from oed.spec.types import (
     CollisionSpec,
     ExcitationSpec,
     LimitsSpec,
@@ -16,11 +20,7 @@ from oed.spec.parse import (
     RobotSpec,
     SolverSpec,
     Spec,
-    load_spec,
-    parse_spec,
-    spec_to_dict,
 )
-from oed.spec.shapes import SHAPE_KINDS, SHAPE_SIZES, Shape, rpy_matrix
 
 __all__ = [
     "PANDA_TORQUE_RATE_LIMIT", "SHAPE_KINDS", "SHAPE_SIZES", "CollisionSpec", "Criterion", "ExcitationSpec",
