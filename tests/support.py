@@ -129,3 +129,113 @@ def sinusoidal_joints(nq: int, seed: int):
         return amplitude * w**order * np.sin(w * t + phase + order * np.pi / 2) + (order == 0) * 0.3
 
     return joints
+
+
+#: Kinds of bag the tests write with rosbags' own writers: ROS 1, ROS 2 sqlite3, ROS 2 mcap.
+BAG_KINDS = ("ros1", "sqlite3", "mcap")
+#: An absolute clock origin for bags (2026-01-01 in ns): the stamps are far from 0, as real ones are.
+BAG_EPOCH_NS = 1_767_225_600_000_000_000
+
+
+class BagWriter:
+    """Writes a real bag with rosbags' writers: ``kind`` in :data:`BAG_KINDS`, at ``path`` (a
+    ``.bag`` file for ros1, a bag folder for ros2). Messages are given with their receive time
+    and written in receive order on close.
+
+    ``wrench``, ``joint_state``, ``pose``, ``imu``, ``tf`` build the messages (stamps int ns).
+    """
+
+    def __init__(self, path: Path, kind: str) -> None:
+        from rosbags.typesys import Stores, get_typestore
+
+        self.path, self.kind = Path(path), kind
+        self.typestore = get_typestore(Stores.ROS1_NOETIC if kind == "ros1" else Stores.ROS2_HUMBLE)
+        if "tf2_msgs/msg/TFMessage" not in self.typestore.types:
+            from rosbags.typesys import get_types_from_msg
+
+            self.typestore.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms",
+                                                       "tf2_msgs/msg/TFMessage"))
+        self.pending: list[tuple[int, int, str, str, object]] = []
+
+    def add(self, topic: str, msgtype: str, receive_ns: int, message) -> None:
+        self.pending.append((int(receive_ns), len(self.pending), topic, msgtype, message))
+
+    def _header(self, stamp_ns: int, frame: str):
+        types = self.typestore.types
+        stamp = types["builtin_interfaces/msg/Time"](sec=int(stamp_ns // 1_000_000_000),
+                                                      nanosec=int(stamp_ns % 1_000_000_000))
+        if self.kind == "ros1":
+            return types["std_msgs/msg/Header"](seq=0, stamp=stamp, frame_id=frame)
+        return types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame)
+
+    def _vector(self, values):
+        return self.typestore.types["geometry_msgs/msg/Vector3"](*(float(v) for v in values))
+
+    def _quaternion(self, wxyz):
+        w, x, y, z = (float(v) for v in wxyz)
+        return self.typestore.types["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w)
+
+    def wrench(self, stamp_ns: int, frame: str, values):
+        t = self.typestore.types
+        return t["geometry_msgs/msg/WrenchStamped"](
+            header=self._header(stamp_ns, frame),
+            wrench=t["geometry_msgs/msg/Wrench"](force=self._vector(values[:3]), torque=self._vector(values[3:])))
+
+    def joint_state(self, stamp_ns: int, names, position, velocity=()):
+        t = self.typestore.types
+        return t["sensor_msgs/msg/JointState"](
+            header=self._header(stamp_ns, ""), name=list(names), position=np.asarray(position, dtype=float),
+            velocity=np.asarray(velocity, dtype=float), effort=np.zeros(0))
+
+    def pose(self, stamp_ns: int, frame: str, position, wxyz):
+        t = self.typestore.types
+        return t["geometry_msgs/msg/PoseStamped"](
+            header=self._header(stamp_ns, frame),
+            pose=t["geometry_msgs/msg/Pose"](position=t["geometry_msgs/msg/Point"](*(float(v) for v in position)),
+                                             orientation=self._quaternion(wxyz)))
+
+    def imu(self, stamp_ns: int, frame: str, omega, acc):
+        t = self.typestore.types
+        return t["sensor_msgs/msg/Imu"](
+            header=self._header(stamp_ns, frame), orientation=self._quaternion((1, 0, 0, 0)),
+            orientation_covariance=np.zeros(9), angular_velocity=self._vector(omega),
+            angular_velocity_covariance=np.zeros(9), linear_acceleration=self._vector(acc),
+            linear_acceleration_covariance=np.zeros(9))
+
+    def tf(self, transforms):
+        """A TFMessage of (stamp_ns, parent, child, translation (3,), quaternion wxyz (4,))."""
+        t = self.typestore.types
+        return t["tf2_msgs/msg/TFMessage"](transforms=[
+            t["geometry_msgs/msg/TransformStamped"](
+                header=self._header(stamp, parent), child_frame_id=child,
+                transform=t["geometry_msgs/msg/Transform"](translation=self._vector(p), rotation=self._quaternion(q)))
+            for stamp, parent, child, p, q in transforms])
+
+    def close(self) -> Path:
+        """Write the bag; returns the path to give ``oed import``."""
+        self.pending.sort(key=lambda m: (m[0], m[1]))
+        if self.kind == "ros1":
+            from rosbags.rosbag1 import Writer
+
+            writer = Writer(self.path)
+            serialize = self.typestore.serialize_ros1
+            kwargs: dict = {}
+        else:
+            from rosbags.rosbag2 import StoragePlugin, Writer
+
+            plugin = StoragePlugin.SQLITE3 if self.kind == "sqlite3" else StoragePlugin.MCAP
+            writer = Writer(self.path, version=9, storage_plugin=plugin)
+            serialize = self.typestore.serialize_cdr
+            kwargs = {}
+        connections: dict[str, object] = {}
+        with writer:
+            for receive, _, topic, msgtype, message in self.pending:
+                if topic not in connections:
+                    connections[topic] = writer.add_connection(topic, msgtype, typestore=self.typestore, **kwargs)
+                writer.write(connections[topic], receive, serialize(message, msgtype))
+        return self.path
+
+
+def bag_path(tmp_path: Path, kind: str, name: str = "run") -> Path:
+    """Where a bag of ``kind`` goes: ``name.bag`` (ros1) or the folder ``name`` (ros2)."""
+    return tmp_path / (f"{name}.bag" if kind == "ros1" else name)

@@ -13,7 +13,7 @@ import sys
 import threading
 
 from oed import __version__
-from oed.cli import compare, design, diagnose, simulate
+from oed.cli import compare, design, diagnose, import_bag, simulate
 from oed.errors import OedError
 
 
@@ -41,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_parser(commands)
     simulate.add_parser(commands)
     diagnose.add_parser(commands)
+    import_bag.add_parser(commands)
     return parser
 
 

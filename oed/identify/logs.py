@@ -206,8 +206,10 @@ def read_log(path: str | Path) -> MeasuredLog:
     return MeasuredLog(t=t, force=force, torque=torque, metadata=metadata, source=str(csv_path), **streams)
 
 
-def write_log(path: str | Path, log: MeasuredLog) -> tuple[Path, Path]:
-    """Write NAME.csv and NAME.yaml; returns their paths. Writes each file whole, then renames."""
+def write_log(path: str | Path, log: MeasuredLog, extra: dict | None = None) -> tuple[Path, Path]:
+    """Write NAME.csv and NAME.yaml; returns their paths. Writes each file whole, then renames.
+
+    ``extra``: more keys for NAME.yaml (how the log was made; readers ignore them)."""
     csv_path, yaml_path = _paths(path)
     csv_path.parent.mkdir(parents=True, exist_ok=True)
     columns: list[tuple[str, np.ndarray]] = [("t", log.t[:, None])]
@@ -238,6 +240,7 @@ def write_log(path: str | Path, log: MeasuredLog) -> tuple[Path, Path]:
     if meta.noise_force is not None or meta.noise_torque is not None:
         payload["noise"] = {k: float(v) for k, v in (("force", meta.noise_force),
                                                      ("torque", meta.noise_torque)) if v is not None}
+    payload.update(extra or {})
     temporary_yaml = yaml_path.with_name(f".{yaml_path.name}.tmp")
     temporary_yaml.write_text(yaml.safe_dump(payload, sort_keys=False))
     temporary.replace(csv_path)
