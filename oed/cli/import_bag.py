@@ -69,8 +69,10 @@ example:
 def add_parser(commands) -> None:
     from oed.identify.bag import Stamps, WrenchSign
 
-    parser = commands.add_parser("import", parents=[common()], help="turn a ROS 1 or ROS 2 bag into a measured log",
-                                 description=IMPORT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = commands.add_parser("import", parents=[common()],
+                                 help="turn a ROS 1 or ROS 2 bag into a measured log",
+                                 description=IMPORT_HELP,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("bag", metavar="BAG", help="a .bag, .db3 or .mcap file, or a ROS 2 bag folder")
     parser.add_argument("--list", action="store_true", help="print each topic's type, count, rate and span; "
                         "write nothing")
@@ -104,13 +106,22 @@ def add_parser(commands) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from oed.errors import OedError
-    from oed.identify.bag import BagImport, Stamps, Transform, WrenchSign, format_topics, import_bag, list_topics
+    from oed.identify.bag import (
+        BagImport,
+        Stamps,
+        Transform,
+        WrenchSign,
+        format_topics,
+        import_bag,
+        list_topics,
+    )
     from oed.identify.logs import write_log
 
     if args.list:
         print(format_topics(args.bag, list_topics(args.bag)))
         return 0
-    for option, value in (("--out", args.out), ("--wrench", args.wrench), ("--wrench-sign", args.wrench_sign)):
+    required = (("--out", args.out), ("--wrench", args.wrench), ("--wrench-sign", args.wrench_sign))
+    for option, value in required:
         if value is None:
             raise OedError(f"{option}: required to import (or --list to see the topics)")
     settings = BagImport(
@@ -123,7 +134,8 @@ def run(args: argparse.Namespace) -> int:
     log, block = import_bag(args.bag, settings)
     csv_path, yaml_path = write_log(args.out, log, extra={"import": block})
     rate = (len(log.t) - 1) / (log.t[-1] - log.t[0])
-    print(f"wrote {csv_path} and {yaml_path}: {len(log.t)} rows over {log.t[-1]:.3f} s (mean {rate:.4g} rows/s), "
+    print(f"wrote {csv_path} and {yaml_path}: {len(log.t)} rows over {log.t[-1]:.3f} s "
+          f"(mean {rate:.4g} rows/s), "
           f"kinematics {log.metadata.kinematics}, {block['stamps']} stamps; "
           + ", ".join(f"{k} {v}" for k, v in block["samples"].items()) + " samples", file=sys.stderr)
     for note in block["notes"]:

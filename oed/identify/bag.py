@@ -168,7 +168,8 @@ def _open(path: Path):
         reader = AnyReader([path])
         reader.open()
     except Exception as exc:  # rosbags raises many kinds on a damaged file; all mean "unreadable"
-        raise LogError(f"{path}: cannot read the bag ({_reason(exc)}); is it truncated or not a bag?") from None
+        raise LogError(f"{path}: cannot read the bag ({_reason(exc)}); "
+                       "is it truncated or not a bag?") from None
     return reader
 
 
@@ -188,7 +189,8 @@ def list_topics(path: str | Path) -> list[TopicSummary]:
             for connection, stamp, _ in reader.messages():
                 times[connection.topic].append(stamp)
         except Exception as exc:
-            raise LogError(f"{path}: cannot read the messages ({_reason(exc)}); is the bag truncated?") from None
+            raise LogError(f"{path}: cannot read the messages ({_reason(exc)}); "
+                           "is the bag truncated?") from None
         out = []
         for name, info in sorted(reader.topics.items()):
             t = np.asarray(times[name], dtype=np.int64)
@@ -240,7 +242,8 @@ def import_bag(path: str | Path, settings: BagImport) -> tuple[MeasuredLog, dict
             wanted[s.pose] = ("--pose", POSE_TYPE)
         if s.imu is not None:
             wanted[s.imu] = ("--imu", IMU_TYPE)
-        named = [(o, t, m) for o, t, m in (("--wrench", s.wrench, WRENCH_TYPE), ("--joints", s.joints, JOINTS_TYPE),
+        named = [(o, t, m) for o, t, m in (("--wrench", s.wrench, WRENCH_TYPE),
+                                            ("--joints", s.joints, JOINTS_TYPE),
                                             ("--pose", s.pose, POSE_TYPE), ("--imu", s.imu, IMU_TYPE)) if t]
         for option, topic, msgtype in named:
             _check_topic(path, topics, topic, option, msgtype)
@@ -358,7 +361,8 @@ def _table(rows: list) -> tuple[np.ndarray, np.ndarray]:
     return stamps, values
 
 
-def _joint_table(path: Path, s: BagImport, rows: list, model_joints: list[str]) -> tuple[np.ndarray, np.ndarray]:
+def _joint_table(path: Path, s: BagImport, rows: list,
+                 model_joints: list[str]) -> tuple[np.ndarray, np.ndarray]:
     """(stamps, [q (7), dq (7) or nan]) of JointState messages, mapped by name."""
     orders: dict[tuple, np.ndarray] = {}
     n = len(model_joints)
@@ -465,8 +469,10 @@ def _window(path: Path, option: str, stream: _Stream, s: BagImport, origin: int)
     if s.end is not None:
         keep &= stream.stamps <= origin + round(s.end * 1e9)
     if keep.sum() < MIN_SAMPLES:
-        window = (f" between --start {s.start if s.start is not None else 0:g} s and --end "
-                  f"{s.end if s.end is not None else math.inf:g} s") if s.start is not None or s.end is not None else ""
+        window = ""
+        if s.start is not None or s.end is not None:
+            window = (f" between --start {s.start if s.start is not None else 0:g} s and --end "
+                      f"{s.end if s.end is not None else math.inf:g} s")
         raise LogError(f"{path}: {option} {stream.topic}: {int(keep.sum())} message(s){window}, "
                        f"expected at least {MIN_SAMPLES}: the stream is too short")
     return _Stream(stream.topic, stream.stamps[keep], stream.values[keep])
@@ -514,21 +520,23 @@ def _assemble(path: Path, s: BagImport, raw: _Raw, origin: int,
         notes.append(f"the wrench was moved from its frame {wrench_frame or '(empty frame_id)'} to the "
                      f"sensor frame {sensor_frame} by the --wrench-frame transform")
     elif wrench_frame != sensor_frame:
-        raise LogError(f"{path}: --wrench {s.wrench}: the wrench is in frame {wrench_frame or '(empty frame_id)'!r}, "
-                       f"the sensor frame is {sensor_frame!r}; give --sensor-frame {wrench_frame or 'FRAME'} if they are "
-                       "the same frame, or --wrench-frame x,y,z,roll,pitch,yaw (the wrench's frame in the sensor "
-                       "frame) to move it")
+        raise LogError(f"{path}: --wrench {s.wrench}: the wrench is in frame "
+                       f"{wrench_frame or '(empty frame_id)'!r}, the sensor frame is {sensor_frame!r}; give "
+                       f"--sensor-frame {wrench_frame or 'FRAME'} if they are the same frame, or "
+                       "--wrench-frame x,y,z,roll,pitch,yaw (the wrench's frame in the sensor frame) "
+                       "to move it")
     streams["wrench"] = ("--wrench", _Stream(s.wrench, streams["wrench"][1].stamps, wrench_values))
     imu_note = None
     if s.imu is not None:
         imu_frame = _single(path, "--imu", s.imu, raw.imu_frames)
         placement = s.imu_frame
         if placement is None:
-            placement = Transform() if imu_frame == sensor_frame else _static_placement(raw, sensor_frame, imu_frame)
+            placement = (Transform() if imu_frame == sensor_frame
+                         else _static_placement(raw, sensor_frame, imu_frame))
             if placement is None:
-                raise LogError(f"{path}: --imu {s.imu}: the IMU is in frame {imu_frame!r}, the sensor frame is "
-                               f"{sensor_frame!r}, and /tf_static has no chain between them; give --imu-frame "
-                               "x,y,z,roll,pitch,yaw (the IMU's frame in the sensor frame)")
+                raise LogError(f"{path}: --imu {s.imu}: the IMU is in frame {imu_frame!r}, the sensor "
+                               f"frame is {sensor_frame!r}, and /tf_static has no chain between them; give "
+                               "--imu-frame x,y,z,roll,pitch,yaw (the IMU's frame in the sensor frame)")
         if not placement.is_identity:
             R = placement.rotation
             values = streams["imu"][1].values
@@ -568,7 +576,8 @@ def _assemble(path: Path, s: BagImport, raw: _Raw, origin: int,
         columns["q"] = joints[:, :n]
         columns["dq"] = velocity if np.isfinite(velocity).all() else None
         if columns["dq"] is None:
-            notes.append(f"{s.joints} carries no velocities in some messages: dq is left to oed to differentiate")
+            notes.append(f"{s.joints} carries no velocities in some messages: "
+                         "dq is left to oed to differentiate")
         metadata = LogMetadata("joints", s.robot, sensor_frame, tuple(s.gravity))
     else:
         pose = held("pose")
@@ -577,8 +586,8 @@ def _assemble(path: Path, s: BagImport, raw: _Raw, origin: int,
         if np.any(np.abs(norms - 1) > 1e-3):
             k = int(np.argmax(np.abs(norms - 1) > 1e-3))
             option, stream = streams["pose"]
-            raise LogError(f"{path}: {option} {stream.topic}: orientation at {times[k] / 1e9:.6f} s is not a unit "
-                           f"quaternion (norm {norms[k]:.6g})")
+            raise LogError(f"{path}: {option} {stream.topic}: orientation at {times[k] / 1e9:.6f} s is "
+                           f"not a unit quaternion (norm {norms[k]:.6g})")
         columns["position"] = pose[:, :3]
         columns["quaternion"] = quaternion / norms[:, None]
         if s.imu is not None:
