@@ -53,7 +53,9 @@ def test_simulate_then_diagnose_finds_the_hidden_delay(tmp_path, capsys, traject
     assert report["after"]["mass"] == pytest.approx(1.1, rel=5e-3)
     assert report["after"]["residual_rms_holdout"]["force"] < report["before"]["residual_rms_holdout"]["force"]
     assert {p.name for p in out.iterdir()} == {"report.json", "report.md", "residual.png", "spectrum.png",
-                                               "autocorrelation.png"}
+                                               "autocorrelation.png", "franka_load.json", "object.urdf"}
+    assert report["robot_files"]["franka_load.json"]["frame"] == "panda_link8"
+    assert json.loads((out / "franka_load.json").read_text())["mass"] == report["after"]["mass"]
     markdown = (out / "report.md").read_text()
     assert "`delay`" in markdown and "![residual](residual.png)" in markdown
 
@@ -69,7 +71,7 @@ def test_effects_none_and_no_plots(tmp_path, empty_robot):
     report = json.loads((out / "report.json").read_text())
     assert report["effects"] == [] and report["unexplained"] is True  # the bias is still there
     assert report["log"]["holdout_fraction"] == 0.3
-    assert {p.name for p in out.iterdir()} == {"report.json", "report.md"}
+    assert {p.name for p in out.iterdir()} == {"report.json", "report.md", "franka_load.json", "object.urdf"}
 
 
 @pytest.mark.parametrize("extra, pattern", [

@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from oed.cli.options import OUT_HELP, check_out, common, positive_float, wrote
+from oed.cli.options import OUT_HELP, check_out, common, numbers, positive_float, wrote
 
 DIAGNOSE_HELP = """\
 Estimate the held object from a measured log, find what the model lacks, add it, and
@@ -44,11 +44,21 @@ Writes into DIR:
   residual.png       residual wrench over time, before and after
   spectrum.png       residual spectrum, before and after
   autocorrelation.png  residual autocorrelation, before and after
+  franka_load.json   when mass and COM are identified and the flange is known (the robot
+                     model of a joints log: the Panda's flange is panda_link8; or
+                     --flange-transform): mass, F_x_Cload (COM in the flange frame, m) and
+                     load_inertia (about the COM, flange axes, 9 numbers column-major; null
+                     when the inertia is not identified), as libfranka's Robot::setLoad and
+                     the SetLoad services of franka_ros and franka_ros2 take them
+  object.urdf        when mass and COM are identified: a <link> with the object's
+                     <inertial> in the sensor frame, to attach with a fixed joint
+  (report.json's robot_files says which were written, in which frame, or why not)
 
 example:
   oed diagnose run1.csv --out out/run1
   oed diagnose run1.csv --out out/run1 --effects bias,delay --mass 1.2
   oed diagnose run1.csv --out out/plain --effects none
+  oed diagnose mocap.csv --out out/mocap --flange-transform 0,0,0.1034,0,0,-0.785398
 """
 
 
@@ -70,6 +80,9 @@ def add_parser(commands) -> None:
                           f"{','.join(EFFECTS)}); 'none' for the plain rigid-body estimate")
     diagnose.add_argument("--mass", type=positive_float, metavar="KG",
                           help="the object's mass when known (held fixed; makes a common gain identifiable)")
+    diagnose.add_argument("--flange-transform", type=numbers(6), metavar="X,Y,Z,ROLL,PITCH,YAW",
+                          help="the sensor frame in the robot's flange frame (m, rad about the fixed axes), "
+                               "for franka_load.json (default: from the robot model a joints log names)")
     diagnose.add_argument("--no-plots", action="store_true", help="write no figures")
     diagnose.add_argument("-q", "--quiet", action="store_true", help="no progress messages")
     diagnose.set_defaults(run=run)
@@ -81,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
     from oed.identify.diagnose import DiagnoseOptions, diagnose
     from oed.identify.logs import read_log
     from oed.reports.diagnosis_report import write_diagnosis
+    from oed.reports.robot_files import robot_files_for
 
     start = time.perf_counter()
     replacing = check_out(args, "diagnose")
@@ -95,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
     diagnosis = diagnose(log, options, progress=progress)
     progress("writing the report")
     payload = write_diagnosis(Path(args.out), diagnosis, plots=not args.no_plots,
-                              log_name=Path(log.source).name)
+                              log_name=Path(log.source).name,
+                              robot_files=robot_files_for(log, args.flange_transform))
     found = ", ".join(e["name"] for e in payload["effects"]) or "none"
     before, after = payload["before"], payload["after"]
     print(f"effects found: {found}" + ("; something remains unexplained" if payload["unexplained"] else ""))

@@ -17,8 +17,10 @@ FIGURES = ("residual.png", "spectrum.png", "autocorrelation.png")
 
 
 def write_diagnosis(out_dir: Path, diagnosis: Diagnosis, payload: dict | None = None,
-                    plots: bool = True, log_name: str = "log") -> dict:
-    """Write report.json, report.md and (with ``plots``) the figures into out_dir; returns the payload."""
+                    plots: bool = True, log_name: str = "log", robot_files=None) -> dict:
+    """Write report.json, report.md and (with ``plots``) the figures into out_dir; returns the payload.
+
+    ``robot_files`` (:class:`~oed.reports.robot_files.RobotFiles`): also franka_load.json and object.urdf."""
     from oed.reports import plots as figures
 
     payload = report_payload(diagnosis) if payload is None else payload
@@ -50,6 +52,10 @@ def write_diagnosis(out_dir: Path, diagnosis: Diagnosis, payload: dict | None = 
         writers["autocorrelation.png"] = autocorrelation
     writers["report.md"] = lambda path: path.write_text(
         report_markdown(payload, log_name, FIGURES if plots else ()), encoding="utf-8")
+    if robot_files is not None:
+        from oed.reports.robot_files import add_robot_files
+
+        add_robot_files(writers, payload, robot_files)
     write_atomically(Path(out_dir), writers)
     return payload
 

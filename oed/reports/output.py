@@ -26,7 +26,8 @@ from oed.model.trajectory import SampledTrajectory
 OUTPUT_FILES = {
     "design": {"trajectory.csv", "execute.csv", "result.json", "spectrum.png", "joints.png", "omega.png"},
     "compare": {"summary.json", "figure.png", "figure.svg"},
-    "diagnose": {"report.json", "report.md", "residual.png", "spectrum.png", "autocorrelation.png"},
+    "diagnose": {"report.json", "report.md", "residual.png", "spectrum.png", "autocorrelation.png",
+                 "franka_load.json", "object.urdf"},
 }
 
 

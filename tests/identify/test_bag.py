@@ -331,3 +331,40 @@ def test_help_teaches_topics_frames_and_sign(capsys):
     for phrase in ("WrenchStamped", "JointState", "/tf_static", "--wrench-frame", "on-sensor", "fz ≈ −m·9.81",
                    "example:", "oed import run1.bag --out"):
         assert phrase in text, phrase
+
+
+def test_import_then_diagnose_finds_the_hidden_bias(tmp_path, capsys, empty_robot, truth):
+    """The three-command path: a bag of a biased sensor → oed import → oed diagnose finds the bias,
+    the object, and writes franka_load.json and object.urdf."""
+    import json
+
+    motion = sinusoid_motion(empty_robot, seed=1, duration=6.0, rate=500.0)
+    bias = (0.4, -0.3, 0.2, 0.02, -0.01, 0.015)
+    log = simulate_measurements(motion, truth, np.random.default_rng(5), Effects(bias=Bias(bias[:3], bias[3:])),
+                                Acquisition(form="joints", hold=WRENCH_EVERY // 2))
+    # on-sensor driver: the bag holds the negated wrench
+    flipped = type(log)(**{**log.__dict__, "force": -log.force, "torque": -log.torque})
+    bag = BagWriter(bag_path(tmp_path, "mcap"), "mcap")
+    stamps = _ns(flipped.t)
+    for k in range(len(flipped.t)):
+        if k % 2 == 0:
+            bag.add("/ft/wrench", "geometry_msgs/msg/WrenchStamped", stamps[k] + WRENCH_LATENCY_NS,
+                    bag.wrench(stamps[k], "panda_hand_tcp", flipped.wrench[k]))
+        bag.add("/joint_states", "sensor_msgs/msg/JointState", stamps[k] + JOINTS_LATENCY_NS,
+                bag.joint_state(stamps[k], JOINTS, flipped.q[k], flipped.dq[k]))
+    path = bag.close()
+    out = tmp_path / "logs" / "run"
+    assert main(["import", str(path), "--out", str(out), "--wrench", "/ft/wrench", "--wrench-sign", "on-sensor",
+                 "--joints", "/joint_states"]) == 0
+    report_dir = tmp_path / "diagnosis"
+    assert main(["diagnose", str(out) + ".csv", "--out", str(report_dir), "--effects", "bias,delay", "--no-plots",
+                 "-q"]) == 0
+    capsys.readouterr()
+    report = json.loads((report_dir / "report.json").read_text())
+    assert [e["name"] for e in report["effects"]] == ["bias"]
+    found = report["effects"][0]["parameters"]
+    np.testing.assert_allclose(found["force"], bias[:3], atol=0.03)
+    assert report["after"]["mass"] == pytest.approx(OBJECT_MASS, rel=0.01)
+    load = json.loads((report_dir / "franka_load.json").read_text())
+    assert load["flange_frame"] == "panda_link8" and len(load["F_x_Cload"]) == 3
+    assert (report_dir / "object.urdf").is_file()
