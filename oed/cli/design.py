@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from oed.cli.options import OUT_HELP, check_out, common, non_negative_int, positive_int, wrote
+from oed.errors import OedError
 
 DESIGN_HELP = """\
 Design the motion that makes a held object's inertial parameters most observable.
@@ -42,6 +43,11 @@ Writes into DIR:
                    status, iterations, timings, max_violation per limit (collision
                    included), the closest approach of the meshes; with
                    nuisance effects also nuisance and lambda_min_marginal
+  execute.yaml     with --export ros2: execute.csv as a trajectory_msgs/JointTrajectory
+                   (the model's joint names; positions, velocities, accelerations,
+                   time_from_start) for a joint_trajectory_controller:
+                   ros2 topic pub --once /joint_trajectory_controller/joint_trajectory \\
+                       trajectory_msgs/msg/JointTrajectory "$(cat DIR/execute.yaml)"
   spectrum.png     eigenvalues of G, optimal vs initial, and λ_min of every start
   joints.png       joint space: q, dq, ddq, dddq, τ, dτ/dt and the sensor height
                    against their limits (dashed) and the design's margin (dotted)
@@ -54,6 +60,7 @@ every key of result.json.
 example:
   oed design problems/panda_com.yaml --out out/panda_com
   oed design problems/paper_com.yaml --out out/paper --starts 4 --seed 1
+  oed design problems/panda_com.yaml --out out/panda_com --export ros2
   oed design problems/panda_inertia.yaml --prior out/com_log/report.json --out out/inertia
 """
 
@@ -75,6 +82,9 @@ def add_parser(commands) -> None:
                         help="design for what oed diagnose found: the report's identified mass, COM and "
                              "inertia become the nominal object, its effects nuisance parameters "
                              "(marginalised), its residual noise the design's noise")
+    design.add_argument("--export", action="append", choices=["ros2"], default=[],
+                        help="also write the run for a controller: ros2 = execute.yaml, a "
+                             "trajectory_msgs/JointTrajectory of execute.csv (joint space)")
     design.add_argument("--no-plots", action="store_true", help="write no figures")
     design.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     design.set_defaults(run=run)
@@ -86,6 +96,9 @@ def run(args: argparse.Namespace) -> int:
     from oed.spec import load_spec
 
     spec = load_spec(args.spec)
+    if args.export and spec.task_space:
+        raise OedError(f"--export ros2: {args.spec} is a task-space problem: "
+                       "no joints to send to a controller")
     overrides = {}
     if args.starts is not None:
         overrides["starts"] = args.starts
@@ -122,7 +135,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"checking the best design on its {spec.output_rate:g} Hz trajectory"
               + ("" if spec.task_space else f" and timing it ({spec.retime.value})") + " …", file=sys.stderr)
     report = design_report(problem, result)
-    write_design(Path(args.out), problem, result, report, plots=not args.no_plots)
+    from oed.reports.ros_trajectory import export_writers
+
+    write_design(Path(args.out), problem, result, report, plots=not args.no_plots,
+                 extra=export_writers(args.export, report, problem))
     print(report.summary())
     wrote(args, replacing)
     return 0

@@ -183,8 +183,9 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
 
 
 def write_design(out_dir: Path, problem: DesignProblem, result: DesignResult, report: DesignReport,
-                 plots: bool = True) -> None:
-    """Write trajectory.csv, result.json and the figures into out_dir, all or nothing."""
+                 plots: bool = True, extra: dict | None = None) -> None:
+    """Write trajectory.csv, result.json and the figures into out_dir, all or nothing (with ``extra``
+    writers, file name → writer(path), too)."""
     from oed.reports import plots as figures
 
     writers = {
@@ -202,6 +203,7 @@ def write_design(out_dir: Path, problem: DesignProblem, result: DesignResult, re
             p["random_starts"]["lambda_min"])
         writers["joints.png" if report.trajectory.joint_space else "omega.png"] = (
             lambda path: _trajectory_figure(path, problem, report.trajectory))
+    writers.update(extra or {})
     write_atomically(out_dir, writers)
 
 

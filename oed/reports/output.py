@@ -24,7 +24,8 @@ from oed.model.trajectory import SampledTrajectory
 #: The files each command writes into its --out folder: a folder holding only these (and at
 #: least one of them) is an earlier output of that command, which a new run replaces whole.
 OUTPUT_FILES = {
-    "design": {"trajectory.csv", "execute.csv", "result.json", "spectrum.png", "joints.png", "omega.png"},
+    "design": {"trajectory.csv", "execute.csv", "execute.yaml", "result.json", "spectrum.png", "joints.png",
+               "omega.png"},
     "compare": {"summary.json", "figure.png", "figure.svg"},
     "diagnose": {"report.json", "report.md", "residual.png", "spectrum.png", "autocorrelation.png",
                  "franka_load.json", "object.urdf"},

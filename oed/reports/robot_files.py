@@ -111,8 +111,9 @@ def robot_files_for(log, flange_transform=None) -> RobotFiles:
     if flange_transform is not None:
         return RobotFiles(sensor_frame, flange_from_xyz_rpy(flange_transform), log_name=name)
     if meta.kinematics != "joints":
-        return RobotFiles(sensor_frame, None, "the log's kinematics is pose: it names no robot, so the sensor "
-                          "frame's place on the flange is unknown; give --flange-transform x,y,z,roll,pitch,yaw",
+        return RobotFiles(sensor_frame, None, "the log's kinematics is pose: it names no robot, so the "
+                          "sensor frame's place on the flange is unknown; give --flange-transform "
+                          "x,y,z,roll,pitch,yaw",
                           log_name=name)
     try:
         return RobotFiles(sensor_frame, flange_from_model(meta.robot, sensor_frame), log_name=name)
@@ -135,9 +136,9 @@ def franka_load(estimate: dict, flange: Flange, inertia_identified: bool = True)
         "load_inertia": inertia.flatten(order="F").tolist() if inertia_identified else None,
         "flange_frame": flange.name,
         "sensor_in_flange": {"translation": p.tolist(), "rotation": R.tolist(), "source": flange.source},
-        "note": ("as libfranka's Robot::setLoad(mass, F_x_Cload, load_inertia) and the SetLoad services of "
-                 "franka_ros (F_x_center_load) and franka_ros2 take them: COM in the flange frame (m), inertia "
-                 "about the COM in flange axes, column-major (kg·m²)"
+        "note": ("as libfranka's Robot::setLoad(mass, F_x_Cload, load_inertia) and the SetLoad services "
+                 "of franka_ros (F_x_center_load) and franka_ros2 take them: COM in the flange frame (m), "
+                 "inertia about the COM in flange axes, column-major (kg·m²)"
                  + ("" if inertia_identified else "; load_inertia is null: this log does not identify the "
                     "inertia (use zeros for a point mass, or a CAD value)")),
     }
@@ -147,7 +148,8 @@ def _number(value: float) -> str:
     return f"{float(value):.12g}"
 
 
-def object_urdf(estimate: dict, sensor_frame: str, log_name: str = "log", inertia_identified: bool = True) -> str:
+def object_urdf(estimate: dict, sensor_frame: str, log_name: str = "log",
+                inertia_identified: bool = True) -> str:
     """A URDF robot of one link, ``oed_object``, whose frame is the sensor frame, with the object's
     ``<inertial>``: the COM as its origin (axes the sensor's) and the inertia about the COM."""
     c = [_number(v) for v in estimate["com"]]
@@ -204,7 +206,8 @@ def add_robot_files(writers: dict, payload: dict, files: RobotFiles) -> None:
         entries[OBJECT_URDF] = {"written": True, "frame": files.sensor_frame, "link": OBJECT_LINK,
                                 "inertia": inertia}
         if not inertia:
-            note = "the inertia is not identified by this log: left null (franka_load.json), zeros (object.urdf)"
+            note = ("the inertia is not identified by this log: left null (franka_load.json), "
+                    "zeros (object.urdf)")
             for entry in entries.values():
                 if entry["written"]:
                     entry["note"] = note
