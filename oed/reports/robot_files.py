@@ -137,8 +137,8 @@ def franka_load(estimate: dict, flange: Flange, inertia_identified: bool = True)
         "flange_frame": flange.name,
         "sensor_in_flange": {"translation": p.tolist(), "rotation": R.tolist(), "source": flange.source},
         "note": ("as libfranka's Robot::setLoad(mass, F_x_Cload, load_inertia) and the SetLoad services "
-                 "of franka_ros (F_x_center_load) and franka_ros2 (center_of_mass) take them: COM in the flange frame (m), "
-                 "inertia about the COM in flange axes, column-major (kg·m²)"
+                 "of franka_ros (F_x_center_load) and franka_ros2 (center_of_mass) take them: COM in the "
+                 "flange frame (m), inertia about the COM in flange axes, column-major (kg·m²)"
                  + ("" if inertia_identified else "; load_inertia is null: this log does not identify the "
                     "inertia (use zeros for a point mass, or a CAD value)")),
     }
