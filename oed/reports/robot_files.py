@@ -49,6 +49,7 @@ class RobotFiles:
     flange: Flange | None = None
     no_flange: str = ""  # why there is no flange, when flange is None
     log_name: str = field(default="log", compare=False)
+    imported: dict | None = None  # the log's YAML import block (oed import): the bag, topics, stamps
 
 
 def flange_from_model(robot: str, sensor_frame: str) -> Flange:
@@ -98,28 +99,28 @@ def robot_files_for(log, flange_transform=None) -> RobotFiles:
 
     meta = log.metadata
     name = Path(log.source).name
+    try:  # a log of oed import says where it came from (and, for a pose log, the sensor frame's name)
+        block = yaml.safe_load(Path(log.source).with_suffix(".yaml").read_text(encoding="utf-8"))
+        block = block.get("import") if isinstance(block, dict) else None
+    except (OSError, yaml.YAMLError):
+        block = None
+    block = block if isinstance(block, dict) else None
     if meta.kinematics == "joints":
         sensor_frame = meta.sensor_frame
-    else:  # a pose log names no frame; an imported one says which in its import block
-        sensor_frame = "sensor"
-        yaml_path = Path(log.source).with_suffix(".yaml")
-        try:
-            block = (yaml.safe_load(yaml_path.read_text(encoding="utf-8")) or {}).get("import") or {}
-            sensor_frame = str(block.get("sensor_frame") or sensor_frame)
-        except (OSError, yaml.YAMLError, AttributeError):
-            pass
+    else:  # a pose log names no frame
+        sensor_frame = str((block or {}).get("sensor_frame") or "sensor")
+    common = {"log_name": name, "imported": block}
     if flange_transform is not None:
-        return RobotFiles(sensor_frame, flange_from_xyz_rpy(flange_transform), log_name=name)
+        return RobotFiles(sensor_frame, flange_from_xyz_rpy(flange_transform), **common)
     if meta.kinematics != "joints":
         return RobotFiles(sensor_frame, None, "the log's kinematics is pose: it names no robot, so the "
                           "sensor frame's place on the flange is unknown; give --flange-transform "
-                          "x,y,z,roll,pitch,yaw",
-                          log_name=name)
+                          "x,y,z,roll,pitch,yaw", **common)
     try:
-        return RobotFiles(sensor_frame, flange_from_model(meta.robot, sensor_frame), log_name=name)
+        return RobotFiles(sensor_frame, flange_from_model(meta.robot, sensor_frame), **common)
     except ModelError as exc:
         return RobotFiles(sensor_frame, None, f"{exc}; give --flange-transform x,y,z,roll,pitch,yaw",
-                          log_name=name)
+                          **common)
 
 
 def franka_load(estimate: dict, flange: Flange, inertia_identified: bool = True) -> dict:
@@ -212,9 +213,12 @@ def add_robot_files(writers: dict, payload: dict, files: RobotFiles) -> None:
                 if entry["written"]:
                     entry["note"] = note
     payload["robot_files"] = entries
+    if files.imported is not None:
+        keys = ("bag", "stamps", "time_origin_ns", "topics", "wrench_sign", "notes")
+        payload["imported"] = {k: files.imported[k] for k in keys if k in files.imported}
     if "report.md" in writers:
         report = writers["report.md"]
-        section = robot_files_markdown(entries)
+        section = robot_files_markdown(entries, payload.get("imported"))
 
         def report_with_robot_files(path: Path) -> None:
             report(path)
@@ -228,9 +232,18 @@ def _relative(ident: dict, key: str) -> str:
     return "unbounded" if value is None else f"{value:.2g}"
 
 
-def robot_files_markdown(entries: dict) -> str:
-    """The report.md section on the files for the robot's software."""
-    lines = ["", "## For the robot's software", ""]
+def robot_files_markdown(entries: dict, imported: dict | None = None) -> str:
+    """The report.md section on the files for the robot's software (and where an imported log came from)."""
+    lines = []
+    if imported:
+        clock = {"header": "the messages' header stamps", "receive": "the recorder's receive times"}
+        topics = ", ".join(f"{k} `{v}`" for k, v in (imported.get("topics") or {}).items())
+        lines += ["", "## Where the log came from", "",
+                  f"Imported by `oed import` from `{imported.get('bag')}` ({topics}); t is on "
+                  f"{clock.get(imported.get('stamps'), imported.get('stamps'))}. A lag between the header "
+                  "stamps and the receive times shows as a `delay`: import with the other `--stamps` to "
+                  "compare."]
+    lines += ["", "## For the robot's software", ""]
     what = {FRANKA_LOAD: "the load for libfranka's `Robot::setLoad` and franka_ros(2)'s `SetLoad`",
             OBJECT_URDF: "a URDF `<link>` with the object's `<inertial>`"}
     for name, entry in entries.items():

@@ -368,3 +368,5 @@ def test_import_then_diagnose_finds_the_hidden_bias(tmp_path, capsys, empty_robo
     load = json.loads((report_dir / "franka_load.json").read_text())
     assert load["flange_frame"] == "panda_link8" and len(load["F_x_Cload"]) == 3
     assert (report_dir / "object.urdf").is_file()
+    assert report["imported"]["stamps"] == "header" and report["imported"]["topics"]["wrench"] == "/ft/wrench"
+    assert "t is on the messages' header stamps" in (report_dir / "report.md").read_text()
