@@ -1,2 +1,2 @@
-"""What reads measured data: logs, their kinematics, signals, sensor effects, estimation,
+"""What reads measured data: logs, ROS bags (bag.py), their kinematics, signals, sensor effects, estimation,
 residual tests, the EKF and the diagnosis loop."""
