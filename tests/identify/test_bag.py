@@ -75,9 +75,8 @@ def write_joints_bag(path, kind, log, names=None, wrench_frame="panda_hand_tcp",
     return bag.close()
 
 
-def _held(n: int, every: int, rows: np.ndarray) -> np.ndarray:
+def _held(every: int, rows: np.ndarray) -> np.ndarray:
     """For each row index, the last index ≤ it that a stream published every ``every`` rows holds."""
-    del n
     return (rows // every) * every
 
 
@@ -200,10 +199,10 @@ def test_tf_and_imu_bag_gives_back_the_simulated_log(tmp_path, capsys, kind, pos
     rows = rows[rows <= last]
     np.testing.assert_allclose(log.t, pose_log.t[rows], atol=1e-9, rtol=0)
     expected = {
-        "force": pose_log.force[_held(0, WRENCH_EVERY, rows)], "torque": pose_log.torque[_held(0, WRENCH_EVERY, rows)],
-        "position": pose_log.position[_held(0, POSE_EVERY, rows)],
-        "quaternion": pose_log.quaternion[_held(0, POSE_EVERY, rows)],
-        "omega": pose_log.omega[_held(0, IMU_EVERY, rows)], "acc": pose_log.acc[_held(0, IMU_EVERY, rows)]}
+        "force": pose_log.force[_held(WRENCH_EVERY, rows)], "torque": pose_log.torque[_held(WRENCH_EVERY, rows)],
+        "position": pose_log.position[_held(POSE_EVERY, rows)],
+        "quaternion": pose_log.quaternion[_held(POSE_EVERY, rows)],
+        "omega": pose_log.omega[_held(IMU_EVERY, rows)], "acc": pose_log.acc[_held(IMU_EVERY, rows)]}
     for name, values in expected.items():
         np.testing.assert_allclose(getattr(log, name), values, rtol=1e-9, atol=1e-9, err_msg=name)
     meta = yaml.safe_load(out.with_suffix(".yaml").read_text())
@@ -217,8 +216,8 @@ def test_pose_topic(tmp_path, pose_log):
     log, _ = import_bag(bag, BagImport(wrench="/ft/wrench", wrench_sign=WrenchSign.ON_OBJECT, pose="/mocap/pose",
                                        imu="/ft/imu", sensor_frame="ft_sensor"))
     rows = np.round(log.t * RATE).astype(int)
-    np.testing.assert_allclose(log.quaternion, pose_log.quaternion[_held(0, POSE_EVERY, rows)], atol=1e-9)
-    np.testing.assert_allclose(log.position, pose_log.position[_held(0, POSE_EVERY, rows)], atol=1e-9)
+    np.testing.assert_allclose(log.quaternion, pose_log.quaternion[_held(POSE_EVERY, rows)], atol=1e-9)
+    np.testing.assert_allclose(log.position, pose_log.position[_held(POSE_EVERY, rows)], atol=1e-9)
 
 
 def test_window_and_list(tmp_path, capsys, joints_log):
