@@ -10,14 +10,21 @@ spec's time per start beside panda_com's, and, for panda_full, the same spec wit
 parameters in raw SI units (parameter_scales all 1: the criterion before issue 8). Then
 panda_com holding a 25 cm cylinder (--object-length), with collision constraints on and off:
 time per start, λ_min and the closest mesh approach of every optimum, side by side.
+With --compiled (or alone with --compiled-only): every spec designed with its derivatives
+compiled (oed.design.compiled, a cold cache, so the build includes the compilation) and in
+CasADi's virtual machine, from the same starts: build, time per start, iterations, and λ_min
+of the design and of the trajectory as written (after the spec's timing), side by side.
 
     python benchmarks/design.py [--starts 8] [--baseline-starts 8] [--object-length 0.25] [SPEC ...]
+    python benchmarks/design.py --compiled-only --starts 2
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
+import tempfile
 import time
 from pathlib import Path
 
@@ -26,8 +33,9 @@ import numpy as np
 from scipy.optimize import minimize
 
 from oed.collision.check import for_spec
-from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, random_starts
+from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, design, random_starts
 from oed.design.sampling import sample
+from oed.reports.design_report import design_report
 from oed.spec import Shape, load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -237,6 +245,44 @@ def collision_on_off(spec_path: Path, length: float, starts: int, repeats: int) 
           f"λ_min best {on[:, 1].max() / off[:, 1].max():.2f}×")
 
 
+def compiled_against_vm(spec_path: Path, starts: int) -> list[dict]:
+    """One spec designed from the same ``starts`` with compiled derivatives (a cold cache) and in
+    the virtual machine: its figures for the table, printed as they come."""
+    base = load_spec(spec_path)
+    spec = dataclasses.replace(base, multistart=dataclasses.replace(base.multistart, starts=starts))
+    rows = []
+    with tempfile.TemporaryDirectory() as cache:
+        os.environ["OED_CACHE_DIR"] = cache
+        for setting, label in (("1", "compiled"), ("0", "virtual machine")):
+            os.environ["OED_COMPILE"] = setting
+            problem = DesignProblem(spec)
+            result = design(spec, problem=problem)
+            written = design_report(problem, result).payload
+            times = [s.solve_time_s for s in result.starts]
+            row = {"name": spec.name, "how": label, "build": problem.build_time_s,
+                   "solve": float(np.median(times)), "iterations": [s.iterations for s in result.starts],
+                   "designed": result.best.design_criteria["lambda_min"], "written": written["lambda_min"]}
+            print(f"{spec.name} {label:15s}: build {row['build']:6.1f} s, per start {row['solve']:6.2f} s "
+                  f"median, iterations {row['iterations']}, λ_min designed {row['designed']:.6g}, "
+                  f"written {row['written']:.6g}")
+            rows.append(row)
+    os.environ.pop("OED_CACHE_DIR")
+    os.environ.pop("OED_COMPILE")
+    return rows
+
+
+def compiled_table(rows: list[dict]) -> None:
+    print("\n| spec | build compiled / VM | per start compiled / VM | VM ÷ compiled | iterations "
+          "(same?) | λ_min designed | λ_min written |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for fast, vm in zip(rows[::2], rows[1::2], strict=True):
+        same = "same" if fast["iterations"] == vm["iterations"] else "DIFFER"
+        print(f"| {vm['name']} | {fast['build']:.1f} / {vm['build']:.1f} s | "
+              f"{fast['solve']:.2f} / {vm['solve']:.2f} s | {vm['solve'] / fast['solve']:.1f}× | "
+              f"{same} | {fast['designed']:.6g} / {vm['designed']:.6g} | "
+              f"{fast['written']:.6g} / {vm['written']:.6g} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -255,7 +301,15 @@ def main() -> None:
     parser.add_argument("--object-length", type=float, default=0.25,
                         help="m, the cylinder panda_com holds for the collision on/off table (0: skip it)")
     parser.add_argument("--collision-only", action="store_true", help="only the collision on/off table")
+    parser.add_argument("--compiled", action="store_true",
+                        help="also the compiled-against-virtual-machine table for every spec")
+    parser.add_argument("--compiled-only", action="store_true", help="only that table")
     args = parser.parse_args()
+    if args.compiled or args.compiled_only:
+        rows = [row for spec in args.specs for row in compiled_against_vm(spec, args.starts)]
+        compiled_table(rows)
+        if args.compiled_only:
+            return
     if args.collision_only:
         collision_on_off(ROOT / "problems" / "panda_com.yaml", args.object_length, args.starts, args.repeats)
         return
