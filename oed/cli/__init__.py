@@ -83,7 +83,3 @@ def _run(args: argparse.Namespace) -> int:
             print("oed: interrupted; nothing was written", file=sys.stderr)
             return 130
         raise
-
-
-if __name__ == "__main__":
-    sys.exit(main())
