@@ -33,7 +33,7 @@ DISTANCE_STRIDE = 50
 
 
 @dataclass(frozen=True)
-class Approach:
+class ClosestApproach:
     """The closest approach of a trajectory: its pair, time and distance (m; < 0: penetration)."""
 
     pair: tuple[str, str]
@@ -133,7 +133,7 @@ class CollisionModel:
         pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
         return np.array([r.min_distance for r in self.geometry_data.distanceResults])
 
-    def closest(self, t: np.ndarray, q: np.ndarray) -> Approach:
+    def closest(self, t: np.ndarray, q: np.ndarray) -> ClosestApproach:
         """The closest approach over the samples q (N, nq) at times t (N,): every sample is tested
         against the safety distance; where the test fires, the distances of the pairs it flags
         are measured (every other pair keeps the safety distance), and on every
@@ -154,4 +154,4 @@ class CollisionModel:
             if d[i] < best[0]:
                 best = (float(d[i]), k, int(pairs[i]))
         distance, k, pair = best
-        return Approach(self.names[pair], float(t[k]), distance, self.margin)
+        return ClosestApproach(self.names[pair], float(t[k]), distance, self.margin)

@@ -1,14 +1,12 @@
-"""The design NLP handed to Ipopt: its layout, its options, cold and warm runs.
+"""The design NLP handed to Ipopt: its options, cold and warm runs.
 
-The NLP's decision vector is ``w = [x, z, v]`` (the trajectory's coefficients, the lifted
-node states, the criterion's slack variables) and its constraints ``g = [vech(G/s − matrix(v)),
-slack rows, z − B x, limit rows]``, with the Gramian scale s as the NLP's parameter.
+Where each block of the NLP's variables and constraints sits is :class:`oed.design.layout.Layout`'s;
+the NLP's parameter is the Gramian scale s (and the nuisance scales).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -18,37 +16,6 @@ from oed.spec import SolverSpec
 #: Ipopt's warm start from a previous solution: a small barrier and small pushes off the bounds.
 WARM_START_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
                       "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6}
-
-
-@dataclass(frozen=True)
-class Layout:
-    """Sizes of the parts of the NLP's variables and of its equality constraints."""
-
-    n_x: int  # trajectory coefficients
-    n_z: int  # lifted node states (0 in task space)
-    n_slack: int  # criterion slack variables
-    n_residual: int  # vech(G/s − matrix(v)) and the slack rows: equalities
-
-    @property
-    def x(self) -> slice:
-        return slice(0, self.n_x)
-
-    @property
-    def z(self) -> slice:
-        return slice(self.n_x, self.n_x + self.n_z)
-
-    @property
-    def slack(self) -> slice:
-        return slice(self.n_x + self.n_z, self.n_x + self.n_z + self.n_slack)
-
-    @property
-    def n_w(self) -> int:
-        return self.n_x + self.n_z + self.n_slack
-
-    @property
-    def n_equalities(self) -> int:
-        """The rows with zero bounds: the criterion residual, the slack rows and the lift."""
-        return self.n_residual + self.n_z
 
 
 def ipopt_options(solver: SolverSpec, barrier: str, expand: bool) -> dict:

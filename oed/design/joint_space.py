@@ -16,7 +16,8 @@ import numpy as np
 
 from oed.collision.proxy import proxy_for_spec
 from oed.collision.rows import proxy_function
-from oed.design.limits import LimitBlock, LimitRows
+from oed.design.layout import Layout
+from oed.design.limits import JOINT_LIMITS, LimitBlock, LimitRows, NodeRows, NodeState
 from oed.design.nuisance import AugmentedInformation
 from oed.design.objective import CriterionSlack
 from oed.errors import SpecError
@@ -26,9 +27,6 @@ from oed.model.robot import PANDA_HOME, RobotModel, closest_frames, load_model
 from oed.spec import Spec
 
 log = logging.getLogger("oed")
-
-#: Limits whose rows are functions of one node's state, with per-node derivative blocks.
-NODE_LIMITS = ("torque", "torque_rate", "table", "collision_proxy")
 
 
 def _check_home(spec: Spec, model, home: np.ndarray, key: str = "home") -> None:
@@ -59,12 +57,14 @@ class JointSpace:
             nuisance effect needs the wrench's rate (``orders`` = 3 or 4).
         lift: the constant sparse map ``z = lift @ x``.
         G: the Gramian (n, n) at the nodes, an expression of z.
+        limit_table: the limits a joint-space design can keep (:data:`oed.design.limits.JOINT_LIMITS`).
         limits: the limit rows at the nodes.
         proxy: the collision proxy's rows (:class:`oed.collision_proxy.ProxyRows`) kept above
             ``collision.margin`` at the nodes, or None (``collision.constrain`` off).
         proxy_function: ``q ↦`` those rows (rows,) m, or None.
     """
 
+    limit_table = JOINT_LIMITS
     barrier = "adaptive"
     expand = False
     # MUMPS with QAMD ordering, which treats the criterion's rows (dense in the node states) as
@@ -121,14 +121,12 @@ class JointSpace:
             terms = ca.Function("node_information", [zk, tk], [info]).map(n_nodes)(nodes_z, ca.DM(nodes).T)
             self.G = unvech(terms @ ca.DM(weights), augmented.n_total)
         self.limits = LimitRows(nodes)
-        node_rows = {}
-        if self.torque_rate_rows:
-            zk, tk, _, outputs = self._node_outputs()
-            node_rows["torque_rate"] = ca.Function("torque_rate", [zk], [outputs["torque_rate"]]).map(
-                n_nodes)(nodes_z)
-        if self.proxy is not None:
-            node_rows["collision_proxy"] = self.proxy_function.map(n_nodes)(joints[0])
-        self._add_limits(C, joints, position, tau, node_rows)
+
+        def mapped(name: str) -> ca.MX:
+            zk, _, _, outputs = self._node_outputs()
+            return ca.Function(name, [zk], [outputs[name]]).map(n_nodes)(nodes_z)
+
+        self._add_limits(C, joints, NodeRows(self, joints, position, tau, mapped))
 
     def _check_proxy_at_home(self) -> None:
         """Where a proxy row is under the margin at home: an error when the trajectory is centred
@@ -147,10 +145,13 @@ class JointSpace:
             raise SpecError(spec.source, "collision", message)
         log.warning("%s: %s", spec.source, message)
 
-    def _add_limits(self, coefficients: ca.MX, joints: list, position: ca.MX, tau: ca.MX,
-                    node_rows: dict[str, ca.MX]) -> None:
-        limits, spec_limits = self.robot.limits, self.spec.limits
-        keep = 1.0 - spec_limits.margin
+    @property
+    def node_limits(self) -> list:
+        """The enabled limits whose rows enter the NLP (:attr:`oed.design.limits.Limit.at_nodes`)."""
+        return [limit for limit in self.limit_table if limit.enabled(self) and limit.at_nodes(self)]
+
+    def _add_limits(self, coefficients: ca.MX, joints: list, node_rows: NodeRows) -> None:
+        margin = self.spec.limits.margin
         n_nodes, nq = len(self.nodes), self.robot.nq
 
         def lifted_indices(order: int) -> np.ndarray:
@@ -163,7 +164,7 @@ class JointSpace:
 
         # Position to jerk are linear in x: enforce them on a dense grid (cheap, constant
         # Jacobian) unless limits.grid is 0, then as bounds on the lifted node states.
-        grid = spec_limits.grid
+        grid = self.spec.limits.grid
         times = np.linspace(0.0, self.spec.duration, grid) if grid else None
 
         def linear(order: int):
@@ -171,30 +172,13 @@ class JointSpace:
                 return joints[order], (lifted_indices(order) if order < self.orders else None)
             return (ca.sparsify(ca.DM(self.excitation.basis(times, order))) @ coefficients).T, None
 
-        rows = self.limits
-        if spec_limits.position:
-            half_margin = spec_limits.margin / 2 * (limits.upper - limits.lower)
-            expression, lifted = linear(0)
-            rows.add("position", expression, column(limits.lower + half_margin),
-                     column(limits.upper - half_margin), lifted=lifted, times=times)
-        for name, values, order in (("velocity", limits.velocity, 1),
-                                    ("acceleration", limits.acceleration, 2),
-                                    ("jerk", limits.jerk, 3)):
-            if getattr(spec_limits, name):
-                expression, lifted = linear(order)
-                rows.add(name, expression, -keep * column(values), keep * column(values), lifted=lifted,
-                         times=times)
-        if spec_limits.torque:
-            rows.add("torque", tau, -keep * column(limits.effort), keep * column(limits.effort))
-        if self.torque_rate_rows:
-            bound = keep * spec_limits.torque_rate * np.ones((nq, 1))
-            rows.add("torque_rate", node_rows["torque_rate"], -bound, bound)
-        if spec_limits.table_height is not None:
-            rows.add("table", position[2, :], np.array([[spec_limits.table_height]]), np.array([[np.inf]]))
-        if self.proxy is not None:
-            count = len(self.proxy.rows)
-            rows.add("collision_proxy", node_rows["collision_proxy"],
-                     np.full((count, 1), self.spec.collision.margin), np.full((count, 1), np.inf))
+        for limit in self.node_limits:
+            lower, upper = (column(b) for b in limit.margined(*limit.bounds(self), margin))
+            if limit.order is not None:
+                expression, lifted = linear(limit.order)
+                self.limits.add(limit.name, expression, lower, upper, lifted=lifted, times=times)
+            else:
+                self.limits.add(limit.name, limit.rows(node_rows), lower, upper, per_node=True)
 
     def coefficient_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Centres within the joint range (or fixed at home); the other coefficients free."""
@@ -209,17 +193,19 @@ class JointSpace:
 
     # --- exact derivatives, node by node ------------------------------------------------------
 
-    def derivatives(self, slack: CriterionSlack, parameter: ca.MX, g: ca.MX,
+    def derivatives(self, slack: CriterionSlack, parameter: ca.MX, g: ca.MX, layout: Layout,
                     constraint_blocks: list[tuple[LimitBlock, ca.MX]], hessian: bool,
                     entry_factor: ca.MX | None = None) -> dict:
         """Ipopt's ``jac_g`` (and, when ``hessian``, ``hess_lag``) options, assembled node by node.
 
-        ``parameter``: the NLP's p (its first entry the Gramian scale s); ``entry_factor``: the
-        nuisance scaling of each entry of vech G̃, an expression of p, or None."""
-        options = {"jac_g": self._constraint_jacobian(slack, parameter, g, constraint_blocks, entry_factor)}
+        ``parameter``: the NLP's p (its first entry the Gramian scale s); ``layout``: where the
+        blocks of w and g sit; ``entry_factor``: the nuisance scaling of each entry of vech G̃,
+        an expression of p, or None."""
+        options = {"jac_g": self._constraint_jacobian(slack, parameter, g, layout, constraint_blocks,
+                                                      entry_factor)}
         if hessian:
-            options["hess_lag"] = self._lagrangian_hessian(slack, parameter, int(g.numel()),
-                                                           constraint_blocks, entry_factor)
+            options["hess_lag"] = self._lagrangian_hessian(slack, parameter, layout, constraint_blocks,
+                                                           entry_factor)
         return options
 
     @property
@@ -232,24 +218,21 @@ class JointSpace:
 
     def _node_outputs(self):
         """One node's state z_k (SX, ``orders`` nq) and time t_k (SX), and what depends on them
-        nonlinearly: vech of the node's information term, and the node limits (torque, torque
-        rate, sensor height, collision proxy) by name."""
+        nonlinearly: vech of the node's information term, and the rows of each node limit
+        (:attr:`node_limits` with a :attr:`~oed.design.limits.Limit.node`) by name."""
         nq = self.robot.nq
         zk, tk = ca.SX.sym("z_k", self.orders * nq), ca.SX.sym("t_k")
         state = zk[:3 * nq]
         position, omega, domega, specific_force, tau = self.robot.node_expressions(
             zk[:nq], zk[nq:2 * nq], zk[2 * nq:3 * nq])
-        outputs = {"torque": tau, "table": position[2]}
-        if self.proxy_function is not None:
-            outputs["collision_proxy"] = self.proxy_function(zk[:nq])
-        if self.orders == 4:
-            # d/dt of a function of (q, dq, ddq) is its directional derivative along (dq, ddq, dddq).
-            state_rate = zk[nq:]
-            outputs["torque_rate"] = ca.jtimes(tau, state, state_rate)
+        state_rate = zk[nq:] if self.orders == 4 else None
+        node = NodeState(self, zk[:nq], state, state_rate, position, tau)
+        outputs = {limit.name: limit.node(node) for limit in self.node_limits if limit.node is not None}
         if self.augmented is None:
             info = self.information.function(omega, domega, specific_force, ca.DM.zeros(3))
         else:
-            if self.orders == 4:
+            if state_rate is not None:
+                # d/dt of a function of (q, dq, ddq) is its directional derivative along (dq, ddq, dddq).
                 ddomega = ca.jtimes(domega, state, state_rate)
                 specific_force_rate = ca.jtimes(specific_force, state, state_rate)
             else:  # no effect reads the rates
@@ -257,7 +240,7 @@ class JointSpace:
             info = self.augmented.function(omega, domega, ddomega, specific_force, specific_force_rate, tk)
         return zk, tk, info, outputs
 
-    def _constraint_jacobian(self, slack: CriterionSlack, parameter: ca.MX, g: ca.MX,
+    def _constraint_jacobian(self, slack: CriterionSlack, parameter: ca.MX, g: ca.MX, layout: Layout,
                              constraint_blocks: list[tuple[LimitBlock, ca.MX]],
                              entry_factor: ca.MX | None) -> ca.Function:
         """Jacobian of the constraints, assembled from per-node Jacobians.
@@ -274,19 +257,18 @@ class JointSpace:
         n_nodes = len(self.nodes)
         width = self.orders * self.robot.nq
         zk, tk, info, outputs = self._node_outputs()
-        names = [block.name for block, _ in constraint_blocks if block.name in NODE_LIMITS]
+        names = [block.name for block, _ in constraint_blocks if block.per_node]
         node_jacobian = ca.Function("node_jacobian", [zk, tk], [ca.jacobian(info, zk)] + [
             ca.jacobian(outputs[name], zk) for name in names], self._node_function_options)
         info_jac, *limit_jacs = node_jacobian.map(n_nodes)(ca.reshape(z, width, n_nodes), ca.DM(self.nodes).T)
         limit_jac = dict(zip(names, limit_jacs, strict=True))
         column_weights = ca.DM(np.repeat(self.weights, width)).T
-        n_x, n_z, n_v = self.n_x, int(z.numel()), int(slack.variables.numel())
+        n_x, n_z, n_v, n_tri = layout.n_x, layout.n_z, layout.n_slack, layout.n_tri
 
         def per_node_rows(blocks: ca.MX, rows_per_node: int) -> ca.MX:
             return ca.horzcat(ca.MX(rows_per_node * n_nodes, n_x), ca.diagcat(*ca.horzsplit(blocks, width)),
                               ca.MX(rows_per_node * n_nodes, n_v))
 
-        n_tri = int(info.numel())
         v = slack.variables
         weighted = info_jac * ca.repmat(column_weights, n_tri, 1)
         if entry_factor is not None:
@@ -294,7 +276,7 @@ class JointSpace:
         parts = [
             ca.horzcat(ca.MX(n_tri, n_x), weighted / scale,
                        -ca.jacobian(vech(slack.matrix), v)),
-            ca.horzcat(ca.MX(slack.rows.numel(), n_x + n_z), ca.jacobian(slack.rows, v)),
+            ca.horzcat(ca.MX(layout.n_slack_rows, n_x + n_z), ca.jacobian(slack.rows, v)),
             ca.horzcat(-self.lift, ca.DM.eye(n_z), ca.MX(n_z, n_v)),
         ]
         for block, expression in constraint_blocks:
@@ -307,7 +289,7 @@ class JointSpace:
         w = ca.vertcat(x, z, v)
         return ca.Function("nlp_jac_g", [w, parameter], [g, jacobian], ["x", "p"], ["g", "jac_g_x"])
 
-    def _lagrangian_hessian(self, slack: CriterionSlack, parameter: ca.MX, n_g: int,
+    def _lagrangian_hessian(self, slack: CriterionSlack, parameter: ca.MX, layout: Layout,
                             constraint_blocks: list[tuple[LimitBlock, ca.MX]],
                             entry_factor: ca.MX | None) -> ca.Function:
         """Exact Hessian of the Lagrangian, assembled node by node.
@@ -316,49 +298,34 @@ class JointSpace:
         ``Σ_k (w_k / s) μᵀ vech(Hᵀ R⁻¹ H)(z_k) + Σ_limits λ_kᵀ limit(z_k)`` (torque, torque
         rate, sensor height, collision proxy), so its Hessian in z is block diagonal with one
         block per node: a small SX Hessian mapped over the nodes. The criterion's slack
-        variables add their own block; x enters linearly. CasADi's generic Hessian of the same
-        graph is several times slower.
+        variables add their own block (:meth:`CriterionSlack.lagrangian_hessian`); x enters
+        linearly. CasADi's generic Hessian of the same graph is several times slower.
         """
         n_nodes, width = len(self.nodes), self.orders * self.robot.nq
-        n_z, n_v = int(self.z.numel()), int(slack.variables.numel())
-        total = slack.n + slack.n_nuisance
-        n_tri = total * (total + 1) // 2
-        n_residual = n_tri + int(slack.rows.numel())
         zk, tk, info, outputs = self._node_outputs()
-        names = [block.name for block, _ in constraint_blocks if block.name in NODE_LIMITS]
+        names = [block.name for block, _ in constraint_blocks if block.per_node]
         channels = {block.name: block.channels for block, _ in constraint_blocks}
-        info_weight = ca.SX.sym("c", n_tri)
+        info_weight = ca.SX.sym("c", layout.n_tri)
         multiplier_symbols = [ca.SX.sym(f"l_{name}", channels[name]) for name in names]
         lagrangian = ca.dot(info_weight, info) + sum(
             (ca.dot(lam, outputs[name]) for lam, name in zip(multiplier_symbols, names, strict=True)),
             ca.SX(0))
         node_hessian = ca.Function("node_hessian", [zk, tk, info_weight, *multiplier_symbols],
                                    [ca.hessian(lagrangian, zk)[0]], self._node_function_options)
-        w = ca.MX.sym("x", self.n_x + n_z + n_v)
-        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
+        w = ca.MX.sym("x", layout.n_w)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", layout.n_g)
         scale = parameter[0]
-        mu = lam_g[:n_tri]
-        offsets, offset = {}, n_residual + n_z
-        for block, _ in constraint_blocks:
-            offsets[block.name] = offset
-            offset += block.rows.stop - block.rows.start
+        mu = lam_g[layout.residual]
 
         def multipliers(name: str) -> ca.MX:
-            first, rows_per_node = offsets[name], channels[name]
-            return ca.reshape(lam_g[first:first + rows_per_node * n_nodes], rows_per_node, n_nodes)
+            return ca.reshape(lam_g[layout.limit(name)], channels[name], n_nodes)
 
-        z = ca.reshape(w[self.n_x:self.n_x + n_z], width, n_nodes)
+        z = ca.reshape(w[layout.z], width, n_nodes)
         weighted_mu = mu if entry_factor is None else mu * entry_factor
         blocks = node_hessian.map(n_nodes)(z, ca.DM(self.nodes).T,
                                            weighted_mu @ ca.DM(self.weights).T / scale,
                                            *[multipliers(name) for name in names])
-        sigma, mu_s = ca.MX.sym("sigma"), ca.MX.sym("mu", n_tri)
-        lam_rows = ca.MX.sym("lr", slack.rows.numel())
-        slack_lagrangian = (sigma * slack.objective - ca.dot(mu_s, vech(slack.matrix))
-                            + ca.dot(lam_rows, slack.rows))
-        slack_hessian = ca.Function("slack_hessian", [slack.variables, sigma, mu_s, lam_rows],
-                                    [ca.hessian(slack_lagrangian, slack.variables)[0]])
-        hessian = ca.diagcat(ca.MX(self.n_x, self.n_x), *ca.horzsplit(blocks, width),
-                             slack_hessian(w[self.n_x + n_z:], lam_f, mu, lam_g[n_tri:n_residual]))
+        hessian = ca.diagcat(ca.MX(layout.n_x, layout.n_x), *ca.horzsplit(blocks, width),
+                             slack.lagrangian_hessian()(w[layout.slack], lam_f, mu, lam_g[layout.slack_rows]))
         return ca.Function("nlp_hess_l", [w, parameter, lam_f, lam_g], [ca.triu(hessian)],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])

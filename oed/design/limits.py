@@ -1,12 +1,23 @@
-"""The limits of a design as NLP rows at the nodes: which exist, their margins, their bounds.
+"""The limits of a design: one :class:`Limit` record each, the rows they give the NLP at the
+nodes, their margins and bounds, and their dense check on a sampled trajectory.
 
-Symbolic construction (CasADi MX rows) and the numeric bounds that go with them. The same
-limits are checked densely, on the real (not margined) values, by :mod:`oed.sampling`.
+:data:`JOINT_LIMITS` (joint space) and :data:`TASK_LIMITS` (task space) are the tables every
+other module reads: the NLP's rows (:mod:`oed.design.joint_space`), the dense checks
+(:func:`oed.design.sampling.limit_samples`), the retiming (:mod:`oed.execute.retime`), and the
+units and figure rows of the design report. A new limit is one record in a table.
+
+The records build symbolic rows (CasADi MX at the nodes, SX at one node) and evaluate numeric
+checks (on samples), through the small :class:`NodeRows`, :class:`NodeState` and
+:class:`Samples` views handed to them.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from enum import Enum
+from functools import cached_property
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -16,16 +27,196 @@ import numpy as np
 FEASIBILITY_TOLERANCE = 1e-5
 
 
-def margined(name: str, lower: np.ndarray, upper: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
-    """The bounds a design keeps for a limit of :func:`oed.sampling.limit_samples`: the joint range
-    shrunk by margin/2 of its width at each end, the table height as it is, every rate limit
-    (velocity … torque rate) at (1 − margin) of its value."""
-    if name == "position":
-        half = margin / 2 * (upper - lower)
-        return lower + half, upper - half
-    if name == "table":
-        return lower, upper
-    return (1.0 - margin) * lower, (1.0 - margin) * upper
+class Margin(Enum):
+    """How ``limits.margin`` moves a limit inwards for the design (the dense check uses the limit itself)."""
+
+    RANGE = "range"  # the joint range shrunk by margin/2 of its width at each end
+    SCALE = "scale"  # (1 − margin) of its value: velocity … torque rate
+    NONE = "none"  # as it is: the table height, the collision proxy (whose margin is collision.margin)
+
+
+@dataclass(frozen=True)
+class NodeRows:
+    """What a nonlinear limit's rows at the quadrature nodes are built from (MX, joint space).
+
+    Attributes:
+        space: the :class:`oed.design.joint_space.JointSpace` being built.
+        joints: q, dq, ddq, dddq at the nodes, each (nq, N) (rad, rad/s, …).
+        position: the sensor origin at the nodes (3, N) m, world frame.
+        tau: the joint torques at the nodes (nq, N) N·m, nominal object included.
+        mapped: name ↦ that limit's one-node rows (:attr:`Limit.node`) mapped over the nodes.
+    """
+
+    space: Any
+    joints: list
+    position: ca.MX
+    tau: ca.MX
+    mapped: Callable[[str], ca.MX]
+
+
+@dataclass(frozen=True)
+class NodeState:
+    """One node's state and what depends on it (SX), for a nonlinear limit's exact derivatives.
+
+    Attributes:
+        space: the :class:`oed.design.joint_space.JointSpace` being built.
+        q: (nq,) rad; state: (q, dq, ddq) (3 nq,); state_rate: its time derivative
+            (dq, ddq, dddq) (3 nq,), or None when the node states stop at ddq.
+        position: the sensor origin (3,) m, world frame; tau: the joint torques (nq,) N·m.
+    """
+
+    space: Any
+    q: ca.SX
+    state: ca.SX
+    state_rate: ca.SX | None
+    position: ca.SX
+    tau: ca.SX
+
+
+class Samples:
+    """A sampled trajectory for the dense checks, its dynamics evaluated once when first asked (numeric).
+
+    Attributes:
+        space: the problem's design space; trajectory: the samples (N of them).
+    """
+
+    def __init__(self, space, trajectory) -> None:
+        self.space, self.trajectory = space, trajectory
+
+    @cached_property
+    def _dynamics(self) -> tuple[np.ndarray, np.ndarray]:
+        trajectory = self.trajectory
+        position, _, _, _, tau = self.space.robot.node_function.map(len(trajectory.t))(
+            trajectory.q.T, trajectory.dq.T, trajectory.ddq.T)
+        return np.asarray(position), np.asarray(tau).T
+
+    @property
+    def position(self) -> np.ndarray:
+        """The sensor origin (3, N) m, world frame (Newton–Euler's node function)."""
+        return self._dynamics[0]
+
+    @property
+    def tau(self) -> np.ndarray:
+        """The joint torques (N, nq) N·m, nominal object included."""
+        return self._dynamics[1]
+
+
+def _always(space) -> bool:
+    return True
+
+
+@dataclass(frozen=True)
+class Limit:
+    """One limit: its name, unit and figure label, its rows at the nodes, its dense check.
+
+    A limit is linear in the decision vector (``order``: it bounds the order-th derivative of
+    q, enforced on ``limits.grid`` or as bounds on the lifted node states) or a nonlinear
+    function of one node's state (``rows`` at every node in MX, ``node`` at one node in SX
+    for the exact derivatives).
+
+    Attributes:
+        name: the key in the spec's story, the NLP's blocks and result.json's max_violation.
+        unit: of its values and excess (result.json's max_violation_units).
+        label: the row label of joints.png / omega.png, or None (not drawn).
+        enabled: whether the design (the space) keeps it, checked densely too.
+        bounds: the limit itself, (lower, upper) (channels,) each; the design keeps
+            :meth:`margined` of it at the nodes.
+        dense: its values (N, channels) on a sampled trajectory (:class:`Samples`).
+        margin: how ``limits.margin`` moves it inwards.
+        order, rows, node: how its node rows are built (see above).
+        at_nodes: whether its rows enter the NLP, when enabled (the torque rate only in the twin
+            that limits it there; otherwise it is checked densely only).
+        timing: whether a new timing of the same path changes it (retiming can mend it).
+        real: a limit of the arm or the workspace (result.json's max_violation), not a design's
+            own sufficient condition (the collision proxy, whose real check is the meshes').
+    """
+
+    name: str
+    unit: str
+    label: str | None
+    enabled: Callable[[Any], bool]
+    bounds: Callable[[Any], tuple[np.ndarray, np.ndarray]]
+    dense: Callable[[Samples], np.ndarray]
+    margin: Margin = Margin.SCALE
+    order: int | None = None
+    rows: Callable[[NodeRows], ca.MX] | None = None
+    node: Callable[[NodeState], ca.SX] | None = None
+    at_nodes: Callable[[Any], bool] = _always
+    timing: bool = False
+    real: bool = True
+
+    def margined(self, lower: np.ndarray, upper: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds the design keeps for this limit's (lower, upper) at ``limits.margin``."""
+        if self.margin is Margin.RANGE:
+            half = margin / 2 * (upper - lower)
+            return lower + half, upper - half
+        if self.margin is Margin.NONE:
+            return lower, upper
+        return (1.0 - margin) * lower, (1.0 - margin) * upper
+
+
+def _symmetric(values) -> tuple[np.ndarray, np.ndarray]:
+    values = np.asarray(values, dtype=float)
+    return -values, values
+
+
+def _rate(name: str, order: int, unit: str, label: str, trajectory_field: str) -> Limit:
+    """Velocity, acceleration or jerk: ±the robot's limit on the order-th derivative of q."""
+    return Limit(name, unit, label, enabled=lambda space: getattr(space.spec.limits, name),
+                 bounds=lambda space: _symmetric(getattr(space.robot.limits, name)),
+                 dense=lambda s: getattr(s.trajectory, trajectory_field), order=order, timing=True)
+
+
+def _torque_rate_dense(s: Samples) -> np.ndarray:
+    # Central differences of the dense torques: at the output rate their error (dt² τ⃛ / 6) is far
+    # below the limit's scale, and they cost nothing beside the analytic rate (sampling.torque_rates),
+    # whose third-derivative graph takes ~50 µs a sample.
+    return np.gradient(s.tau, s.trajectory.t, axis=0)
+
+
+def _proxy_bounds(space) -> tuple[np.ndarray, np.ndarray]:
+    count = len(space.proxy.rows)
+    return np.full(count, space.spec.collision.margin), np.full(count, np.inf)
+
+
+#: The limits of a joint-space design, in the order of the NLP's limit rows.
+JOINT_LIMITS: tuple[Limit, ...] = (
+    Limit("position", "rad", "q [rad]", enabled=lambda space: space.spec.limits.position,
+          bounds=lambda space: (space.robot.limits.lower, space.robot.limits.upper),
+          dense=lambda s: s.trajectory.q, margin=Margin.RANGE, order=0),
+    _rate("velocity", 1, "rad/s", "dq [rad/s]", "dq"),
+    _rate("acceleration", 2, "rad/s²", "ddq [rad/s²]", "ddq"),
+    _rate("jerk", 3, "rad/s³", "dddq [rad/s³]", "dddq"),
+    Limit("torque", "N·m", "τ [N·m]", enabled=lambda space: space.spec.limits.torque,
+          bounds=lambda space: _symmetric(space.robot.limits.effort), dense=lambda s: s.tau,
+          rows=lambda n: n.tau, node=lambda n: n.tau, timing=True),
+    Limit("torque_rate", "N·m/s", "dτ/dt [N·m/s]",
+          enabled=lambda space: space.spec.limits.torque_rate is not None,
+          bounds=lambda space: _symmetric(np.full(space.robot.nq, space.spec.limits.torque_rate)),
+          dense=_torque_rate_dense, rows=lambda n: n.mapped("torque_rate"),
+          # d/dt of a function of (q, dq, ddq) is its directional derivative along (dq, ddq, dddq).
+          node=lambda n: ca.jtimes(n.tau, n.state, n.state_rate),
+          at_nodes=lambda space: space.torque_rate_rows, timing=True),
+    Limit("table", "m", "sensor z [m]", enabled=lambda space: space.spec.limits.table_height is not None,
+          bounds=lambda space: (np.array([space.spec.limits.table_height]), np.array([np.inf])),
+          dense=lambda s: s.position[2].reshape(-1, 1), margin=Margin.NONE,
+          rows=lambda n: n.position[2, :], node=lambda n: n.position[2]),
+    Limit("collision_proxy", "m", None, enabled=lambda space: space.proxy is not None,
+          bounds=_proxy_bounds,
+          dense=lambda s: np.asarray(s.space.proxy_function.map(len(s.trajectory.t))(s.trajectory.q.T)).T,
+          margin=Margin.NONE, rows=lambda n: n.space.proxy_function.map(len(n.space.nodes))(n.joints[0]),
+          node=lambda n: n.space.proxy_function(n.q), real=False),
+)
+
+#: The limits of a task-space design: the ω box, a bound on the control points (no rows).
+TASK_LIMITS: tuple[Limit, ...] = (
+    Limit("velocity", "rad/s", "ω [rad/s]", enabled=_always,
+          bounds=lambda space: _symmetric(np.full(3, space.spec.excitation.omega_max)),
+          dense=lambda s: s.trajectory.omega, margin=Margin.NONE),
+)
+
+#: Every limit by name (a name means the same quantity in both tables but velocity: dq or ω).
+LIMITS: dict[str, Limit] = {limit.name: limit for limit in JOINT_LIMITS}
 
 
 @dataclass(frozen=True)
@@ -39,6 +230,7 @@ class LimitBlock:
     lifted: np.ndarray | None = None  # indices of z it bounds directly, if it is z itself
     channels: int = 1  # joints (or 1): entry i belongs to channel i % channels
     times: np.ndarray | None = None  # s, the time of each column (entry i is at times[i // channels])
+    per_node: bool = False  # a function of one node's state (derivatives node by node), not linear in x
 
     def tightened(self, shifts: tuple[np.ndarray, np.ndarray] | None) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) moved inwards entry by entry by ``shifts = (up, down)`` ≥ 0, never
@@ -65,7 +257,8 @@ class LimitRows:
         self.blocks: list[LimitBlock] = []
 
     def add(self, name: str, expression: ca.MX, lower: np.ndarray, upper: np.ndarray,
-            lifted: np.ndarray | None = None, times: np.ndarray | None = None) -> None:
+            lifted: np.ndarray | None = None, times: np.ndarray | None = None,
+            per_node: bool = False) -> None:
         start = sum(int(r.numel()) for r in self.expressions)
         flat = ca.vec(expression)
         self.expressions.append(flat)
@@ -74,7 +267,7 @@ class LimitRows:
             name, slice(start, start + count),
             np.broadcast_to(lower, expression.shape).reshape(-1, order="F").copy(),
             np.broadcast_to(upper, expression.shape).reshape(-1, order="F").copy(), lifted,
-            int(expression.shape[0]), self.nodes if times is None else times))
+            int(expression.shape[0]), self.nodes if times is None else times, per_node))
 
     @property
     def expression(self) -> ca.MX:

@@ -65,6 +65,7 @@ class CriterionSlack:
         self.criterion, self.n, self.n_nuisance = criterion, n, n_nuisance
         total = n + n_nuisance
         n_tri, n_tri_object = total * (total + 1) // 2, n * (n + 1) // 2
+        self.n_tri = n_tri  # entries of vech(matrix): the criterion residual's rows
         rows, cols = np.tril_indices(total)
         self.diagonal = [k for k, (i, j) in enumerate(zip(rows, cols, strict=True)) if i == j]
         lvec = ca.MX.sym("l", n_tri)
@@ -90,6 +91,16 @@ class CriterionSlack:
             self.rows = vech(L_object @ lower_from_vech(mvec, n) - ca.DM.eye(n))
             self.objective = ca.sumsqr(mvec)
             self.lower = np.full(n_tri + n_tri_object, -np.inf)
+
+    def lagrangian_hessian(self) -> ca.Function:
+        """``(v, σ, μ, λ) ↦ ∇²_v (σ objective(v) − μᵀ vech(matrix(v)) + λᵀ rows(v))``: the slack's
+        block of the NLP's Lagrangian Hessian (full, symmetric), μ the multipliers of the
+        criterion residual (n_tri,), λ those of the slack rows."""
+        sigma, mu = ca.MX.sym("sigma"), ca.MX.sym("mu", self.n_tri)
+        lam_rows = ca.MX.sym("lr", self.rows.numel())
+        lagrangian = sigma * self.objective - ca.dot(mu, vech(self.matrix)) + ca.dot(lam_rows, self.rows)
+        return ca.Function("slack_hessian", [self.variables, sigma, mu, lam_rows],
+                           [ca.hessian(lagrangian, self.variables)[0]])
 
     def initial_guess(self, Gs: np.ndarray, eigen_min: float) -> np.ndarray:
         """Slack values consistent with Gs (n_total, n_total) at the initial guess, ``eigen_min``

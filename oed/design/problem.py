@@ -25,12 +25,14 @@ import casadi as ca
 import numpy as np
 
 from oed import interrupt
-from oed.design.ipopt import Ipopt, Layout, ipopt_options
+from oed.design.ipopt import Ipopt, ipopt_options
 from oed.design.joint_space import JointSpace
+from oed.design.layout import Layout
 from oed.design.limits import FEASIBILITY_TOLERANCE, LimitBlock, limit_excess, node_bounds
 from oed.design.nuisance import AugmentedInformation, marginal
 from oed.design.objective import CriterionSlack, criterion_value
 from oed.design.refine import Refined, refine
+from oed.design.space import DesignSpace
 from oed.design.starts import gramian_scale, random_start, random_starts
 from oed.design.task_space import TaskSpace
 from oed.errors import InfeasibleDesignError, SolverFailureError
@@ -97,12 +99,12 @@ class DesignProblem:
     """The symbolic design problem of a spec, built once, solvable from many starts.
 
     Attributes:
-        space: the :class:`JointSpace` or :class:`TaskSpace` pieces.
+        space: the :class:`JointSpace` or :class:`TaskSpace` pieces (a :class:`DesignSpace`).
         excitation: the parameterisation; decision vector ``x = vec(C)``, C (n_basis, n_channels).
         robot: the :class:`RobotModel` (joint-space problems) or None (task space).
         nodes, weights: quadrature nodes (N,) s and weights (N,) s.
         limit_blocks: which rows of :meth:`limit_values` hold which limit.
-        layout: the sizes of the NLP's variables and equalities.
+        layout: where each block of the NLP's variables and constraints sits (:class:`Layout`).
         x_lower, x_upper: the bounds of the decision vector (n_x,).
         ipopt: the solver (:class:`oed.ipopt.Ipopt`).
     """
@@ -127,6 +129,7 @@ class DesignProblem:
             self.augmented = AugmentedInformation.build(spec.phase, whitening, spec.object.mass,
                                                         self.object_parameters, spec.nuisance, scales)
         self.n_nuisance = 0 if self.augmented is None else self.augmented.n_nuisance
+        self.space: DesignSpace
         if spec.task_space:
             self.space = TaskSpace(spec, self.information, self.nodes, self.weights, self.augmented)
         else:
@@ -172,13 +175,12 @@ class DesignProblem:
         constraint_blocks = space.limits.constraint_blocks(limit_rows)
         rows = ca.vertcat(*[r for _, r in constraint_blocks]) if constraint_blocks else ca.MX.zeros(0, 1)
         x, z = space.x, space.z
-        total = n + n_n
-        self.layout = Layout(n_x=self.n_x, n_z=int(z.numel()), n_slack=int(slack.variables.numel()),
-                             n_residual=total * (total + 1) // 2 + int(slack.rows.numel()))
-        nlp = {"x": ca.vertcat(x, z, slack.variables), "p": parameter, "f": slack.objective,
-               "g": ca.densify(ca.vertcat(residual_vech, slack.rows, z - self.lift @ x, rows))}
+        self.layout = layout = Layout.build(self.n_x, int(z.numel()), slack,
+                                            [block for block, _ in constraint_blocks])
+        g = layout.constraints(residual_vech, slack.rows, z - self.lift @ x, rows)
+        nlp = {"x": layout.variables(x, z, slack.variables), "p": parameter, "f": slack.objective, "g": g}
         options = {**ipopt_options(self.spec.solver, space.barrier, space.expand), **space.solver_options}
-        options.update(space.derivatives(slack, parameter, nlp["g"], constraint_blocks,
+        options.update(space.derivatives(slack, parameter, g, layout, constraint_blocks,
                                          hessian=self.spec.solver.hessian == "exact",
                                          entry_factor=entry_factor))
         self.ipopt = Ipopt(nlp, options)

@@ -2,13 +2,15 @@
 
 Numeric only: the symbolic graph lives in :mod:`oed.design`. Torques and the
 sensor height on the samples come from the robot's node function (the CasADi
-Newton–Euler pass, tested against Pinocchio's ``rnea``), mapped over samples.
+Newton–Euler pass, tested against Pinocchio's ``rnea``), mapped over samples; which
+limits are checked, and how, is each :class:`oed.design.limits.Limit`'s.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from oed.design.limits import Samples
 from oed.model.rotations import integrate_orientation, quaternion_to_rotation
 from oed.model.trajectory import SampledTrajectory, output_times
 from oed.spec.enums import Phase
@@ -86,44 +88,21 @@ def task_space_gravity(problem, trajectory: SampledTrajectory, rotations: np.nda
     return np.einsum("kji,j->ki", rotations, np.asarray(problem.spec.gravity))
 
 
-def limit_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.ndarray, ...]]:
+def limit_samples(problem, trajectory: SampledTrajectory,
+                  real: bool = True) -> dict[str, tuple[np.ndarray, ...]]:
     """Each enforced limit on the samples: name → (values (N, channels), lower, upper (channels,)).
 
-    Joint space: ``position``, ``velocity``, ``acceleration``, ``jerk``, ``torque``,
-    ``torque_rate`` (nq channels, N·m/s) as enabled in the spec, and ``table`` (1 channel, the
-    sensor height, no upper bound); the bounds are the limits themselves, not the margined ones. Task space:
-    ``velocity``, the ω box (3 channels).
+    The limits of the problem's table (:data:`oed.design.limits.JOINT_LIMITS` or
+    :data:`~oed.design.limits.TASK_LIMITS`) that its spec enables, in the table's order, with
+    the limits themselves as bounds (not the margined ones). Joint space: ``position``,
+    ``velocity``, ``acceleration``, ``jerk``, ``torque``, ``torque_rate`` (nq channels each), and
+    ``table`` (1 channel, the sensor height, no upper bound). Task space: ``velocity``, the ω box
+    (3 channels). ``real=False``: the design's own conditions instead (:func:`proxy_samples`).
     """
-    spec_limits = problem.spec.limits
-    if not trajectory.joint_space:
-        bound = np.full(3, problem.spec.excitation.omega_max)
-        return {"velocity": (trajectory.omega, -bound, bound)}
-    limits = problem.robot.limits
-    out: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-    if spec_limits.position:
-        out["position"] = (trajectory.q, limits.lower, limits.upper)
-    for name, values, bound in (("velocity", trajectory.dq, limits.velocity),
-                                ("acceleration", trajectory.ddq, limits.acceleration),
-                                ("jerk", trajectory.dddq, limits.jerk)):
-        if getattr(spec_limits, name):
-            out[name] = (values, -bound, bound)
-    if spec_limits.torque or spec_limits.torque_rate is not None or spec_limits.table_height is not None:
-        n = len(trajectory.t)
-        position, _, _, _, tau = problem.robot.node_function.map(n)(
-            trajectory.q.T, trajectory.dq.T, trajectory.ddq.T)
-        tau = np.asarray(tau).T
-        if spec_limits.torque:
-            out["torque"] = (tau, -limits.effort, limits.effort)
-        if spec_limits.table_height is not None:
-            out["table"] = (np.asarray(position)[2].reshape(-1, 1), np.array([spec_limits.table_height]),
-                            np.array([np.inf]))
-        if spec_limits.torque_rate is not None:
-            # Central differences of the dense torques: at the output rate their error (dt² τ⃛ / 6)
-            # is far below the limit's scale, and they cost nothing beside the analytic rate
-            # (torque_rates), whose third-derivative graph takes ~50 µs a sample.
-            bound = np.full(problem.robot.nq, spec_limits.torque_rate)
-            out["torque_rate"] = (np.gradient(tau, trajectory.t, axis=0), -bound, bound)
-    return out
+    space = problem.space
+    samples = Samples(space, trajectory)
+    return {limit.name: (limit.dense(samples), *limit.bounds(space)) for limit in space.limit_table
+            if limit.real == real and limit.enabled(space)}
 
 
 def proxy_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.ndarray, ...]]:
@@ -131,13 +110,7 @@ def proxy_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.
     (N, rows) m, lower = collision.margin (rows,), upper = inf)}``, or {} when the design does not keep
     it (task space, ``collision.constrain`` off). It is the NLP's row, not a real limit: the
     meshes are checked by :mod:`oed.collision`."""
-    space = problem.space
-    if space.proxy is None:
-        return {}
-    values = np.asarray(space.proxy_function.map(len(trajectory.t))(trajectory.q.T)).T
-    count = values.shape[1]
-    margin = problem.spec.collision.margin
-    return {"collision_proxy": (values, np.full(count, margin), np.full(count, np.inf))}
+    return limit_samples(problem, trajectory, real=False)
 
 
 def torques(robot, trajectory: SampledTrajectory) -> np.ndarray:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from oed.design.limits import LIMITS
 from oed.errors import InfeasibleDesignError
 
 #: Amplitude multipliers tried when bracketing the largest feasible oscillation, and bisections.
@@ -28,8 +29,7 @@ def random_start(problem, rng: np.random.Generator) -> np.ndarray:
     if spec.task_space:
         return problem.excitation.random_coefficients(rng, spec.excitation.omega_max).reshape(-1, order="F")
     ex, limits = problem.excitation, problem.robot.limits
-    lo = limits.lower + spec.limits.margin / 2 * (limits.upper - limits.lower)
-    hi = limits.upper - spec.limits.margin / 2 * (limits.upper - limits.lower)
+    lo, hi = LIMITS["position"].margined(limits.lower, limits.upper, spec.limits.margin)
     for _ in range(DIRECTION_TRIES):
         C = ex.random_direction(rng)
         if spec.excitation.center == "home":

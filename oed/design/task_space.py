@@ -13,7 +13,8 @@ import casadi as ca
 import numpy as np
 
 from oed.design import node_maps
-from oed.design.limits import LimitBlock, LimitRows
+from oed.design.layout import Layout
+from oed.design.limits import TASK_LIMITS, LimitBlock, LimitRows
 from oed.design.nuisance import AugmentedInformation, needs_wrench
 from oed.design.objective import CriterionSlack
 from oed.model import wrench
@@ -41,8 +42,11 @@ class TaskSpace:
         excitation: the segments of ω; ``x = vec(C)``, C (n_basis, 3).
         x: the decision vector (n_x,); z: empty (no lifted states); lift: (0, n_x).
         G: the Gramian (n, n) at the nodes, an expression of x.
+        limit_table: the ω box (:data:`oed.design.limits.TASK_LIMITS`), checked densely.
         limits: no rows (the ω box is a bound on x).
     """
+
+    limit_table = TASK_LIMITS
 
     barrier = "monotone"
     # The task-space graph is small: expanded to SX, its derivatives run ~10x faster.
@@ -104,17 +108,17 @@ class TaskSpace:
         bound = self.spec.excitation.omega_max
         return np.full(self.n_x, -bound), np.full(self.n_x, bound)
 
-    def derivatives(self, slack: CriterionSlack, parameter: ca.MX, g: ca.MX,
+    def derivatives(self, slack: CriterionSlack, parameter: ca.MX, g: ca.MX, layout: Layout,
                     constraint_blocks: list[tuple[LimitBlock, ca.MX]], hessian: bool,
                     entry_factor: ca.MX | None = None) -> dict:
         """Ipopt's ``jac_g`` and ``hess_lag`` options for com and inertia with the exact Hessian,
         where G depends on the nodes' ω alone; none where gravity turns with the integrated
         orientation (CasADi differentiates the expanded graph itself). ``parameter``: the
-        NLP's p (first entry the Gramian scale); ``entry_factor``: the nuisance scaling of
-        vech G̃, or None."""
+        NLP's p (first entry the Gramian scale); ``layout``: where the blocks of w and g sit;
+        ``entry_factor``: the nuisance scaling of vech G̃, or None."""
         if self.uses_gravity or not hessian:
             return {}
-        jac_g, hess_lag = self._node_derivatives(slack, parameter, g, entry_factor)
+        jac_g, hess_lag = self._node_derivatives(slack, parameter, g, layout, entry_factor)
         return {"jac_g": jac_g, "hess_lag": hess_lag}
 
     def _node_information(self):
@@ -126,7 +130,7 @@ class TaskSpace:
         ddomega = v[6:9] if self.orders == 3 else zero
         return v, tk, self.augmented.function(v[:3], v[3:6], ddomega, zero, zero, tk)
 
-    def _node_derivatives(self, slack: CriterionSlack, parameter: ca.MX, g: ca.MX,
+    def _node_derivatives(self, slack: CriterionSlack, parameter: ca.MX, g: ca.MX, layout: Layout,
                           entry_factor: ca.MX | None) -> tuple[ca.Function, ca.Function]:
         """Constraint Jacobian and Lagrangian Hessian of the task-space com/inertia NLP.
 
@@ -137,8 +141,7 @@ class TaskSpace:
         """
         x, n_nodes, ex = self.x, len(self.nodes), self.excitation
         scale = parameter[0]
-        total = slack.n + slack.n_nuisance
-        n_tri = total * (total + 1) // 2
+        n_tri = layout.n_tri
         width = 3 * self.orders
         lift = np.zeros((width * n_nodes, self.n_x))
         for order in range(self.orders):
@@ -154,7 +157,7 @@ class TaskSpace:
         times = ca.DM(self.nodes).T
         jacobian_map = node_maps.jacobian_assembly(lift, self.weights, n_tri)
         hessian_map = node_maps.hessian_assembly(lift, self.weights)
-        variables, n_rows = slack.variables, int(slack.rows.numel())
+        variables, n_rows = slack.variables, layout.n_slack_rows
         info_jacobian = jacobian_map.apply(node_jacobian.map(n_nodes)(nodes_v, times))
         if entry_factor is not None:
             info_jacobian = info_jacobian * ca.repmat(entry_factor, 1, self.n_x)
@@ -164,14 +167,12 @@ class TaskSpace:
         w = ca.vertcat(x, variables)
         jac_g = ca.Function("nlp_jac_g", [w, parameter], [g, jacobian], ["x", "p"], ["g", "jac_g_x"])
 
-        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_tri + n_rows)
-        mu = lam_g[:n_tri]
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", layout.n_g)
+        mu = lam_g[layout.residual]
         weighted_mu = mu if entry_factor is None else mu * entry_factor
         blocks = node_hessian.map(n_nodes)(nodes_v, times, ca.repmat(weighted_mu, 1, n_nodes))
-        slack_lagrangian = (lam_f * slack.objective - ca.dot(mu, vech(slack.matrix))
-                            + ca.dot(lam_g[n_tri:], slack.rows))
-        hessian = ca.diagcat(hessian_map.apply(blocks) / scale,
-                             ca.triu(ca.hessian(slack_lagrangian, variables)[0]))
+        slack_hessian = slack.lagrangian_hessian()(variables, lam_f, mu, lam_g[layout.slack_rows])
+        hessian = ca.diagcat(hessian_map.apply(blocks) / scale, ca.triu(slack_hessian))
         hess_lag = ca.Function("nlp_hess_l", [w, parameter, lam_f, lam_g], [hessian],
                                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
         return jac_g.expand(), hess_lag

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from oed.design.limits import margined
+from oed.design.limits import LIMITS
 from oed.design.sampling import channel_excess, limit_samples
 from oed.errors import InfeasibleDesignError
 from oed.model.trajectory import SampledTrajectory
@@ -64,7 +64,8 @@ def _move(problem, q_from: np.ndarray, q_to: np.ndarray, rate: float, what: str)
         move = SampledTrajectory(t=t, q=q, dq=dq, ddq=ddq, dddq=dddq)
         samples = limit_samples(problem, move)
         # A straight joint path between two configurations in range stays in range.
-        excess = channel_excess({name: (values, *margined(name, lower, upper, problem.spec.limits.margin))
+        margin = problem.spec.limits.margin
+        excess = channel_excess({name: (values, *LIMITS[name].margined(lower, upper, margin))
                                  for name, (values, lower, upper) in samples.items() if name != "position"})
         if "table" in excess and excess["table"].max() > 0:
             raise InfeasibleDesignError(

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from oed.design.limits import JOINT_LIMITS
 from oed.design.sampling import dense_violations, limit_samples, sample
 from oed.errors import InfeasibleDesignError
 from oed.model.trajectory import SampledTrajectory, output_times
@@ -25,8 +26,8 @@ from oed.spec.enums import RetimeMode
 
 log = logging.getLogger("oed")
 
-#: The limits that a new timing of the same path changes.
-TIMING_LIMITS = ("velocity", "acceleration", "jerk", "torque", "torque_rate")
+#: The limits that a new timing of the same path changes (:attr:`oed.design.limits.Limit.timing`).
+TIMING_LIMITS = tuple(limit.name for limit in JOINT_LIMITS if limit.timing)
 
 
 @dataclass(frozen=True)

@@ -1,37 +1,28 @@
-"""From a :class:`~oed.design.DesignResult` to the files and the summary of ``oed design``."""
+"""From a :class:`~oed.design.DesignResult` to the files and the summary of ``oed design``.
+
+The run itself (its timing, the approach and return, the collision checks) is planned by
+:func:`oed.execute.run.plan_run`; this module turns it and the design into result.json's
+payload, the console summary and the files.
+"""
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from oed import __version__
-from oed.collision.check import for_spec
-from oed.design.limits import margined
+from oed.design.limits import Margin
 from oed.design.nuisance import marginal
 from oed.design.problem import DesignProblem, DesignResult
-from oed.design.sampling import (
-    dense_violations,
-    limit_samples,
-    proxy_samples,
-    sample,
-    sampled_gramian,
-    sampled_information,
-    torques,
-)
-from oed.execute.approach import APPROACH, RETURN, Executed, executable
-from oed.execute.retime import retime
+from oed.design.sampling import limit_samples, sample, sampled_gramian, sampled_information, torques
+from oed.execute.approach import Executed
+from oed.execute.run import COLLISION_UNIT, Run, plan_run
 from oed.model.gramian import criteria
 from oed.model.trajectory import SampledTrajectory
 from oed.reports.output import write_atomically, write_execute_csv, write_json, write_trajectory_csv
 from oed.spec import spec_to_dict
-
-#: The unit of each limit's excess in result.json's max_violation.
-LIMIT_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s²", "jerk": "rad/s³",
-               "torque": "N·m", "torque_rate": "N·m/s", "table": "m", "collision": "m"}
 
 
 @dataclass(frozen=True)
@@ -42,7 +33,12 @@ class DesignReport:
     trajectory_initial: SampledTrajectory
     gramian: np.ndarray
     payload: dict
-    executed: Executed | None = None  # joint space: approach, excitation and return
+    run: Run | None = None  # the run planned for it: timing, checks, approach and return
+
+    @property
+    def executed(self) -> Executed | None:
+        """Joint space: approach, excitation and return on one clock (execute.csv); else None."""
+        return None if self.run is None else self.run.executed
 
     def summary(self) -> str:
         p = self.payload
@@ -91,17 +87,18 @@ class DesignReport:
 
 
 def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
-    """Sample the best and its initial guess at the output rate, recompute G there, check limits."""
+    """Plan the best design's run (:func:`oed.execute.run.plan_run`), sample its initial guess at
+    the output rate, recompute G on the samples, and gather result.json's payload."""
     spec = problem.spec
     best = result.best
-    designed = sample(problem, best.x, spec.output_rate)
-    retimed = retime(problem, best.x, spec.retime, spec.output_rate)
-    trajectory = retimed.trajectory
+    run = plan_run(problem, best.x)
+    trajectory, retimed = run.trajectory, run.retimed
     initial = sample(problem, best.x_initial, spec.output_rate)
     G = sampled_gramian(problem, trajectory)
     values = criteria(G)
     values_initial = criteria(sampled_gramian(problem, initial))
     random_lambdas = [r.criteria_initial["lambda_min"] for r in result.starts]
+    units = {**{limit.name: limit.unit for limit in problem.space.limit_table}, "collision": COLLISION_UNIT}
     payload = {
         "version": __version__,
         "name": spec.name,
@@ -125,9 +122,9 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
         "build_time_s": result.build_time_s,
         "solve_time_s": best.solve_time_s,
         "solve_time_median_s": float(np.median([r.solve_time_s for r in result.starts])),
-        "max_violation": (violations := dense_violations(problem, trajectory)),
-        "max_violation_units": {name: LIMIT_UNITS[name] for name in violations},
-        "lambda_min_designed": criteria(sampled_gramian(problem, designed))["lambda_min"],
+        "max_violation": dict(run.violations),
+        "max_violation_units": {name: units[name] for name in run.violations},
+        "lambda_min_designed": criteria(sampled_gramian(problem, run.designed))["lambda_min"],
         "retime": {"requested": spec.retime.value, "applied": retimed.mode.value,
                    "duration_s": retimed.duration_s,
                    "time_optimal_duration_s": retimed.time_optimal_duration_s},
@@ -153,33 +150,21 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
                                                                    n_nuisance))["lambda_min"]
         payload["random_starts"]["lambda_min_marginal"] = [
             r.criteria_marginal_initial["lambda_min"] for r in result.starts]
-    collisions = for_spec(spec)
-    if collisions is not None:
-        closest = collisions.closest(trajectory.t, trajectory.q)
-        payload["max_violation"]["collision"] = closest.violation_m
-        payload["max_violation_units"]["collision"] = LIMIT_UNITS["collision"]
-        payload["collision"] = {**_approach_payload(closest), "constrained": spec.collision.constrain}
-        proxy = proxy_samples(problem, trajectory).get("collision_proxy")
-        if proxy is not None:
-            sample_index, row = np.unravel_index(np.argmin(proxy[0]), proxy[0].shape)
-            payload["collision"]["proxy_min_m"] = float(proxy[0][sample_index, row])
-            payload["collision"]["proxy_pair"] = problem.space.proxy.names[row]
-    executed = None
-    if trajectory.joint_space:
-        robot_spec = spec.robot
-        start = (robot_spec.approach_from or robot_spec.home)
-        start = problem.home if start is None else np.asarray(start, dtype=float)
-        executed = executable(problem, trajectory, start, spec.output_rate)
-        whole = dense_violations(problem, executed.trajectory)
-        if collisions is not None:
-            closest = _run_closest(collisions, executed, closest)
-            whole["collision"] = closest.violation_m
-        payload["execute"] = {"file": "execute.csv", "from": start.tolist(),
+    if run.closest is not None:
+        payload["collision"] = {**_approach_payload(run.closest), "constrained": spec.collision.constrain}
+        if run.proxy is not None:
+            payload["collision"]["proxy_min_m"] = run.proxy.distance_m
+            payload["collision"]["proxy_pair"] = run.proxy.pair
+    executed = run.executed
+    if executed is not None:
+        payload["execute"] = {"file": "execute.csv", "from": executed.start.tolist(),
                               "approach_s": executed.approach_s, "return_s": executed.return_s,
-                              "duration_s": float(executed.trajectory.t[-1]), "max_violation": whole,
-                              **({"collision": _approach_payload(closest)} if collisions is not None else {})}
+                              "duration_s": float(executed.trajectory.t[-1]),
+                              "max_violation": dict(run.executed_violations),
+                              **({"collision": _approach_payload(run.executed_closest)}
+                                 if run.executed_closest is not None else {})}
     return DesignReport(trajectory=trajectory, trajectory_initial=initial, gramian=G, payload=payload,
-                        executed=executed)
+                        run=run)
 
 
 def write_design(out_dir: Path, problem: DesignProblem, result: DesignResult, report: DesignReport,
@@ -205,27 +190,9 @@ def write_design(out_dir: Path, problem: DesignProblem, result: DesignResult, re
     write_atomically(out_dir, writers)
 
 
-def _run_closest(collisions, executed, excitation):
-    """The closest approach of the whole run: the approach and return moves checked here, the
-    excitation's own (``excitation``, already checked sample by sample) on the run's clock."""
-    run = executed.trajectory
-    found = [dataclasses.replace(excitation, time_s=excitation.time_s + executed.approach_s)]
-    for code in (APPROACH, RETURN):
-        part = executed.segment == code
-        if part.any():
-            found.append(collisions.closest(run.t[part], run.q[part]))
-    return min(found, key=lambda approach: approach.distance_m)
-
-
 def _approach_payload(closest) -> dict:
     return {"pair": list(closest.pair), "time_s": closest.time_s, "distance_m": closest.distance_m,
             "margin_m": closest.margin_m}
-
-
-#: Row labels of joints.png / omega.png, one per limit of :func:`oed.sampling.limit_samples`.
-FIGURE_ROWS = {"position": "q [rad]", "velocity": "dq [rad/s]", "acceleration": "ddq [rad/s²]",
-               "jerk": "dddq [rad/s³]", "torque": "τ [N·m]", "torque_rate": "dτ/dt [N·m/s]",
-               "table": "sensor z [m]"}
 
 
 def _trajectory_figure(path: Path, problem: DesignProblem, trajectory: SampledTrajectory) -> None:
@@ -235,20 +202,19 @@ def _trajectory_figure(path: Path, problem: DesignProblem, trajectory: SampledTr
 
     spec = problem.spec
     if not trajectory.joint_space:
-        bound = np.full(3, spec.excitation.omega_max)
-        figures.joint_trajectories(path, trajectory.t, {"ω [rad/s]": trajectory.omega,
-                                                        "ω̇ [rad/s²]": trajectory.domega},
-                                   {"ω [rad/s]": (-bound, bound)}, channels=["ωx", "ωy", "ωz"])
+        (box,) = problem.space.limit_table  # the ω box
+        omega, lower, upper = limit_samples(problem, trajectory)[box.name]
+        figures.joint_trajectories(path, trajectory.t, {box.label: omega, "ω̇ [rad/s²]": trajectory.domega},
+                                   {box.label: (lower, upper)}, channels=["ωx", "ωy", "ωz"])
         return
     samples = limit_samples(problem, trajectory)
-    if "position" not in samples:
+    if "position" not in samples:  # drawn against the joint range even when the design leaves it free
         limits = problem.robot.limits
         samples = {"position": (trajectory.q, limits.lower, limits.upper), **samples}
     series, bounds, kept = {}, {}, {}
-    for name in (n for n in FIGURE_ROWS if n in samples):
-        values, lower, upper = samples[name]
-        label = FIGURE_ROWS[name]
-        series[label], bounds[label] = values, (lower, upper)
-        if name != "table":  # the table height has no margin: no second line
-            kept[label] = margined(name, lower, upper, spec.limits.margin)
+    for limit in (limit for limit in problem.space.limit_table if limit.label and limit.name in samples):
+        values, lower, upper = samples[limit.name]
+        series[limit.label], bounds[limit.label] = values, (lower, upper)
+        if limit.margin is not Margin.NONE:  # a limit kept as it is (the table height): no second line
+            kept[limit.label] = limit.margined(lower, upper, spec.limits.margin)
     figures.joint_trajectories(path, trajectory.t, series, bounds, kept)
