@@ -115,7 +115,7 @@ class Limit:
     for the exact derivatives).
 
     Attributes:
-        name: the key in the spec's story, the NLP's blocks and result.json's max_violation.
+        name: its name in the NLP's limit blocks, the dense checks and result.json's max_violation.
         unit: of its values and excess (result.json's max_violation_units).
         label: the row label of joints.png / omega.png, or None (not drawn).
         enabled: whether the design (the space) keeps it, checked densely too.
