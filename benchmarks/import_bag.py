@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from _machine import machine, version
 
-from oed.identify.bag import BagImport, WrenchSign, import_bag
+from oed.identify.bags import BagImport, WrenchSign, import_bag
 from oed.identify.logs import read_log, write_log
 
 TARGET_S = 10.0

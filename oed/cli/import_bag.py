@@ -67,7 +67,7 @@ example:
 
 
 def add_parser(commands) -> None:
-    from oed.identify.bag import Stamps, WrenchSign
+    from oed.identify.bags import Stamps, WrenchSign
 
     parser = commands.add_parser("import", parents=[common()],
                                  help="turn a ROS 1 or ROS 2 bag into a measured log",
@@ -106,7 +106,7 @@ def add_parser(commands) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from oed.errors import OedError
-    from oed.identify.bag import (
+    from oed.identify.bags import (
         BagImport,
         Stamps,
         Transform,

@@ -19,7 +19,7 @@ from support import (
 )
 
 from oed.cli import main
-from oed.identify.bag import BagImport, Stamps, WrenchSign, import_bag, list_topics
+from oed.identify.bags import BagImport, Stamps, WrenchSign, import_bag, list_topics
 from oed.identify.logs import read_log
 from oed.simulate.measurements import Acquisition, Bias, Effects, GroundTruth, simulate_measurements
 
@@ -169,7 +169,7 @@ def test_on_sensor_sign_flips_the_wrench(tmp_path, joints_log):
 def test_wrench_frame_transform_moves_the_wrench(tmp_path, joints_log):
     """A wrench published in ft_link, 5 cm along z and turned 90° about z from the sensor frame:
     --wrench-frame brings it back."""
-    from oed.identify.bag import Transform
+    from oed.identify.bags import Transform
 
     placement = Transform.from_xyz_rpy((0.0, 0.0, 0.05, 0.0, 0.0, np.pi / 2))
     R, p = placement.rotation, placement.translation
