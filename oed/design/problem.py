@@ -115,7 +115,7 @@ class DesignProblem:
         limit_blocks: which rows of :meth:`limit_values` hold which limit.
         layout: where each block of the NLP's variables and constraints sits (:class:`Layout`).
         x_lower, x_upper: the bounds of the decision vector (n_x,).
-        ipopt: the solver (:class:`oed.ipopt.Ipopt`).
+        ipopt: the solver (:class:`oed.design.ipopt.Ipopt`), built on first use.
     """
 
     def __init__(self, spec: Spec, torque_rate_rows: bool = False) -> None:
@@ -190,12 +190,31 @@ class DesignProblem:
         g = layout.constraints(residual_vech, slack.rows, z - self.lift @ x, rows)
         nlp = {"x": layout.variables(x, z, slack.variables), "p": parameter, "f": slack.objective, "g": g}
         options = {**ipopt_options(self.spec.solver, space.barrier, space.expand), **space.solver_options}
-        derivatives = space.derivatives(slack, parameter, g, layout, constraint_blocks,
-                                        hessian=self.spec.solver.hessian == "exact",
-                                        entry_factor=entry_factor)
-        # the node-by-node derivatives dominate a joint-space start: compiled, cached per machine
-        options.update(compiled_functions(derivatives) if not self.spec.task_space else derivatives)
-        self.ipopt = Ipopt(nlp, options)
+
+        def build() -> Ipopt:
+            derivatives = space.derivatives(slack, parameter, g, layout, constraint_blocks,
+                                            hessian=self.spec.solver.hessian == "exact",
+                                            entry_factor=entry_factor)
+            # the node-by-node derivatives dominate a joint-space start: compiled, cached per machine
+            options.update(compiled_functions(derivatives) if not self.spec.task_space else derivatives)
+            return Ipopt(nlp, options)
+
+        self._ipopt, self._build_ipopt = None, build
+
+    @property
+    def ipopt(self) -> Ipopt:
+        """The solver (:class:`oed.design.ipopt.Ipopt`), built when first needed: drawing starts,
+        sampling or simulating a problem never assembles its derivatives nor compiles them. Its
+        build time is added to :attr:`build_time_s`."""
+        if self._ipopt is None:
+            started = time.perf_counter()
+            self._ipopt = self._build_ipopt()
+            self.build_time_s += time.perf_counter() - started
+        return self._ipopt
+
+    @ipopt.setter
+    def ipopt(self, solver: Ipopt) -> None:
+        self._ipopt = solver
 
     @property
     def solver(self) -> ca.Function:

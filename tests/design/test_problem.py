@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from support import JOINT_SPACE, PROBLEMS, TASK_SPACE, tiny_spec
+from support import JOINT_SPACE, PROBLEMS, TASK_SPACE, tiny_spec, write_spec
 
 from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, design, random_starts
 from oed.design.sampling import dense_violations, sample, sampled_gramian
@@ -267,3 +267,24 @@ def test_tightened_bounds_never_cross():
     np.testing.assert_allclose(lower, [-0.5, 0.0, -3.0])  # entry 1: 0.5 and -0.5 cross
     np.testing.assert_allclose(upper, [0.8, 0.0, 2.0])
     assert block.tightened(None) == (block.lower, block.upper)
+
+
+def test_the_solver_is_built_only_when_a_start_is_solved(monkeypatch, tmp_path):
+    """Drawing starts and simulating a spec's start assemble no derivatives and compile nothing;
+    the first solve builds the solver once, and its time counts in build_time_s."""
+    import oed.design.problem as problem_module
+    from oed.cli import main
+
+    built = []
+    real = problem_module.Ipopt
+    monkeypatch.setattr(problem_module, "Ipopt", lambda *a, **k: built.append(1) or real(*a, **k))
+    spec = tiny_spec(TASK_SPACE)
+    problem = DesignProblem(spec)
+    before = problem.build_time_s
+    random_starts(problem, 2, 0)
+    assert main(["simulate", str(write_spec(tmp_path, TASK_SPACE)), "--out", str(tmp_path / "log")]) == 0
+    assert built == []
+    result = design(spec, problem=problem)
+    assert built == [1] and result.build_time_s > before
+    design(spec, problem=problem)
+    assert built == [1]
