@@ -16,31 +16,19 @@ import numpy as np
 
 from oed.collision.proxy import proxy_for_spec
 from oed.collision.rows import proxy_function
+from oed.design.joint_derivatives import constraint_jacobian, lagrangian_hessian
 from oed.design.layout import Layout
 from oed.design.limits import JOINT_LIMITS, LimitBlock, LimitRows, NodeRows, NodeState
 from oed.design.nuisance import AugmentedInformation
 from oed.design.objective import CriterionSlack
+from oed.design.validate import validate_against_robot
 from oed.errors import SpecError
 from oed.model.excitation import BSplineJoints, FourierJoints
-from oed.model.gramian import InformationTerm, unvech, vech
-from oed.model.robot import PANDA_HOME, RobotModel, closest_frames, load_model
+from oed.model.gramian import InformationTerm, unvech
+from oed.model.robot import PANDA_HOME, RobotModel, load_model
 from oed.spec import Spec
 
 log = logging.getLogger("oed")
-
-
-def _check_home(spec: Spec, model, home: np.ndarray, key: str = "home") -> None:
-    """``robot.home`` (or ``robot.approach_from``) has one angle per joint, each inside its range."""
-    if home.size != model.nq:
-        raise SpecError(spec.source, f"robot.{key}",
-                        f"expected {model.nq} joint angles (rad), got {home.size}")
-    lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
-    outside = np.flatnonzero((home < lower) | (home > upper))
-    if outside.size:
-        j = int(outside[0])
-        name = model.names[j + 1]  # joint 0 is the universe
-        raise SpecError(spec.source, f"robot.{key}", f"{name} = {home[j]:.4g} rad is outside its range "
-                        f"[{lower[j]:.4g}, {upper[j]:.4g}] rad")
 
 
 class JointSpace:
@@ -81,16 +69,11 @@ class JointSpace:
         self.orders = 4 if needs_jerk else 3
         rs = spec.robot
         model = load_model(rs.model, rs.locked_joints)
-        if not model.existFrame(rs.sensor_frame):
-            raise SpecError(spec.source, "robot.sensor_frame", f"the {rs.model} model has no frame named "
-                            f"{rs.sensor_frame!r}{closest_frames(model, rs.sensor_frame)}")
+        validate_against_robot(spec, model)
         self.robot = RobotModel(model, rs.sensor_frame, object_parameters, spec.gravity)
         self.proxy = proxy_for_spec(spec)
         self.proxy_function = None if self.proxy is None else proxy_function(self.robot, self.proxy)
         nq = self.robot.nq
-        for key, value in (("home", rs.home), ("approach_from", rs.approach_from)):
-            if value is not None:
-                _check_home(spec, model, np.asarray(value, dtype=float), key)
         if spec.excitation.kind == "bspline":
             self.excitation = BSplineJoints(nq, spec.excitation.control_points, spec.duration)
         else:
@@ -117,13 +100,13 @@ class JointSpace:
             # The specific force a − g is the node function's; no separate gravity input.
             self.G = information.gramian(omega, domega, specific_force, ca.DM.zeros(3, n_nodes), weights)
         else:
-            zk, tk, info, _ = self._node_outputs()
+            zk, tk, info, _ = self.node_outputs()
             terms = ca.Function("node_information", [zk, tk], [info]).map(n_nodes)(nodes_z, ca.DM(nodes).T)
             self.G = unvech(terms @ ca.DM(weights), augmented.n_total)
         self.limits = LimitRows(nodes)
 
         def mapped(name: str) -> ca.MX:
-            zk, _, _, outputs = self._node_outputs()
+            zk, _, _, outputs = self.node_outputs()
             return ca.Function(name, [zk], [outputs[name]]).map(n_nodes)(nodes_z)
 
         self._add_limits(C, joints, NodeRows(self, joints, position, tau, mapped))
@@ -191,32 +174,33 @@ class JointSpace:
             lower[0], upper[0] = limits.lower, limits.upper
         return lower.reshape(-1, order="F"), upper.reshape(-1, order="F")
 
-    # --- exact derivatives, node by node ------------------------------------------------------
+    # --- one node's nonlinear functions, for the node-by-node derivatives -------------------
 
     def derivatives(self, slack: CriterionSlack, parameter: ca.MX, g: ca.MX, layout: Layout,
                     constraint_blocks: list[tuple[LimitBlock, ca.MX]], hessian: bool,
                     entry_factor: ca.MX | None = None) -> dict:
-        """Ipopt's ``jac_g`` (and, when ``hessian``, ``hess_lag``) options, assembled node by node.
+        """Ipopt's ``jac_g`` (and, when ``hessian``, ``hess_lag``) options, assembled node by node
+        (:mod:`oed.design.joint_derivatives`).
 
         ``parameter``: the NLP's p (its first entry the Gramian scale s); ``layout``: where the
         blocks of w and g sit; ``entry_factor``: the nuisance scaling of each entry of vech G̃,
         an expression of p, or None."""
-        options = {"jac_g": self._constraint_jacobian(slack, parameter, g, layout, constraint_blocks,
-                                                      entry_factor)}
+        options = {"jac_g": constraint_jacobian(self, slack, parameter, g, layout, constraint_blocks,
+                                                entry_factor)}
         if hessian:
-            options["hess_lag"] = self._lagrangian_hessian(slack, parameter, layout, constraint_blocks,
-                                                           entry_factor)
+            options["hess_lag"] = lagrangian_hessian(self, slack, parameter, layout, constraint_blocks,
+                                                     entry_factor)
         return options
 
     @property
-    def _node_function_options(self) -> dict:
+    def node_function_options(self) -> dict:
         """With collision rows, common subexpressions are merged in the node derivative functions:
         their sphere terms share the forward kinematics, and a panda_com start took 15 % less
         (17.2 s against 20.1 s, same 185 iterations) for 3 s more build. Without them the build
         cost (1–5 s per problem) is not paid back."""
         return {"cse": True} if self.proxy is not None else {}
 
-    def _node_outputs(self):
+    def node_outputs(self):
         """One node's state z_k (SX, ``orders`` nq) and time t_k (SX), and what depends on them
         nonlinearly: vech of the node's information term, and the rows of each node limit
         (:attr:`node_limits` with a :attr:`~oed.design.limits.Limit.node`) by name."""
@@ -239,93 +223,3 @@ class JointSpace:
                 ddomega = specific_force_rate = ca.DM.zeros(3)
             info = self.augmented.function(omega, domega, ddomega, specific_force, specific_force_rate, tk)
         return zk, tk, info, outputs
-
-    def _constraint_jacobian(self, slack: CriterionSlack, parameter: ca.MX, g: ca.MX, layout: Layout,
-                             constraint_blocks: list[tuple[LimitBlock, ca.MX]],
-                             entry_factor: ca.MX | None) -> ca.Function:
-        """Jacobian of the constraints, assembled from per-node Jacobians.
-
-        Rows: the criterion residual (per-node blocks of ∂vech(Hᵀ R⁻¹ H)/∂z_k, weighted),
-        the slack rows, the lift ``z − B x`` (constant), rows linear in x (constant), and the
-        torque and height rows (block diagonal in z). CasADi's generic Jacobian of the mapped
-        graph is several times slower. ``parameter`` is the NLP's p, its first entry the
-        Gramian scale s; ``entry_factor`` (n_tri,) the nuisance scaling of each entry of vech G,
-        or None.
-        """
-        x, z = self.x, self.z
-        scale = parameter[0]
-        n_nodes = len(self.nodes)
-        width = self.orders * self.robot.nq
-        zk, tk, info, outputs = self._node_outputs()
-        names = [block.name for block, _ in constraint_blocks if block.per_node]
-        node_jacobian = ca.Function("node_jacobian", [zk, tk], [ca.jacobian(info, zk)] + [
-            ca.jacobian(outputs[name], zk) for name in names], self._node_function_options)
-        info_jac, *limit_jacs = node_jacobian.map(n_nodes)(ca.reshape(z, width, n_nodes), ca.DM(self.nodes).T)
-        limit_jac = dict(zip(names, limit_jacs, strict=True))
-        column_weights = ca.DM(np.repeat(self.weights, width)).T
-        n_x, n_z, n_v, n_tri = layout.n_x, layout.n_z, layout.n_slack, layout.n_tri
-
-        def per_node_rows(blocks: ca.MX, rows_per_node: int) -> ca.MX:
-            return ca.horzcat(ca.MX(rows_per_node * n_nodes, n_x), ca.diagcat(*ca.horzsplit(blocks, width)),
-                              ca.MX(rows_per_node * n_nodes, n_v))
-
-        v = slack.variables
-        weighted = info_jac * ca.repmat(column_weights, n_tri, 1)
-        if entry_factor is not None:
-            weighted = weighted * ca.repmat(entry_factor, 1, weighted.shape[1])
-        parts = [
-            ca.horzcat(ca.MX(n_tri, n_x), weighted / scale,
-                       -ca.jacobian(vech(slack.matrix), v)),
-            ca.horzcat(ca.MX(layout.n_slack_rows, n_x + n_z), ca.jacobian(slack.rows, v)),
-            ca.horzcat(-self.lift, ca.DM.eye(n_z), ca.MX(n_z, n_v)),
-        ]
-        for block, expression in constraint_blocks:
-            if block.name in limit_jac:
-                parts.append(per_node_rows(limit_jac[block.name], block.channels))
-            else:  # linear in x: a constant matrix
-                constant = ca.Function("linear_rows", [x], [ca.jacobian(expression, x)])(np.zeros(n_x))
-                parts.append(ca.horzcat(ca.DM(constant), ca.MX(constant.shape[0], n_z + n_v)))
-        jacobian = ca.vertcat(*parts)
-        w = ca.vertcat(x, z, v)
-        return ca.Function("nlp_jac_g", [w, parameter], [g, jacobian], ["x", "p"], ["g", "jac_g_x"])
-
-    def _lagrangian_hessian(self, slack: CriterionSlack, parameter: ca.MX, layout: Layout,
-                            constraint_blocks: list[tuple[LimitBlock, ca.MX]],
-                            entry_factor: ca.MX | None) -> ca.Function:
-        """Exact Hessian of the Lagrangian, assembled node by node.
-
-        The Lagrangian ``σ f + λᵀ g`` depends on the lifted node states only through
-        ``Σ_k (w_k / s) μᵀ vech(Hᵀ R⁻¹ H)(z_k) + Σ_limits λ_kᵀ limit(z_k)`` (torque, torque
-        rate, sensor height, collision proxy), so its Hessian in z is block diagonal with one
-        block per node: a small SX Hessian mapped over the nodes. The criterion's slack
-        variables add their own block (:meth:`CriterionSlack.lagrangian_hessian`); x enters
-        linearly. CasADi's generic Hessian of the same graph is several times slower.
-        """
-        n_nodes, width = len(self.nodes), self.orders * self.robot.nq
-        zk, tk, info, outputs = self._node_outputs()
-        names = [block.name for block, _ in constraint_blocks if block.per_node]
-        channels = {block.name: block.channels for block, _ in constraint_blocks}
-        info_weight = ca.SX.sym("c", layout.n_tri)
-        multiplier_symbols = [ca.SX.sym(f"l_{name}", channels[name]) for name in names]
-        lagrangian = ca.dot(info_weight, info) + sum(
-            (ca.dot(lam, outputs[name]) for lam, name in zip(multiplier_symbols, names, strict=True)),
-            ca.SX(0))
-        node_hessian = ca.Function("node_hessian", [zk, tk, info_weight, *multiplier_symbols],
-                                   [ca.hessian(lagrangian, zk)[0]], self._node_function_options)
-        w = ca.MX.sym("x", layout.n_w)
-        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", layout.n_g)
-        scale = parameter[0]
-        mu = lam_g[layout.residual]
-
-        def multipliers(name: str) -> ca.MX:
-            return ca.reshape(lam_g[layout.limit(name)], channels[name], n_nodes)
-
-        z = ca.reshape(w[layout.z], width, n_nodes)
-        weighted_mu = mu if entry_factor is None else mu * entry_factor
-        blocks = node_hessian.map(n_nodes)(z, ca.DM(self.nodes).T,
-                                           weighted_mu @ ca.DM(self.weights).T / scale,
-                                           *[multipliers(name) for name in names])
-        hessian = ca.diagcat(ca.MX(layout.n_x, layout.n_x), *ca.horzsplit(blocks, width),
-                             slack.lagrangian_hessian()(w[layout.slack], lam_f, mu, lam_g[layout.slack_rows]))
-        return ca.Function("nlp_hess_l", [w, parameter, lam_f, lam_g], [ca.triu(hessian)],
-                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
