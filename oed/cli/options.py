@@ -23,7 +23,7 @@ def common() -> argparse.ArgumentParser:
 
 
 def check_out(args: argparse.Namespace, command: str) -> str | None:
-    """--out checked before any work (see :func:`oed.output.check_output_folder`)."""
+    """--out checked before any work (see :func:`oed.reports.output.check_output_folder`)."""
     from oed.reports.output import check_output_folder
 
     return check_output_folder(Path(args.out), command, args.force)

@@ -39,7 +39,7 @@ class JointSpace:
         excitation: Fourier or B-spline joints; ``x = vec(C)``, C (n_basis, nq).
         home: (nq,) rad, the centre of the random starts (and of the design with ``center: home``).
         torque_rate_rows: whether the torque rate is limited at the nodes too (it is always
-            checked densely; see :meth:`oed.design.DesignProblem.solve`).
+            checked densely; see :meth:`oed.design.problem.DesignProblem.solve`).
         x, z: the decision vector (n_x,) and the lifted node states (orders nq N,), node-major
             ``z_k = [q_k, dq_k, ddq_k]``, and ``dddq_k`` too when the torque rate is limited or a
             nuisance effect needs the wrench's rate (``orders`` = 3 or 4).
@@ -47,7 +47,7 @@ class JointSpace:
         G: the Gramian (n, n) at the nodes, an expression of z.
         limit_table: the limits a joint-space design can keep (:data:`oed.design.limits.JOINT_LIMITS`).
         limits: the limit rows at the nodes.
-        proxy: the collision proxy's rows (:class:`oed.collision_proxy.ProxyRows`) kept above
+        proxy: the collision proxy's rows (:class:`oed.collision.proxy.ProxyRows`) kept above
             ``collision.margin`` at the nodes, or None (``collision.constrain`` off).
         proxy_function: ``q ↦`` those rows (rows,) m, or None.
     """

@@ -1,6 +1,6 @@
 """Nuisance parameters in the design: the sensor effects' columns of the information matrix.
 
-When the sensor has an effect (:mod:`oed.effects`), its parameters ν are estimated together
+When the sensor has an effect (:mod:`oed.identify.effects`), its parameters ν are estimated together
 with the object's θ, and they compete for the same information: a constant bias looks like
 a constant gravity term, a slow motion hides a delay. With ``y = H_o θ + H_n ν + noise`` the
 information matrix of (ν, θ) per unit time is ``G = ∫ [H_n H_o]ᵀ R⁻¹ [H_n H_o] dt``, and the
@@ -120,7 +120,7 @@ class AugmentedInformation:
     """``(ω, ω̇, ω̈, a − g, d(a − g)/dt, t) ↦ vech(H̃ᵀ R⁻¹ H̃)`` at one node, ``H̃ = [H_n, H_o]``.
 
     The nuisance parameters come first, so that the Cholesky factor of the full matrix holds
-    the Schur complement of the object block in its last diagonal block (:mod:`oed.criteria`).
+    the Schur complement of the object block in its last diagonal block (:mod:`oed.design.objective`).
     Vectors in sensor axes; ``d(a − g)/dt`` is the body-frame derivative of the specific
     force's coordinates.
     """

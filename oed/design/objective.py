@@ -7,7 +7,7 @@ becomes an equality with slack variables that Ipopt can differentiate twice:
 * D (max log det): ``Gs = L Lᵀ``, log det = 2 Σ log L_ii;
 * A (min trace Gs⁻¹): ``Gs = L Lᵀ`` with ``L M = I`` (M lower triangular), trace Gs⁻¹ = ‖M‖²_F.
 
-With nuisance parameters (:mod:`oed.nuisance`) ordered first, ``Gs = [[G_nn, G_no], [G_on, G_oo]]``
+With nuisance parameters (:mod:`oed.design.nuisance`) ordered first, ``Gs = [[G_nn, G_no], [G_on, G_oo]]``
 and the criterion is of the object block's Schur complement ``S = G_oo − G_on G_nn⁻¹ G_no``. The
 formulations stay exact: for a lower-triangular ``L = [[L_nn, 0], [L_on, L_oo]]`` with
 ``Gs = L Lᵀ``, block multiplication gives ``G_nn = L_nn L_nnᵀ``, ``G_on = L_on L_nnᵀ`` and so

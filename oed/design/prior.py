@@ -2,7 +2,7 @@
 
 The next experiment is designed for the model the data asked for: the report's mass, centre
 of mass and inertia (those its log made identifiable) become the nominal object, the effects
-it added become nuisance parameters (:mod:`oed.nuisance`), and its residual noise the
+it added become nuisance parameters (:mod:`oed.design.nuisance`), and its residual noise the
 design's noise. Reading and validation only: no CasADi, no solver.
 """
 

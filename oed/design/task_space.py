@@ -3,7 +3,7 @@
 The decision vector x holds the control points of ω (3 channels), bounded by ±omega_max; no
 robot, no lifted states, no limit rows. For the com and inertia phases G depends on x only
 through the node inputs (ω_k, ω̇_k), linear in x, so the exact derivatives are per-node blocks
-summed by constant maps (:mod:`oed.node_maps`); the full phase also needs gravity in the body
+summed by constant maps (:mod:`oed.design.node_maps`); the full phase also needs gravity in the body
 frame, integrated on SO(3) from ω. Symbolic construction only.
 """
 
@@ -136,7 +136,7 @@ class TaskSpace:
 
         The node inputs ``v_k = (ω_k, ω̇_k)`` (6,) are ``B_k x``; vech(Hᵀ R⁻¹ H) and its first
         and second derivatives in v_k are mapped over the nodes and summed into x by the
-        constant maps of :mod:`oed.node_maps`. CasADi's generic Hessian of the same graph
+        constant maps of :mod:`oed.design.node_maps`. CasADi's generic Hessian of the same graph
         takes about ten times the instructions.
         """
         x, n_nodes, ex = self.x, len(self.nodes), self.excitation

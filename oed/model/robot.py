@@ -130,7 +130,7 @@ class RobotModel:
         model: Pinocchio model (1-DoF revolute or prismatic joints only).
         sensor_frame: name of the frame in which the object is held.
         object_parameters: π (10,) of the nominal object about the sensor frame
-            (see :mod:`oed.wrench`); it is added to the inertia of the sensor's link.
+            (see :mod:`oed.model.wrench`); it is added to the inertia of the sensor's link.
         gravity: (3,) m/s², world frame.
     """
 
