@@ -120,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from oed.design.problem import DesignProblem, design
+    from oed.execute.retime import retimed_criteria
 
     starts = spec.multistart.starts
     print(f"building {spec.name}: phase {spec.phase.value}, criterion {spec.criterion.value}, "
@@ -131,7 +132,8 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"{result.status}, λ_min {result.design_criteria['lambda_min']:.3g}")
             bar.update()
 
-        result = design(spec, progress=progress, problem=problem)
+        # the best start is chosen on what will be written, its timing decided
+        result = design(spec, progress=progress, problem=problem, written=retimed_criteria)
     if not args.quiet:
         print(f"checking the best design on its {spec.output_rate:g} Hz trajectory"
               + ("" if spec.task_space else f" and timing it ({spec.retime.value})") + " …", file=sys.stderr)

@@ -100,6 +100,14 @@ class Samples:
         """The joint torques (N, nq) N·m, nominal object included."""
         return self._dynamics[1]
 
+    @cached_property
+    def gravity_tau(self) -> np.ndarray:
+        """The joint torques at rest in the same configurations, g(q) (N, nq) N·m: the part of τ
+        that a uniform slowing leaves as it is."""
+        q = self.trajectory.q
+        zeros = np.zeros_like(q.T)
+        return np.asarray(self.space.robot.node_function.map(len(self.trajectory.t))(q.T, zeros, zeros)[4]).T
+
 
 def _always(space) -> bool:
     return True
@@ -129,6 +137,8 @@ class Limit:
         timing: whether a new timing of the same path changes it (retiming can mend it).
         real: a limit of the arm or the workspace (result.json's max_violation), not a design's
             own sufficient condition (the collision proxy, whose real check is the meshes').
+        slowing: its values on a uniformly slowed trajectory (see :meth:`slowed`), when they are
+            not the order-th derivative's.
     """
 
     name: str
@@ -144,6 +154,17 @@ class Limit:
     at_nodes: Callable[[Any], bool] = _always
     timing: bool = False
     real: bool = True
+    slowing: Callable[[Samples, float], np.ndarray] | None = None
+
+    def slowed(self, samples: Samples, k: float) -> np.ndarray:
+        """Its values (N, channels) on the trajectory slowed uniformly by k ≥ 1 (q_k(t) = q(t/k),
+        k times as long), sample i of which is sample i of ``samples`` at k t_i. The order-th
+        derivative of q scales as 1/k^order (the position and what depends on it alone stay);
+        a limit with a ``slowing`` says how it changes."""
+        if self.slowing is not None:
+            return self.slowing(samples, k)
+        values = self.dense(samples)
+        return values if not self.order else values / k**self.order
 
     def margined(self, lower: np.ndarray, upper: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
         """The bounds the design keeps for this limit's (lower, upper) at ``limits.margin``."""
@@ -174,6 +195,18 @@ def _torque_rate_dense(s: Samples) -> np.ndarray:
     return np.gradient(s.tau, s.trajectory.t, axis=0)
 
 
+def _torque_slowed(s: Samples, k: float) -> np.ndarray:
+    # τ(q, dq/k, ddq/k²) = (M ddq + C(q, dq) dq)/k² + g(q): the Coriolis term is quadratic in dq.
+    gravity = s.gravity_tau
+    return gravity + (s.tau - gravity) / k**2
+
+
+def _torque_rate_slowed(s: Samples, k: float) -> np.ndarray:
+    # d/dt of the slowed torque at k t: (ġ + (τ̇ − ġ)/k²)/k, the rates differenced as the dense check does.
+    gravity_rate = np.gradient(s.gravity_tau, s.trajectory.t, axis=0)
+    return (gravity_rate + (_torque_rate_dense(s) - gravity_rate) / k**2) / k
+
+
 def _proxy_bounds(space) -> tuple[np.ndarray, np.ndarray]:
     count = len(space.proxy.rows)
     return np.full(count, space.spec.collision.margin), np.full(count, np.inf)
@@ -189,14 +222,14 @@ JOINT_LIMITS: tuple[Limit, ...] = (
     _rate("jerk", 3, "rad/s³", "dddq [rad/s³]", "dddq"),
     Limit("torque", "N·m", "τ [N·m]", enabled=lambda space: space.spec.limits.torque,
           bounds=lambda space: _symmetric(space.robot.limits.effort), dense=lambda s: s.tau,
-          rows=lambda n: n.tau, node=lambda n: n.tau, timing=True),
+          rows=lambda n: n.tau, node=lambda n: n.tau, timing=True, slowing=_torque_slowed),
     Limit("torque_rate", "N·m/s", "dτ/dt [N·m/s]",
           enabled=lambda space: space.spec.limits.torque_rate is not None,
           bounds=lambda space: _symmetric(np.full(space.robot.nq, space.spec.limits.torque_rate)),
           dense=_torque_rate_dense, rows=lambda n: n.mapped("torque_rate"),
           # d/dt of a function of (q, dq, ddq) is its directional derivative along (dq, ddq, dddq).
           node=lambda n: ca.jtimes(n.tau, n.state, n.state_rate),
-          at_nodes=lambda space: space.torque_rate_rows, timing=True),
+          at_nodes=lambda space: space.torque_rate_rows, timing=True, slowing=_torque_rate_slowed),
     Limit("table", "m", "sensor z [m]", enabled=lambda space: space.spec.limits.table_height is not None,
           bounds=lambda space: (np.array([space.spec.limits.table_height]), np.array([np.inf])),
           dense=lambda s: s.position[2].reshape(-1, 1), margin=Margin.NONE,

@@ -77,6 +77,9 @@ class StartResult:
     # With nuisance effects: the criteria of the object block's Schur complement (what is optimised)
     criteria_marginal_initial: dict | None = None
     criteria_marginal: dict | None = None
+    # The design criteria of what would be written for this start (its timing decided, on the
+    # output samples; see design's ``written``), or None when not judged
+    criteria_written: dict | None = None
 
     @property
     def design_criteria(self) -> dict:
@@ -329,13 +332,18 @@ class DesignProblem:
 
 
 def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
-           problem: DesignProblem | None = None) -> DesignResult:
+           problem: DesignProblem | None = None,
+           written: Callable[[DesignProblem, np.ndarray], dict] | None = None) -> DesignResult:
     """Build the problem (unless given) and solve it from ``spec.multistart.starts`` random starts.
 
     The best start is the one with the best criterion among those that satisfy the margined
-    limits at the nodes (to FEASIBILITY_TOLERANCE), those that also keep every limit on the
-    dense trajectory first; raises :class:`InfeasibleDesignError` or
-    :class:`SolverFailureError` with advice when none does.
+    limits at the nodes (to FEASIBILITY_TOLERANCE), those that also keep every margined limit
+    and the collision proxy on the dense trajectory first, then converged ones. ``written``
+    (``oed.execute.retime.retimed_criteria``: the criteria of the trajectory as it will be
+    written, its timing decided) judges each such start when given, so that a start whose
+    timing must change is weighed on what is left of it; without it, the designed criteria.
+    Raises :class:`InfeasibleDesignError` or :class:`SolverFailureError` with advice when no
+    start is feasible.
     """
     problem = problem or DesignProblem(spec)
     starts = random_starts(problem, spec.multistart.starts, spec.multistart.seed)
@@ -343,6 +351,8 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
     results = []
     for k, x0 in enumerate(starts):
         result = problem.solve(x0, scale, k)
+        if written is not None and result.node_violation <= FEASIBILITY_TOLERANCE:
+            result = replace(result, criteria_written=written(problem, result.x))
         log.info("start %d: %s, criterion %.4g → %.4g in %.2f s", k, result.status,
                  criterion_value(spec.criterion, result.design_criteria_initial),
                  criterion_value(spec.criterion, result.design_criteria), result.solve_time_s)
@@ -362,9 +372,10 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
         raise SolverFailureError(
             f"{spec.source}: Ipopt ended every start away from a feasible point ({', '.join(statuses)}); "
             "raise solver.max_iter or solver.max_cpu_time, or add multistart.starts")
-    # Prefer optima that keep every limit on the dense trajectory too, then converged ones.
-    best = max(feasible, key=lambda r: (r.dense_violation <= 0, r.success,
-                                        criterion_value(spec.criterion, r.design_criteria)))
+    # Prefer optima that keep every target on the dense trajectory too, then converged ones, then
+    # the criterion of what will be written.
+    best = max(feasible, key=lambda r: (r.dense_violation <= 0, r.success, criterion_value(
+        spec.criterion, r.design_criteria if r.criteria_written is None else r.criteria_written)))
     pinned = pinned_parameter(problem, results, best.x)
     if pinned is not None:
         log.warning("%s: λ_min hardly changes from the random starts to the optima (under %g %%): "

@@ -1,17 +1,23 @@
-"""The dense-check refinement: where a design exceeds a limit between its nodes, tighten the nodes.
+"""The dense-check refinement: where a design leaves what it keeps between its nodes, tighten the nodes.
 
-Numeric only. :func:`refine` re-solves while the dense trajectory exceeds a limit;
-:func:`tighten` moves the bounds of the two nodes around each excess;
+What a design keeps (its dense targets, :func:`oed.design.sampling.target_samples`) is every
+margined limit, not only the limit itself, and its collision proxy above ``collision.margin``:
+the margin is what keeps a run clear of the robot's own reflexes when the object's real mass
+differs from the nominal one. Numeric only. :func:`refine` re-solves while the dense trajectory
+leaves a target; :func:`tighten` moves the bounds of the two nodes around each excess;
 :func:`relative_excess` judges progress across limits of different units.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
 
-from oed.design.sampling import channel_excess, limit_samples, proxy_samples, sample
+from oed.design.sampling import channel_excess, sample, target_samples
+
+log = logging.getLogger("oed")
 
 #: A node's new bound lies this many times the excess inside its current value.
 TIGHTENING_FACTOR = 1.25
@@ -20,6 +26,9 @@ TIGHTENING_FACTOR = 1.25
 ONE_SIDED_SCALE = 0.1
 #: A round counts as progress when it lowers the worst relative excess below this share of the last.
 PROGRESS = 0.99
+#: A target holds on the dense trajectory when its relative excess (:func:`relative_excess`) is at
+#: most this: Ipopt keeps the node bounds to ~1e-8 relative, and the samples at the nodes repeat them.
+DENSE_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -30,16 +39,19 @@ class Refined:
     stats: dict  # Ipopt's stats of the run that gave x
     iterations: int  # over every run
     rounds: int  # re-solves with tightened node bounds
-    # largest excess over a real limit at the output rate, or of the collision proxy below the
-    # margin (the design's sufficient condition for clearance; 0 when inside)
+    # largest excess over a margined limit at the output rate, or of the collision proxy below
+    # collision.margin (the design's sufficient condition for clearance); 0 when every target
+    # holds (to DENSE_TOLERANCE)
     dense_violation: float
     solve_time_s: float  # over every run
-    limit_excess: dict  # limit name → its largest excess at the output rate (joint space; {} in task space)
+    # target name → its largest excess at the output rate, its units (joint space; {} in task space)
+    limit_excess: dict
 
 
 def refine(problem, x0: np.ndarray, scale: float) -> Refined:
     """Run Ipopt from x0 (n_x,), then, in joint space, check the solution on the trajectory at
-    the output rate; where a limit is exceeded between nodes, move the bounds of the nodes
+    the output rate against its dense targets (the margined limits and the collision proxy,
+    :func:`oed.design.sampling.target_samples`); where one is left between nodes, move the bounds of the nodes
     around the excess inwards (:func:`tighten`) and warm-start Ipopt from the solution (primal
     and dual), up to ``limits.refinements`` times, while each round lowers the worst relative
     excess by at least 1 %. A round that makes it worse is undone.
@@ -55,13 +67,17 @@ def refine(problem, x0: np.ndarray, scale: float) -> Refined:
     if not spec.task_space:
         while True:
             trajectory = sample(problem, x, spec.output_rate)
-            samples = {**limit_samples(problem, trajectory), **proxy_samples(problem, trajectory)}
-            excess = {name: float(e.max()) for name, e in channel_excess(samples).items()}
-            worst = max(excess.values(), default=0.0)
+            samples = target_samples(problem, trajectory)
             relative = relative_excess(samples)
+            excess = {name: float(e.max()) if relative_excess({name: samples[name]}) > DENSE_TOLERANCE
+                      else 0.0
+                      for name, e in channel_excess(samples).items()}
+            log.debug("refinement round %d: %d iterations so far, worst relative excess %.3g (%s)", rounds,
+                      iterations, relative, ", ".join(f"{k} {v:.3g}" for k, v in excess.items() if v > 0))
             # Stop when inside, out of rounds, or when tightening no longer helps (progress is
             # judged on excess relative to each limit's range: the limits have different units).
-            if worst <= 0 or rounds >= spec.limits.refinements or relative >= PROGRESS * previous:
+            if (relative <= DENSE_TOLERANCE or rounds >= spec.limits.refinements
+                    or relative >= PROGRESS * previous):
                 if relative > previous:  # the last round made it worse: keep the round before
                     x, stats, excess = kept
                 break

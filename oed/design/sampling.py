@@ -16,16 +16,20 @@ from oed.model.trajectory import SampledTrajectory, output_times
 from oed.spec.enums import Phase
 
 
-def sample(problem, x: np.ndarray, rate: float) -> SampledTrajectory:
-    """Sample the trajectory of decision vector x (n_x,) of a DesignProblem at ``rate`` Hz."""
+def sample(problem, x: np.ndarray, rate: float, slowing: float = 1.0) -> SampledTrajectory:
+    """Sample the trajectory of decision vector x (n_x,) of a DesignProblem at ``rate`` Hz;
+    ``slowing`` k ≥ 1: the same motion slowed uniformly, q_k(t) = q(t/k) over k times the
+    designed duration (its order-th derivative divided by k^order)."""
     duration = problem.spec.duration
-    t = output_times(duration, rate)
+    t = output_times(duration * slowing, rate)
+    own = t / slowing if slowing != 1.0 else t
     C = problem.coefficients(x)
     ex = problem.excitation
     if problem.spec.task_space:
-        return SampledTrajectory(t=t, omega=ex.basis(t, 0) @ C, domega=ex.basis(t, 1) @ C,
-                                 ddomega=ex.basis(t, 2) @ C)
-    q, dq, ddq, dddq = (ex.basis(t, d) @ C for d in range(4))
+        return SampledTrajectory(t=t, omega=ex.basis(own, 0) @ C / slowing,
+                                 domega=ex.basis(own, 1) @ C / slowing**2,
+                                 ddomega=ex.basis(own, 2) @ C / slowing**3)
+    q, dq, ddq, dddq = (ex.basis(own, d) @ C / slowing**d for d in range(4))
     return SampledTrajectory(t=t, q=q, dq=dq, ddq=ddq, dddq=dddq)
 
 
@@ -88,8 +92,8 @@ def task_space_gravity(problem, trajectory: SampledTrajectory, rotations: np.nda
     return np.einsum("kji,j->ki", rotations, np.asarray(problem.spec.gravity))
 
 
-def limit_samples(problem, trajectory: SampledTrajectory,
-                  real: bool = True) -> dict[str, tuple[np.ndarray, ...]]:
+def limit_samples(problem, trajectory: SampledTrajectory, real: bool = True,
+                  margined: bool = False) -> dict[str, tuple[np.ndarray, ...]]:
     """Each enforced limit on the samples: name → (values (N, channels), lower, upper (channels,)).
 
     The limits of the problem's table (:data:`oed.design.limits.JOINT_LIMITS` or
@@ -98,11 +102,39 @@ def limit_samples(problem, trajectory: SampledTrajectory,
     ``velocity``, ``acceleration``, ``jerk``, ``torque``, ``torque_rate`` (nq channels each), and
     ``table`` (1 channel, the sensor height, no upper bound). Task space: ``velocity``, the ω box
     (3 channels). ``real=False``: the design's own conditions instead (:func:`proxy_samples`).
+    ``margined``: with the bounds the design keeps (:meth:`oed.design.limits.Limit.margined` at
+    ``limits.margin``) instead of the limits.
     """
     space = problem.space
     samples = Samples(space, trajectory)
-    return {limit.name: (limit.dense(samples), *limit.bounds(space)) for limit in space.limit_table
-            if limit.real == real and limit.enabled(space)}
+    margin = problem.spec.limits.margin
+    out = {}
+    for limit in space.limit_table:
+        if limit.real == real and limit.enabled(space):
+            bounds = limit.bounds(space)
+            bounds = limit.margined(*bounds, margin) if margined else bounds
+            out[limit.name] = (limit.dense(samples), *bounds)
+    return out
+
+
+def target_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.ndarray, ...]]:
+    """What the design keeps, on the samples: every real limit with its margined bounds, and the
+    collision proxy above ``collision.margin`` (the refinement's dense targets; like
+    :func:`limit_samples`)."""
+    return {**limit_samples(problem, trajectory, margined=True), **proxy_samples(problem, trajectory)}
+
+
+def limit_use(samples: dict[str, tuple[np.ndarray, ...]]) -> dict[str, float]:
+    """The largest fraction of each two-sided limit that the samples use: max |v − c| / h over
+    samples and channels, c and h the middle and half-width of [lower, upper] (|v| / limit for
+    a symmetric one; the joint range from its middle). 1 is at the limit. One-sided limits
+    (the table height) have no fraction and are left out. ``samples``: :func:`limit_samples`."""
+    out = {}
+    for name, (values, lower, upper) in samples.items():
+        if np.all(np.isfinite(lower)) and np.all(np.isfinite(upper)) and values.size:
+            middle, half = 0.5 * (upper + lower), np.maximum(0.5 * (upper - lower), 1e-300)
+            out[name] = float(np.max(np.abs(values - middle) / half))
+    return out
 
 
 def proxy_samples(problem, trajectory: SampledTrajectory) -> dict[str, tuple[np.ndarray, ...]]:

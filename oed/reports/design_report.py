@@ -53,20 +53,31 @@ class DesignReport:
             + " ".join(f"{v:.3g}" for v in p["eigenvalues"]),
             f"  build {p['build_time_s']:.2f} s, solve {p['solve_time_s']:.2f} s "
             f"(median per start {p['solve_time_median_s']:.2f} s)",
-            f"  timing: {p['retime']['applied']} ({p['retime']['duration_s']:.2f} s; λ_min at the designed "
-            f"timing {p['lambda_min_designed']:.4g})",
+            _timing_line(p),
             f"  limit violations on the {p['output_rate']:g} Hz trajectory: {violations}",
         ]
+        if p.get("limit_use"):
+            margin = p["spec"]["limits"]["margin"]
+            lines.append("  largest share of each limit used: "
+                         + ", ".join(f"{k} {100 * v:.1f} %" for k, v in p["limit_use"].items())
+                         + f" (the margin keeps {100 * (1 - margin):.0f} %)")
+            broken = {k: v for k, v in p["margin_violation"].items() if v > 0 and k in p["limit_use"]
+                      and p["limit_use"][k] > (1 - margin) * (1 + 1e-6)}
+            if broken:
+                units = p["max_violation_units"]
+                lines.append("  over the margined limit: " + ", ".join(
+                    f"{k} by {v:.3g} {units.get(k, '')}".rstrip() for k, v in broken.items()))
         if "collision" in p:
             c = p["collision"]
             lines.append(f"  closest approach: {c['pair'][0]} – {c['pair'][1]} at {c['time_s']:.2f} s, "
                          f"{c['distance_m'] * 1e3:.1f} mm (safety distance {c['margin_m'] * 1e3:.0f} mm)"
                          + (" — COLLISION" if c["distance_m"] < c["margin_m"] else ""))
             if c.get("constrained"):
-                kept = c["proxy_min_m"] >= c["margin_m"] - 1e-6
                 lines.append(f"  avoided in the design: its sphere proxy (never above the mesh distance) "
-                             f"comes to {c['proxy_min_m'] * 1e3:.1f} mm ({c['proxy_pair']})"
-                             + ("" if kept else " — under the margin between the nodes"))
+                             f"comes to {c['proxy_min_m'] * 1e3:.1f} mm "
+                             f"({c['proxy_pair']} at {c['proxy_time_s']:.2f} s)"
+                             + ("" if c["proxy_holds"] else
+                                f" — UNDER the {c['margin_m'] * 1e3:.0f} mm margin between the nodes"))
             else:
                 lines.append("  collision.constrain is off: the design does not avoid collisions")
             run = p.get("execute", {}).get("collision")
@@ -84,6 +95,36 @@ class DesignReport:
                          f"marginalising them {p['lambda_min_marginal']:.4g} (initial guess "
                          f"{p['lambda_min_marginal_initial']:.4g})")
         return "\n".join(lines)
+
+
+def _timing_line(p: dict) -> str:
+    r = p["retime"]
+    line = (f"  timing: {r['applied']} ({r['duration_s']:.2f} s"
+            + (f", the designed timing slowed ×{r['slowing']:.4g}" if r["applied"] == "slow" else "")
+            + f"); λ_min designed {p['lambda_min_designed']:.4g}, written {p['lambda_min']:.4g}")
+    if r.get("forced_by"):
+        forced = ", ".join(
+            f"{f['limit']} ({100 * (f['use'] - 1):.2g} % over its margined limit; "
+            + ("no slowing brings it in)" if f["slowing"] is None else f"×{f['slowing']:.4g} brings it in)")
+            for f in r["forced_by"])
+        candidates = ", ".join(f"{name} {c['duration_s']:.2f} s λ_min {c['lambda_min']:.4g}"
+                               + ("" if c["keeps_limits"] else " (breaks a limit)")
+                               for name, c in r["candidates"].items())
+        line += f"\n    the designed timing breaks {forced}; candidates {candidates}"
+    return line
+
+
+def retime_payload(spec, retimed) -> dict:
+    """result.json's ``retime``: what was asked and applied, and, for ``auto``, which margined limits
+    forced a change (by how much, and the uniform slowing each alone needs) and each candidate."""
+    return {"requested": spec.retime.value, "applied": retimed.mode.value, "duration_s": retimed.duration_s,
+            "time_optimal_duration_s": retimed.time_optimal_duration_s, "slowing": retimed.slowing,
+            "forced_by": [{"limit": f.limit, "use": f.use,
+                           "slowing": f.slowing if np.isfinite(f.slowing) else None}
+                          for f in retimed.forced_by],
+            "candidates": {c.name: {"duration_s": c.duration_s, "lambda_min": c.lambda_min,
+                                    "criterion": c.criterion, "keeps_limits": c.holds, "use": c.use}
+                           for c in retimed.candidates}}
 
 
 def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
@@ -125,9 +166,9 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
         "max_violation": dict(run.violations),
         "max_violation_units": {name: units[name] for name in run.violations},
         "lambda_min_designed": criteria(sampled_gramian(problem, run.designed))["lambda_min"],
-        "retime": {"requested": spec.retime.value, "applied": retimed.mode.value,
-                   "duration_s": retimed.duration_s,
-                   "time_optimal_duration_s": retimed.time_optimal_duration_s},
+        "margin_violation": dict(run.checks.margin_violations),
+        "limit_use": dict(run.checks.use),
+        "retime": retime_payload(spec, retimed),
         "output_rate": spec.output_rate,
         "duration": retimed.duration_s,
         "coefficients": problem.coefficients(best.x).tolist(),
@@ -155,12 +196,16 @@ def design_report(problem: DesignProblem, result: DesignResult) -> DesignReport:
         if run.proxy is not None:
             payload["collision"]["proxy_min_m"] = run.proxy.distance_m
             payload["collision"]["proxy_pair"] = run.proxy.pair
+            payload["collision"]["proxy_time_s"] = run.proxy.time_s
+            payload["collision"]["proxy_holds"] = run.proxy.holds
     executed = run.executed
     if executed is not None:
         payload["execute"] = {"file": "execute.csv", "from": executed.start.tolist(),
                               "approach_s": executed.approach_s, "return_s": executed.return_s,
                               "duration_s": float(executed.trajectory.t[-1]),
                               "max_violation": dict(run.executed_violations),
+                              "margin_violation": dict(run.executed_checks.margin_violations),
+                              "limit_use": dict(run.executed_checks.use),
                               **({"collision": _approach_payload(run.executed_closest)}
                                  if run.executed_closest is not None else {})}
     return DesignReport(trajectory=trajectory, trajectory_initial=initial, gramian=G, payload=payload,

@@ -51,7 +51,10 @@ class QuadratureRule(enum.Enum):
 
 
 class RetimeMode(enum.Enum):
-    AUTO = "auto"  # keep the designed timing when it keeps every timing limit, else stretch
+    # of the designed timing, that timing slowed uniformly into the limits and TOPPRA's stretched,
+    # the one with the best criterion among those that keep every margined limit
+    AUTO = "auto"
     KEEP = "keep"  # the designed timing as it is
+    SLOW = "slow"  # the designed timing slowed uniformly by the least factor that keeps every margined limit
     TIME_OPTIMAL = "time-optimal"  # the fastest timing of the path under the limits
     STRETCH = "stretch"  # the time-optimal timing slowed to the designed duration
