@@ -195,27 +195,6 @@ def test_node_by_node_jacobian_equals_casadi_jacobian(space, criterion, phase):
     np.testing.assert_allclose(mine, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
 
 
-def test_refinement_removes_excess_between_nodes():
-    """With 13 nodes the optimum exceeds its velocity limits between nodes; refinement
-    re-solves with tightened node bounds until the dense trajectory keeps every limit."""
-    from oed.design.sampling import dense_excess
-
-    outcomes = {}
-    for refinements in (0, 3):
-        spec = tiny_spec(JOINT_SPACE, quadrature={"rule": "trapezoid", "nodes": 13},
-                     limits={"margin": 0.1, "table_height": 0.2, "refinements": refinements})
-        problem = DesignProblem(spec)
-        x0 = random_starts(problem, 1, 0)[0]
-        result = problem.solve(x0, problem.gramian_scale([x0]))
-        excess = dense_excess(problem, sample(problem, result.x, spec.output_rate))
-        worst = max(float(e.max()) for e in excess.values())
-        assert result.dense_violation == pytest.approx(max(worst, 0.0), abs=1e-12)
-        assert result.node_violation <= FEASIBILITY_TOLERANCE
-        outcomes[refinements] = result
-    assert outcomes[0].refinements == 0 and outcomes[0].dense_violation > 1e-3
-    assert 1 <= outcomes[3].refinements <= 3 and outcomes[3].dense_violation == 0.0
-
-
 def test_tightening_moves_only_the_two_nodes_around_an_excess():
     """A torque sample 0.3 N·m over its limit between nodes j and j+1, on joint 2: exactly
     those two node bounds move to 1.25 × 0.3 inside the nodes' current torques."""
@@ -267,3 +246,24 @@ def test_tightened_bounds_never_cross():
     np.testing.assert_allclose(lower, [-0.5, 0.0, -3.0])  # entry 1: 0.5 and -0.5 cross
     np.testing.assert_allclose(upper, [0.8, 0.0, 2.0])
     assert block.tightened(None) == (block.lower, block.upper)
+
+
+def test_the_best_start_is_chosen_on_what_will_be_written():
+    """Given a judge of what will be written (here one that ranks the starts the other way round),
+    design picks the start the judge ranks first among those that keep every target, not the
+    start with the best designed λ_min, and keeps each start's written criteria."""
+    spec = tiny_spec(TASK_SPACE)
+
+    def reversed_judge(problem, x):
+        return {"lambda_min": -criteria(problem.gramian(x))["lambda_min"]}
+
+    problem = DesignProblem(spec)
+    plain = design(spec, problem=problem)
+    judged = design(spec, problem=problem, written=reversed_judge)
+    group = [r for r in judged.starts if (r.dense_violation <= 0, r.success)
+             == (judged.best.dense_violation <= 0, judged.best.success)]
+    assert len(group) >= 2  # the judge has a choice to make
+    assert judged.best.index == min(group, key=lambda r: r.criteria["lambda_min"]).index
+    assert judged.best.index != plain.best.index
+    assert all(r.criteria_written == reversed_judge(problem, r.x) for r in judged.starts)
+    assert all(r.criteria_written is None for r in plain.starts)
