@@ -61,6 +61,7 @@ from oed.identify.residuals import (
     spectral_peaks,
     whiteness,
 )
+from oed.identify.sources import SourceChoice, choose_sources, gravity_only, motion_for
 from oed.model.wrench import inertia_matrix
 
 #: The largest fraction of a log that may be held out (the rest must still fit the model).
@@ -143,6 +144,7 @@ class Diagnosis:
     options: DiagnoseOptions
     removed: list[tuple[str, Candidate]] = field(default_factory=list)
     analysis: dict = field(default_factory=dict)
+    sources: SourceChoice | None = None
 
     @property
     def unexplained(self) -> bool:
@@ -288,7 +290,6 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     report("kinematics")
     boundary = holdout_boundary(log.t, options.holdout)
     motion = log_motion(log, robot, boundary=boundary)
-    Y = regressor_of(motion.omega, motion.domega, motion.specific_force)
     fit_rows, holdout_rows = split_rows(motion, boundary)
     needed = 3 * MIN_BLOCK_SAMPLES
     if fit_rows.sum() < needed or not holdout_rows.any():
@@ -297,12 +298,22 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
                        "cross-validation blocks) and one in it are needed (a longer log, or another "
                        "--holdout)")
     ctx = Context(t=motion.t, rate=motion.rate, t0=float(motion.t[0]))
+    folds = folds_for(int(fit_rows.sum()), options.folds)
+    report("choosing the kinematic sources")
+    baseline = motion_for(motion, gravity_only(motion))
+    Y0 = regressor_of(baseline.omega, baseline.domega, baseline.specific_force)
+    gravity = fit(Problem(Y=Y0, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass),
+                  ("bias",), _initial_sigma(log))
+    weights = noise_sigma(gravity, Problem(Y=Y0, wrench=motion.wrench, rows=fit_rows, ctx=ctx))
+    sources = choose_sources(motion, fit_rows, weights, folds, ctx)
+    motion = motion_for(motion, sources.chosen)
+    Y = regressor_of(motion.omega, motion.domega, motion.specific_force)
     problem = Problem(Y=Y, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass)
+    report(f"kinematics: {sources.chosen.label()}")
     report("rigid-body fit")
     before = _rigid_fit(problem, _initial_sigma(log))
     current, added, rounds, removed = before, [], [], []
     remaining = [n for n in EFFECTS if n in options.candidates]
-    folds = folds_for(int(fit_rows.sum()), options.folds)
     while remaining:
         report(f"testing {', '.join(remaining)}")
         results = screen(problem, current, remaining, folds)
@@ -331,7 +342,7 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
                           whiteness_before=white_before, whiteness_after=white_after,
                           after_pi=_consistent(after, options.mass),
                           before_pi=_consistent(before, options.mass),
-                          options=options, removed=removed)
+                          options=options, removed=removed, sources=sources)
     diagnosis.analysis.update(_analysis(diagnosis))
     return diagnosis
 
@@ -481,6 +492,8 @@ def report_payload(d: Diagnosis) -> dict:
                 "fit_samples": int(d.fit_rows.sum()), "holdout_samples": int(d.holdout_rows.sum()),
                 "holdout_fraction": d.options.holdout, "motion_bandwidth_hz": d.motion.bandwidth_hz,
                 "sources": d.motion.sources},
+        "kinematics": dict(d.motion.chosen),
+        "kinematics_selection": None if d.sources is None else d.sources.as_dict(),
         "mass_known": d.options.mass,
         "candidates": list(d.options.candidates),
     }

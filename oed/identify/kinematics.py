@@ -56,8 +56,12 @@ from oed.model.rotations import quaternion_to_rotation
 
 #: A grid time inside a gap wider than this many median update intervals of a stream is invalid.
 GAP_INTERVALS = 1.5
-#: Periods of the lowest smoothing cutoff left out at each end of a log (see :meth:`_Grid.trim_edges`).
-EDGE_PERIODS = 3
+#: Samples left out at each end of each part (the one-sided stencils of two differences,
+#: see :meth:`_Grid.trim_edges`).
+EDGE_SAMPLES = 2
+#: Smoothing cutoffs of an accelerometer tried besides its own bandwidth: each halving of it down
+#: to this (Hz); the loop keeps the one that predicts held-out blocks best.
+LOWEST_CUTOFF_HZ = 0.5
 
 
 @dataclass(frozen=True)
@@ -80,6 +84,23 @@ class LogMotion:
     valid: np.ndarray
     bandwidth_hz: float
     sources: dict = field(default_factory=dict)
+    #: every source the log offers for each signal: ``{"omega": {name: (M, 3)}, "domega":
+    #: {name: (M, 3)}, "specific_force": {name: (M, 3)}}``; names are the contract's words
+    #: (``gyro``/``pose``/``joints``; ``logged``/``differentiated``; ``accelerometer``/``position``/
+    #: ``quasi-static``). A differentiated ω̇ is keyed ``differentiated <ω source>``. The loop chooses
+    #: among them by held-out prediction (:mod:`oed.identify.sources`).
+    alternatives: dict = field(default_factory=dict)
+    #: the source of each signal in ``omega``, ``domega``, ``specific_force`` (contract words)
+    chosen: dict = field(default_factory=dict)
+
+    def with_sources(self, omega: str, domega: str, specific_force: str) -> LogMotion:
+        """The same log with the signals taken from the named alternatives."""
+        alt = self.alternatives
+        key = domega if domega == "logged" else f"differentiated {omega}"
+        return dataclasses.replace(self, omega=alt["omega"][omega], domega=alt["domega"][key],
+                                   specific_force=alt["specific_force"][specific_force],
+                                   chosen={"omega": omega, "domega": domega,
+                                           "specific_force": specific_force})
 
 
 def robot_for_log(log: MeasuredLog):
@@ -164,16 +185,16 @@ class _Grid:
         return floor * (2 * np.pi) ** (2 * order) * bandwidth ** (2 * order + 1) / (2 * order + 1)
 
     def trim_edges(self) -> None:
-        """Leave out the ends of each part, where the smoother and the differences see one side only.
+        """Leave out the samples at the ends of each part where central differences see one side.
 
-        A zero-phase filter and central differences need samples on both sides; within about
-        three periods of the lowest cutoff used of either end, they ring (errors of 1 % of the
-        signal and more on a log that does not start at rest).
+        The zero-phase low-pass is padded by a reflection of the signal
+        (:func:`oed.identify.signals.lowpass`), which continues value and slope; so only the
+        one-sided difference stencils at the very ends are left out:
+        a log at rest at its ends loses nothing else.
         """
-        cutoff = min(self.cutoffs, default=0.5 * self.rate)
         for part in self.segments:
             length = part.stop - part.start
-            edge = min(max(EDGE_PERIODS * int(np.ceil(self.rate / cutoff)), 2), length // 4)
+            edge = min(EDGE_SAMPLES, length // 4)
             self.valid[part.start:part.start + edge] = False
             self.valid[part.stop - edge:part.stop] = False
 
@@ -211,13 +232,16 @@ def log_motion(log: MeasuredLog, robot=None, boundary: float | None = None) -> L
     grid = _Grid(log, boundary)
     wrench = grid.stream(log.wrench)
     sources: dict[str, str] = {}
+    alternatives: dict = {"omega": {}, "domega": {}, "specific_force": {}}
     if log.metadata.kinematics == "joints":
-        omega, domega, specific_force, bandwidth = _joint_motion(log, grid, robot, sources)
+        omega, domega, specific_force, bandwidth, chosen = _joint_motion(log, grid, robot, sources,
+                                                                         alternatives)
     else:
-        omega, domega, specific_force, bandwidth = _pose_motion(log, grid, sources)
+        omega, domega, specific_force, bandwidth, chosen = _pose_motion(log, grid, sources, alternatives)
     grid.trim_edges()
     return LogMotion(t=grid.t, rate=grid.rate, omega=omega, domega=domega, specific_force=specific_force,
-                     wrench=wrench, valid=grid.valid, bandwidth_hz=bandwidth, sources=sources)
+                     wrench=wrench, valid=grid.valid, bandwidth_hz=bandwidth, sources=sources,
+                     alternatives=alternatives, chosen=chosen)
 
 
 def _moving(values: np.ndarray | None, name: str, sources: dict) -> np.ndarray | None:
@@ -231,7 +255,7 @@ def _moving(values: np.ndarray | None, name: str, sources: dict) -> np.ndarray |
     return values
 
 
-def _joint_motion(log: MeasuredLog, grid: _Grid, robot, sources: dict):
+def _joint_motion(log: MeasuredLog, grid: _Grid, robot, sources: dict, alternatives: dict):
     robot = robot_for_log(log) if robot is None else robot
     q, bandwidth = grid.smooth(grid.stream(log.q))
     log = dataclasses.replace(log, dq=_moving(log.dq, "dq", sources), ddq=_moving(log.ddq, "ddq", sources))
@@ -239,11 +263,20 @@ def _joint_motion(log: MeasuredLog, grid: _Grid, robot, sources: dict):
     ddq = grid.logged_or_derivative(log.ddq, dq, bandwidth, sources, "ddq", "dq")
     n = len(grid.t)
     _, omega, domega, specific_force, _ = robot.node_function.map(n)(q.T, dq.T, ddq.T)
+    # quasi-static: the same orientation, the linear acceleration neglected (a − g = −Rᵀ g)
+    still = np.zeros_like(q.T)
+    _, _, _, quasi_static, _ = robot.node_function.map(n)(q.T, still, still)
     sources["kinematics"] = f"forward kinematics of {log.metadata.robot} to {log.metadata.sensor_frame}"
-    return np.asarray(omega).T, np.asarray(domega).T, np.asarray(specific_force).T, bandwidth
+    omega, domega = np.asarray(omega).T, np.asarray(domega).T
+    alternatives["omega"]["joints"] = omega
+    alternatives["domega"]["differentiated joints"] = domega
+    alternatives["specific_force"]["position"] = np.asarray(specific_force).T
+    alternatives["specific_force"]["quasi-static"] = np.asarray(quasi_static).T
+    chosen = {"omega": "joints", "domega": "differentiated", "specific_force": "position"}
+    return omega, domega, alternatives["specific_force"]["position"], bandwidth, chosen
 
 
-def _pose_motion(log: MeasuredLog, grid: _Grid, sources: dict):
+def _pose_motion(log: MeasuredLog, grid: _Grid, sources: dict, alternatives: dict):
     log = dataclasses.replace(log, omega=_moving(log.omega, "omega", sources),
                               acc=_moving(log.acc, "acc", sources),
                               domega=_moving(log.domega, "domega", sources))
@@ -253,25 +286,43 @@ def _pose_motion(log: MeasuredLog, grid: _Grid, sources: dict):
     rotations = np.array([quaternion_to_rotation(q) for q in quaternion_smooth])
     omega = _body_rate_from_quaternions(quaternion_smooth, grid.derivative(quaternion_smooth))
     bandwidth = q_band
+    chosen = {"omega": "pose", "domega": "differentiated", "specific_force": "position"}
     sources["omega"] = "differentiated pose"
+    alternatives["omega"]["pose"] = omega
+    alternatives["domega"]["differentiated pose"] = grid.lowpass(grid.derivative(omega), q_band)
     if log.omega is not None:
         gyro = grid.stream(log.omega)
         gyro_smooth, gyro_band = grid.smooth(gyro)
+        alternatives["omega"]["gyro"] = gyro_smooth
+        alternatives["domega"]["differentiated gyro"] = grid.lowpass(grid.derivative(gyro_smooth), gyro_band)
         band = max(gyro_band, q_band)  # both judged over one band
-        # ω = 2 q̄ ⊗ q̇: the quaternion's rate noise counts twice in amplitude
+        # ω = 2 q̄ ⊗ q̇: the quaternion's rate noise counts twice in amplitude (the first guess;
+        # the loop chooses by held-out prediction)
         if grid.in_band_noise(gyro, band, 0) <= 4 * grid.in_band_noise(quaternion, band, 1):
             omega, bandwidth = gyro_smooth, gyro_band
             sources["omega"] = "gyroscope, smoothed"
+            chosen["omega"] = "gyro"
     domega = grid.logged_or_derivative(log.domega, omega, bandwidth, sources, "domega", "ω")
+    if log.domega is not None:
+        alternatives["domega"]["logged"] = domega
+        chosen["domega"] = "logged"
     gravity_world = np.asarray(log.metadata.gravity)
     position = grid.stream(log.position)
     position_smooth, p_band = grid.smooth(position)
     acceleration_world = grid.lowpass(grid.derivative(grid.derivative(position_smooth)), p_band)
     specific_force = np.einsum("kji,kj->ki", rotations, acceleration_world - gravity_world)
     sources["specific_force"] = "differentiated position and pose"
+    alternatives["specific_force"]["position"] = specific_force
+    alternatives["specific_force"]["quasi-static"] = np.einsum("kji,j->ki", rotations, -gravity_world)
     if log.acc is not None:
         accelerometer = grid.stream(log.acc)
         accelerometer_smooth, a_band = grid.smooth(accelerometer)
+        alternatives["specific_force"]["accelerometer"] = accelerometer_smooth
+        cutoff = a_band / 2
+        while cutoff >= LOWEST_CUTOFF_HZ:  # the smoothing cutoff is a candidate too
+            smoothed = grid.lowpass(accelerometer, cutoff)
+            alternatives["specific_force"][f"accelerometer {cutoff:.3g} Hz"] = smoothed
+            cutoff /= 2
         band = max(a_band, p_band)
         # Rᵀ (p̈ − g): the position's acceleration noise, and the orientation's noise times g
         # (an angle error of 2 |δq| tilts g by it)
@@ -280,4 +331,5 @@ def _pose_motion(log: MeasuredLog, grid: _Grid, sources: dict):
         if grid.in_band_noise(accelerometer, band, 0) < from_pose:
             specific_force = accelerometer_smooth
             sources["specific_force"] = "accelerometer, smoothed"
-    return omega, domega, specific_force, bandwidth
+            chosen["specific_force"] = "accelerometer"
+    return omega, domega, specific_force, bandwidth, chosen

@@ -24,6 +24,8 @@ SPECTRUM_BINS = 16
 #: ordinate crossing 100× has negligible probability: the rule is about noise, not about
 #: any particular simulator.
 SIGNAL_OVER_FLOOR = 100.0
+#: Length of the reflection that pads a zero-phase low-pass, in periods of its cutoff.
+PAD_PERIODS = 3
 #: Samples on each side of the Lagrange interpolation of :func:`shift`.
 SHIFT_TAPS = 4
 
@@ -125,7 +127,11 @@ def lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
     if cutoff >= 0.45 * rate or len(x) < 3 * (SMOOTHING_ORDER + 1) * 2:
         return x.copy()
     sos = sps.butter(SMOOTHING_ORDER, cutoff, fs=rate, output="sos")
-    return sps.sosfiltfilt(sos, x, axis=0)
+    # padded by an odd (point) reflection PAD_PERIODS periods of the cutoff long: it continues the
+    # value and the slope at each end, so a log at rest at its ends is filtered as if the rest went
+    # on, and the filter's start-up transient falls in the padding, not in the log
+    padlen = int(min(len(x) - 1, max(PAD_PERIODS * np.ceil(rate / cutoff), 3 * (2 * len(sos) + 1))))
+    return sps.sosfiltfilt(sos, x, axis=0, padtype="odd", padlen=padlen)
 
 
 def derivative(x: np.ndarray, rate: float) -> np.ndarray:

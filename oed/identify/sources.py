@@ -1,0 +1,168 @@
+"""Choosing where each kinematic signal comes from, by held-out prediction.
+
+A log may offer two or three sources of one signal (:attr:`LogMotion.alternatives`): ω from a
+gyroscope or from the differentiated pose; ω̇ logged or differentiated; a − g from an
+accelerometer (smoothed at one of several cutoffs), from the differentiated position, or
+neglected (``quasi-static``: gravity from the orientation alone). A noise floor cannot see a
+systematic error of a source (an accelerometer's own gain, offset or tilt, a lag between two
+clocks); a held-out prediction can. So every source is a candidate in the blocked
+cross-validation that chooses the effects (:mod:`oed.identify.diagnose`), scored with the
+rigid body + bias model:
+
+1. The starting model is the simplest one the loop could choose: the **gravity-only** rigid
+   body + bias (a − g quasi-static, ω and ω̇ neglected), the baseline a person would fit first.
+2. For a − g, then for ω with ω̇, each alternative is tried with the others held; the one with
+   the smallest held-out loss over all blocks replaces the current choice only when its
+   per-block log loss ratios against it pass the one-sided t-test at ``ALPHA`` divided by the
+   number of alternatives tried (the same test as an effect's, Bonferroni).
+3. Every choice is fitted with the same channel weights (those of the gravity-only fit), so the
+   losses compare.
+
+The result says which source won and by how much (:class:`SourceChoice`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+from oed.identify.effects import EFFECTS
+from oed.identify.estimate import regressor_of, solve_normal_matrix, whitened
+from oed.identify.kinematics import LogMotion
+from oed.identify.residuals import ALPHA
+
+#: The name of the model with the inertial terms neglected (ω = ω̇ = 0).
+NEGLECTED = "neglected"
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """One choice of sources: names of :attr:`LogMotion.alternatives` (``omega`` may be ``neglected``)."""
+
+    omega: str
+    domega: str
+    specific_force: str
+    orientation: str = "pose"  # where the orientation came from: pose or joints
+
+    def label(self) -> str:
+        if self.omega == NEGLECTED:
+            return f"a − g: {self.specific_force}; ω, ω̇ neglected"
+        return f"a − g: {self.specific_force}; ω: {self.omega}; ω̇: {self.domega}"
+
+    def as_dict(self) -> dict:
+        """The contract's words (``docs/outputs.md``), the cutoff of an accelerometer kept apart."""
+        source = self.specific_force.split(" ")[0]
+        out = {"omega": self.omega, "domega": self.domega, "specific_force": source,
+               "inertial_terms": self.omega != NEGLECTED}
+        if self.omega == NEGLECTED:  # the contract's words name the orientation's source
+            out.update(omega=self.orientation, domega="differentiated",
+                       note="ω and ω̇ neglected: the inertial terms did not predict held-out blocks better")
+        if self.specific_force != source:
+            out["accelerometer_cutoff_hz"] = float(self.specific_force.split(" ")[1])
+        return out
+
+
+@dataclass(frozen=True)
+class SourceChoice:
+    """The chosen configuration and the evidence: each tried configuration's held-out loss."""
+
+    chosen: Configuration
+    baseline: Configuration
+    scores: list  # [{"sources": label, "heldout_loss_relative": L / L_baseline, "chosen": bool, ...}]
+    improvement: float  # 1 − L_chosen / L_baseline over all blocks
+
+    def as_dict(self) -> dict:
+        return {"test": "blocked cross-validation of the rigid body + bias, one-sided t-test on per-block "
+                        "log held-out loss ratios against the current choice",
+                "baseline": self.baseline.label(), "chosen": self.chosen.label(),
+                "heldout_loss_reduction_vs_baseline": self.improvement, "candidates": self.scores}
+
+
+def gravity_only(motion: LogMotion) -> Configuration:
+    """The simplest model's sources: a − g quasi-static, ω and ω̇ neglected."""
+    orientation = "joints" if "joints" in motion.alternatives["omega"] else "pose"
+    return Configuration(NEGLECTED, NEGLECTED, "quasi-static", orientation)
+
+
+def motion_for(motion: LogMotion, config: Configuration) -> LogMotion:
+    """The log's motion with the signals of ``config``."""
+    if config.omega == NEGLECTED:
+        zero = np.zeros_like(motion.omega)
+        sf = motion.alternatives["specific_force"][config.specific_force]
+        return dataclasses.replace(motion, omega=zero, domega=zero, specific_force=sf,
+                                   chosen=config.as_dict())
+    out = motion.with_sources(config.omega, config.domega, config.specific_force)
+    return dataclasses.replace(out, chosen=config.as_dict())
+
+
+def _losses(motion: LogMotion, config: Configuration, rows: np.ndarray, sigma: np.ndarray,
+            blocks: list[np.ndarray], ctx) -> np.ndarray:
+    """Held-out loss (K,) of each block for the rigid body + bias with ``config``'s signals."""
+    m = motion_for(motion, config)
+    Y = regressor_of(m.omega, m.domega, m.specific_force)
+    X = np.concatenate([Y, EFFECTS["bias"].columns(ctx)], axis=2)
+    N, v, s = [], [], []
+    for block in blocks:
+        A, b = whitened(X, motion.wrench, block, sigma)
+        N.append(A.T @ A)
+        v.append(A.T @ b)
+        s.append(b @ b)
+    N, v = np.array(N), np.array(v)
+    total_N, total_v = N.sum(axis=0), v.sum(axis=0)
+    out = np.empty(len(blocks))
+    for k in range(len(blocks)):
+        beta = solve_normal_matrix(total_N - N[k], total_v - v[k])[0]
+        out[k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta
+    return out
+
+
+def _significant(current: np.ndarray, candidate: np.ndarray, threshold: float) -> tuple[bool, float]:
+    ratios = np.log(np.maximum(current, 1e-300) / np.maximum(candidate, 1e-300))
+    spread = ratios.std(ddof=1)
+    if not spread > 0:
+        return bool(ratios.mean() > 0), 0.0 if ratios.mean() > 0 else 1.0
+    p_value = float(stats.t.sf(ratios.mean() / (spread / np.sqrt(len(ratios))), len(ratios) - 1))
+    return bool(candidate.sum() < current.sum() and p_value < threshold), p_value
+
+
+def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds: int, ctx) -> SourceChoice:
+    """The sources that predict held-out blocks of ``rows`` best (module doc). σ (6,) channel weights."""
+    blocks = np.array_split(np.nonzero(rows)[0], folds)
+    alt = motion.alternatives
+    baseline = gravity_only(motion)
+    cache: dict[Configuration, np.ndarray] = {}
+
+    def losses(config):
+        if config not in cache:
+            cache[config] = _losses(motion, config, rows, sigma, blocks, ctx)
+        return cache[config]
+
+    current = baseline
+    p_values: dict[Configuration, float] = {}
+    omegas = [(o, "differentiated") for o in alt["omega"]] + [(o, "logged") for o in alt["omega"]
+                                                                if "logged" in alt["domega"]]
+    stages = [
+        [dataclasses.replace(current, specific_force=s) for s in alt["specific_force"]],
+        None,  # ω and ω̇, built from the a − g chosen
+    ]
+    for stage, options in enumerate(stages):
+        if stage == 1:
+            options = [Configuration(o, d, current.specific_force, current.orientation) for o, d in omegas]
+        options = [c for c in options if c != current]
+        if not options:
+            continue
+        threshold = ALPHA / len(options)
+        best = min(options, key=lambda c: losses(c).sum())
+        for c in options:
+            p_values[c] = _significant(losses(current), losses(c), threshold)[1]
+        if _significant(losses(current), losses(best), threshold)[0]:
+            current = best
+    base = losses(baseline).sum()
+    scores = [{"sources": c.label(), **c.as_dict(), "heldout_loss_relative": float(losses(c).sum() / base),
+               "p_value_vs_current": p_values.get(c), "chosen": c == current}
+              for c in sorted(cache, key=lambda c: losses(c).sum())]
+    return SourceChoice(chosen=current, baseline=baseline, scores=scores,
+                        improvement=float(1.0 - losses(current).sum() / base))
