@@ -145,6 +145,7 @@ class Diagnosis:
     removed: list[tuple[str, Candidate]] = field(default_factory=list)
     analysis: dict = field(default_factory=dict)
     sources: SourceChoice | None = None
+    rejected: list = field(default_factory=list)  # supported, but the joint fit does not determine them
 
     @property
     def unexplained(self) -> bool:
@@ -278,6 +279,43 @@ def _prune(problem: Problem, current: Fit, added: list, folds: int, removed: lis
     return current, added
 
 
+def undetermined(result: Fit, name: str) -> str | None:
+    """Why the fit does not determine effect ``name`` (None when it does).
+
+    An effect is kept only when every standard deviation of its parameters is finite and its size
+    stands out of its own uncertainty: the norm of θ (its distance from "no effect") is larger
+    than the standard deviation of θ along that direction. A flexible mode also needs its
+    frequency determined (σ of ln f below 1, i.e. σ_f < f). A scale whose gains leave three
+    prior standard deviations (:data:`~oed.identify.effects.GAIN_PRIOR_STD`) contradicts its
+    prior: the data ask for something other than a calibration error.
+    """
+    from oed.identify.effects import GAIN_PRIOR_STD
+
+    layout = result.layout[name]
+    covariance = result.covariance[layout, layout]
+    theta = result.linear[name] if EFFECTS[name].linear else result.transforms[name]
+    theta = np.asarray(theta, dtype=float)
+    if not (np.all(np.isfinite(covariance)) and np.all(np.isfinite(theta))):
+        return "a standard deviation of its parameters is infinite or undefined"
+    if name == "flexible":
+        std_log_f = float(np.sqrt(max(covariance[0, 0], 0.0)))
+        if not std_log_f < 1.0:
+            return f"its frequency is not determined (σ of ln f = {std_log_f:.3g} ≥ 1: σ_f > f)"
+        return None
+    if name == "scale" and np.abs(theta).max() > 3 * GAIN_PRIOR_STD:
+        gain = float(np.exp(theta[np.argmax(np.abs(theta))]))
+        return (f"a gain of {gain:.3g} lies beyond three standard deviations of the gain prior "
+                f"(ln s ~ N(0, {GAIN_PRIOR_STD:g}²)): not a calibration error")
+    size = float(np.linalg.norm(theta))
+    if size == 0.0:
+        return "its parameters are zero"
+    direction = theta / size
+    std = float(np.sqrt(max(direction @ covariance @ direction, 0.0)))
+    if not std < size:
+        return f"its size ({size:.3g}) is within its standard deviation ({std:.3g})"
+    return None
+
+
 def _rigid_fit(problem: Problem, sigma: np.ndarray) -> Fit:
     first = fit(problem, (), sigma)
     return fit(problem, (), noise_sigma(first, problem))
@@ -312,7 +350,7 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     report(f"kinematics: {sources.chosen.label()}")
     report("rigid-body fit")
     before = _rigid_fit(problem, _initial_sigma(log))
-    current, added, rounds, removed = before, [], [], []
+    current, added, rounds, removed, rejected = before, [], [], [], []
     remaining = [n for n in EFFECTS if n in options.candidates]
     while remaining:
         report(f"testing {', '.join(remaining)}")
@@ -322,6 +360,12 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
         for best in supported:  # the best supported candidate whose joint fit does lower the loss
             report(f"adding {best.name}")
             refitted = _refit(problem, current, best)
+            reason = undetermined(refitted, best.name)
+            if reason:
+                report(f"not adding {best.name}: {reason}")
+                rejected.append({"name": best.name, "reason": reason, **best.evidence()})
+                remaining.remove(best.name)
+                continue
             if refitted.loss < evaluate_loss(problem, current.effects, current.transforms, refitted.sigma):
                 current = refitted
                 added.append((best.name, best))
@@ -342,7 +386,7 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
                           whiteness_before=white_before, whiteness_after=white_after,
                           after_pi=_consistent(after, options.mass),
                           before_pi=_consistent(before, options.mass),
-                          options=options, removed=removed, sources=sources)
+                          options=options, removed=removed, sources=sources, rejected=rejected)
     diagnosis.analysis.update(_analysis(diagnosis))
     return diagnosis
 
@@ -477,7 +521,7 @@ def report_payload(d: Diagnosis) -> dict:
         effects.append(entry)
     rounds = [[{"name": c.name, **c.evidence(), "supported": c.supported} for c in round_]
               for round_ in d.rounds]
-    return {
+    return finite_payload({
         "effects": effects,
         "unexplained": d.unexplained,
         "before": _estimate(d, d.before, d.before_pi),
@@ -496,7 +540,35 @@ def report_payload(d: Diagnosis) -> dict:
         "kinematics_selection": None if d.sources is None else d.sources.as_dict(),
         "mass_known": d.options.mass,
         "candidates": list(d.options.candidates),
-    }
+        "rejected": d.rejected,
+    })
+
+
+def finite_payload(payload: dict) -> dict:
+    """A copy of ``payload`` with every inf or NaN replaced by null, and a note per key path why.
+
+    ``report.json`` never holds a number JSON cannot (contract); ``notes`` lists each path
+    replaced (``after.std.mass: not finite (inf)``).
+    """
+    notes: list[str] = list(payload.get("notes", []))
+
+    def clean(value, path):
+        if isinstance(value, dict):
+            return {k: clean(v, f"{path}.{k}" if path else str(k)) for k, v in value.items()}
+        if isinstance(value, list | tuple):
+            return [clean(v, f"{path}[{i}]") for i, v in enumerate(value)]
+        if isinstance(value, np.ndarray):
+            return clean(value.tolist(), path)
+        if isinstance(value, np.generic):
+            value = value.item()
+        if isinstance(value, float) and not np.isfinite(value):
+            notes.append(f"{path}: no finite value ({value}); written as null")
+            return None
+        return value
+
+    out = clean({k: v for k, v in payload.items() if k != "notes"}, "")
+    out["notes"] = notes
+    return out
 
 
 def residual_autocorrelation(d: Diagnosis, result: Fit,

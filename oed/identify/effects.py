@@ -197,11 +197,13 @@ class Scale(Effect):
     name, size = "scale", 6
 
     def parameters(self, theta):
-        gains = np.exp(theta)
+        gains = np.exp(np.clip(theta, -MAX_LOG_GAIN, MAX_LOG_GAIN))
         return {"force": gains[:3].tolist(), "torque": gains[3:].tolist()}
 
     def transform(self, theta, x, ctx):
-        gains = np.exp(theta).reshape((1, 6) + (1,) * (x.ndim - 2))
+        # bounded in the exponent: a trial step of Gauss–Newton never overflows, and no gain leaves
+        # MAX_LOG_GAIN (far outside the prior; such a fit is refused, see oed.identify.diagnose)
+        gains = np.exp(np.clip(theta, -MAX_LOG_GAIN, MAX_LOG_GAIN)).reshape((1, 6) + (1,) * (x.ndim - 2))
         return gains * x
 
     def screening_columns(self, prediction, ctx):
@@ -290,6 +292,8 @@ class Flexible(Effect):
 
 #: Prior standard deviation of a sensor's log gain (see :meth:`Scale.prior_std`).
 GAIN_PRIOR_STD = 0.1
+#: The largest |ln s| a scale fit may take: ten prior standard deviations (gains 0.37 … 2.7).
+MAX_LOG_GAIN = 10 * GAIN_PRIOR_STD
 
 EFFECTS: dict[str, Effect] = {e.name: e for e in (Bias(), Drift(), Delay(), Misalignment(), Scale(),
                                                    Flexible())}

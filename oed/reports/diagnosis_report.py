@@ -5,13 +5,20 @@ All or nothing: the files are written into a temporary folder and moved in whole
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 from scipy import signal as sps
 
-from oed.identify.diagnose import Diagnosis, prediction_with, report_payload, residual_autocorrelation
-from oed.reports.output import write_atomically, write_json
+from oed.identify.diagnose import (
+    Diagnosis,
+    finite_payload,
+    prediction_with,
+    report_payload,
+    residual_autocorrelation,
+)
+from oed.reports.output import _plain, write_atomically, write_json
 
 FIGURES = ("residual.png", "spectrum.png", "autocorrelation.png")
 
@@ -21,7 +28,9 @@ def write_diagnosis(out_dir: Path, diagnosis: Diagnosis, payload: dict | None = 
     """Write report.json, report.md and (with ``plots``) the figures into out_dir; returns the payload."""
     from oed.reports import plots as figures
 
-    payload = report_payload(diagnosis) if payload is None else payload
+    payload = finite_payload(report_payload(diagnosis) if payload is None else payload)
+    # checked before anything is written: a payload JSON cannot hold fails here, not half-way
+    json.dumps(payload, allow_nan=False, default=_plain)
     d = diagnosis
     residual_before = d.before.residual(d.problem)
     residual_after = d.problem.wrench - prediction_with(d, d.after, d.after_pi)  # as the numbers

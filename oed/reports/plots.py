@@ -169,7 +169,9 @@ def campaign_figure(paths: list[Path], random, optimal, threshold: float, unit: 
 def diagnosis_residuals(path: Path, t: np.ndarray, before: np.ndarray, after: np.ndarray,
                         holdout_start: float) -> Figure:
     """Residual wrench (M, 6) over time, rigid body alone vs with the effects found; hold-out shaded."""
-    fig, axes = _subplots(2, 2, figsize=(12, 6), sharex=True, sharey="row")
+    # each panel on its own axes, limited to the 0.5–99.5 % quantiles (with a margin): a transient
+    # of one model must not flatten every other residual to a line at 0
+    fig, axes = _subplots(2, 2, figsize=(12, 6), sharex=True)
     labels = (("fx", "fy", "fz"), ("τx", "τy", "τz"))
     panels = ((before, "rigid body alone"), (after, "with the effects found"))
     for column, (residual, title) in enumerate(panels):
@@ -179,6 +181,11 @@ def diagnosis_residuals(path: Path, t: np.ndarray, before: np.ndarray, after: np
                 ax.plot(t, residual[:, block][:, k], lw=0.6, label=name)
             ax.axvspan(holdout_start, t[-1], color="0.85", zorder=0, label="held out")
             ax.set_ylabel(f"residual [{unit}]")
+            values = residual[:, block][np.isfinite(residual[:, block])]
+            if values.size:
+                low, high = np.quantile(values, [0.005, 0.995])
+                margin = 0.1 * max(high - low, 1e-12)
+                ax.set_ylim(low - margin, high + margin)
             if row == 0:
                 ax.set_title(f"residual, {title}")
             if row == 1:
