@@ -11,8 +11,9 @@ rigid body + bias model:
 
 1. The starting model is the simplest one the loop could choose: the **gravity-only** rigid
    body + bias (a − g quasi-static, ω and ω̇ neglected), the baseline a person would fit first.
-2. For a − g, then for ω with ω̇, each alternative is tried with the others held; the one with
-   the smallest held-out loss over all blocks replaces the current choice only when its
+2. For a − g, then for ω with ω̇, each alternative is tried with the others held (passes repeat
+   until nothing changes, so an a − g chosen without the inertial terms is judged again with
+   them); the one with the smallest held-out loss over all blocks replaces the current choice only when its
    per-block log loss ratios against it pass the one-sided t-test at ``ALPHA`` divided by the
    number of alternatives tried (the same test as an effect's, Bonferroni).
 3. Every choice is fitted with the same channel weights (those of the gravity-only fit), so the
@@ -34,6 +35,8 @@ from oed.identify.estimate import regressor_of, solve_normal_matrix, whitened
 from oed.identify.kinematics import LogMotion
 from oed.identify.residuals import ALPHA
 
+#: Passes of the coordinate search over the signals (it stops earlier when a pass changes nothing).
+MAX_PASSES = 3
 #: The name of the model with the inertial terms neglected (ω = ω̇ = 0).
 NEGLECTED = "neglected"
 
@@ -128,6 +131,12 @@ def _significant(current: np.ndarray, candidate: np.ndarray, threshold: float) -
     return bool(candidate.sum() < current.sum() and p_value < threshold), p_value
 
 
+def _agrees(config: Configuration, default: Configuration, stage: str) -> bool:
+    if stage == "specific_force":
+        return config.specific_force == default.specific_force
+    return (config.omega, config.domega) == (default.omega, default.domega)
+
+
 def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds: int, ctx) -> SourceChoice:
     """The sources that predict held-out blocks of ``rows`` best (module doc). σ (6,) channel weights."""
     blocks = np.array_split(np.nonzero(rows)[0], folds)
@@ -140,26 +149,38 @@ def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds
             cache[config] = _losses(motion, config, rows, sigma, blocks, ctx)
         return cache[config]
 
+    guess = motion.chosen or {}
+    default = Configuration(guess.get("omega", ""), guess.get("domega", ""), guess.get("specific_force", ""))
     current = baseline
     p_values: dict[Configuration, float] = {}
     omegas = [(o, "differentiated") for o in alt["omega"]] + [(o, "logged") for o in alt["omega"]
                                                                 if "logged" in alt["domega"]]
-    stages = [
-        [dataclasses.replace(current, specific_force=s) for s in alt["specific_force"]],
-        None,  # ω and ω̇, built from the a − g chosen
-    ]
-    for stage, options in enumerate(stages):
-        if stage == 1:
-            options = [Configuration(o, d, current.specific_force, current.orientation) for o, d in omegas]
-        options = [c for c in options if c != current]
-        if not options:
-            continue
-        threshold = ALPHA / len(options)
-        best = min(options, key=lambda c: losses(c).sum())
-        for c in options:
-            p_values[c] = _significant(losses(current), losses(c), threshold)[1]
-        if _significant(losses(current), losses(best), threshold)[0]:
-            current = best
+    for _ in range(MAX_PASSES):  # coordinate search: a − g, then ω with ω̇, until neither changes
+        start = current
+        for stage in ("specific_force", "omega"):
+            if stage == "specific_force":
+                options = [dataclasses.replace(current, specific_force=s) for s in alt["specific_force"]]
+            else:
+                options = [Configuration(o, d, current.specific_force, current.orientation)
+                           for o, d in omegas]
+                options.append(dataclasses.replace(current, omega=NEGLECTED, domega=NEGLECTED))
+            options = [c for c in options if c != current]
+            if not options:
+                continue
+            threshold = ALPHA / len(options)
+            best = min(options, key=lambda c: losses(c).sum())
+            for c in options:
+                p_values[c] = _significant(losses(current), losses(c), threshold)[1]
+            # among the options that predict as well as the best (not significantly worse), the
+            # one each source's noise floor prefers (log_motion's first guess), when it is there
+            tied = [c for c in options if not _significant(losses(c), losses(best), threshold)[0]]
+            preferred = [c for c in tied if _agrees(c, default, stage)]
+            if preferred:
+                best = preferred[0]
+            if _significant(losses(current), losses(best), threshold)[0]:
+                current = best
+        if current == start:
+            break
     base = losses(baseline).sum()
     scores = [{"sources": c.label(), **c.as_dict(), "heldout_loss_relative": float(losses(c).sum() / base),
                "p_value_vs_current": p_values.get(c), "chosen": c == current}

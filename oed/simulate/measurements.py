@@ -328,6 +328,8 @@ class Acquisition:
         force_std, torque_std: white Gaussian wrench noise per axis, N and N·m (0: none).
         kinematic_std: noise added to q (rad, joints) or to the gyroscope (rad/s) and the
             accelerometer (m/s²) columns (pose).
+        accelerometer_scale, accelerometer_bias: the accelerometer's own per-axis gains (a number:
+            one for its three axes) and offset (m/s², sensor axes), errors of the IMU, not of the motion.
         hold: the wrench updates every ``hold`` rows and repeats its value in between (≥ 1).
         drop: fraction of rows removed at random, never the first or the last (0 ≤ drop < 1).
     """
@@ -337,6 +339,8 @@ class Acquisition:
     force_std: float = 0.05
     torque_std: float = 0.005
     kinematic_std: float = 0.0
+    accelerometer_scale: float | tuple[float, float, float] = 1.0
+    accelerometer_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
     hold: int = 1
     drop: float = 0.0
 
@@ -617,6 +621,8 @@ def _assemble_log(motion: Motion, rows: SensorMotion, wrench: np.ndarray, acquis
     metadata = LogMetadata("pose", gravity=motion.gravity, noise_force=noise[0], noise_torque=noise[1])
     streams = {}
     if derivatives:
-        streams = dict(omega=rows.omega + imu[:, :3], acc=rows.specific_force + imu[:, 3:],
+        accelerometer = (np.asarray(acquisition.accelerometer_scale, dtype=float) * rows.specific_force
+                         + np.asarray(acquisition.accelerometer_bias, dtype=float))
+        streams = dict(omega=rows.omega + imu[:, :3], acc=accelerometer + imu[:, 3:],
                        domega=rows.domega)
     return MeasuredLog(**common, metadata=metadata, position=rows.position, quaternion=quaternion, **streams)

@@ -1,0 +1,61 @@
+"""Kinematic sources chosen by held-out prediction: a systematic accelerometer error is not chosen
+over the pose, and the inertial terms are kept where the motion excites them. References: the
+injected truth of the simulator (its accelerometer errors are its own, not the estimator's)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from support import sinusoid_motion
+
+from oed.identify.diagnose import DiagnoseOptions, diagnose, finite_payload, undetermined
+from oed.simulate.measurements import Acquisition, Bias, Effects, GroundTruth, simulate_measurements
+
+TRUTH = GroundTruth(1.2, (0.03, -0.02, 0.07), ((4e-3, 5e-4, -3e-4), (5e-4, 7e-3, 2e-4), (-3e-4, 2e-4, 9e-3)))
+
+
+@pytest.fixture(scope="module")
+def motion(empty_robot):
+    return sinusoid_motion(empty_robot, seed=0, duration=8.0, rate=200.0)
+
+
+def _diagnose(motion, **acquisition):
+    log = simulate_measurements(motion, TRUTH, np.random.default_rng(0), Effects(bias=Bias((0.3, -0.2, 0.1),
+                                (0.01, 0.0, -0.01))), Acquisition(form="pose", **acquisition))
+    return diagnose(log, DiagnoseOptions(candidates=("bias",)))
+
+
+def test_a_miscalibrated_accelerometer_is_not_chosen(motion):
+    d = _diagnose(motion, accelerometer_scale=(1.0, 1.0, 1.12), accelerometer_bias=(0.3, -0.2, 0.4))
+    assert d.motion.chosen["specific_force"] != "accelerometer"
+    # the truth's mass, which a 12 % accelerometer gain on z would drag by about as much
+    assert abs(d.after_pi[0] - TRUTH.mass) < 0.02 * TRUTH.mass
+
+
+def test_the_inertial_terms_are_kept_where_the_motion_excites_them(motion):
+    d = _diagnose(motion, derivatives=False)
+    chosen = d.motion.chosen
+    assert chosen["inertial_terms"] and chosen["specific_force"] == "position"
+    payload = d.sources.as_dict()
+    assert payload["heldout_loss_reduction_vs_baseline"] > 0.1  # better than the gravity-only model
+    assert abs(d.after_pi[0] - TRUTH.mass) < 0.01 * TRUTH.mass
+
+
+def test_a_payload_holds_no_inf_or_nan():
+    out = finite_payload({"a": [1.0, float("inf")], "b": {"c": float("nan"), "d": np.float64(2.0)}})
+    assert out["a"] == [1.0, None] and out["b"] == {"c": None, "d": 2.0}
+    assert len(out["notes"]) == 2 and out["notes"][0].startswith("a[1]")
+
+
+def test_an_effect_within_its_standard_deviation_is_not_added():
+    class FakeFit:  # the fields undetermined reads: θ and its covariance
+        layout = {"delay": slice(0, 1)}
+        linear: dict = {}
+
+        def __init__(self, theta, variance):
+            self.transforms = {"delay": np.array([theta])}
+            self.covariance = np.array([[variance]])
+
+    assert undetermined(FakeFit(0.01, 1e-6), "delay") is None
+    assert "within its standard deviation" in undetermined(FakeFit(0.001, 1e-4), "delay")
+    assert "infinite" in undetermined(FakeFit(0.01, np.inf), "delay")
