@@ -25,6 +25,7 @@ Nothing here prints or plots; :func:`diagnose` returns a :class:`Diagnosis`.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -146,6 +147,9 @@ class Diagnosis:
     analysis: dict = field(default_factory=dict)
     sources: SourceChoice | None = None
     rejected: list = field(default_factory=list)  # supported, but the joint fit does not determine them
+    final: Fit | None = None  # the chosen model refitted on every usable sample (the reported object)
+    final_pi: np.ndarray | None = None
+    rows_in_log: int = 0
 
     @property
     def unexplained(self) -> bool:
@@ -381,12 +385,19 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     band = motion_band(after.prediction[fit_rows], after.sigma, motion.rate)
     white_before = whiteness(before.residual(problem)[fit_rows], before.sigma, motion.rate, band)
     white_after = whiteness(after.residual(problem)[fit_rows], after.sigma, motion.rate, band)
+    # the model was chosen on the fitting part and scored on the hold-out; the object reported is
+    # then refitted, with the same effects, on every usable sample
+    report("refitting the object on every usable sample")
+    usable = dataclasses.replace(problem, rows=motion.valid.copy())
+    final = fit(usable, after.effects, after.sigma, after.transforms)
     diagnosis = Diagnosis(motion=motion, problem=problem, fit_rows=fit_rows, holdout_rows=holdout_rows,
                           before=before, after=after, added=added, rounds=rounds,
                           whiteness_before=white_before, whiteness_after=white_after,
                           after_pi=_consistent(after, options.mass),
                           before_pi=_consistent(before, options.mass),
-                          options=options, removed=removed, sources=sources, rejected=rejected)
+                          options=options, removed=removed, sources=sources, rejected=rejected,
+                          final=final, final_pi=_consistent(final, options.mass),
+                          rows_in_log=len(log.t))
     diagnosis.analysis.update(_analysis(diagnosis))
     return diagnosis
 
@@ -468,8 +479,13 @@ def identifiability(pi: np.ndarray, result: Fit, mass_known: bool) -> dict:
     return out | {"relative_std": relative, "rule": "standard error below 1/3 of the quantity's scale"}
 
 
-def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray) -> dict:
-    values, covariance, unseen = physical_covariance(pi, result.pi_covariance, result.pi_null)
+def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray, reported: Fit | None = None,
+              reported_pi: np.ndarray | None = None) -> dict:
+    """The numbers of one model: the residual RMS of ``result`` (fitted on the fitting part, so the
+    hold-out figures are predictions), the object and its standard errors from ``reported`` (the
+    same model refitted on every usable sample) when given."""
+    source, source_pi = (result, pi) if reported is None else (reported, reported_pi)
+    values, covariance, unseen = physical_covariance(source_pi, source.pi_covariance, source.pi_null)
     std = [None if hidden else float(s) for s, hidden in
            zip(np.sqrt(np.maximum(np.diag(covariance), 0.0)), unseen, strict=True)]
     residual = d.problem.wrench - prediction_with(d, result, pi)
@@ -479,7 +495,7 @@ def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray) -> dict:
         "inertia": inertia_matrix(values[4:]).tolist(),
         "std": {"mass": std[0], "com": std[1:4],
                 "inertia": [[sxx, sxy, sxz], [sxy, syy, syz], [sxz, syz, szz]]},
-        "physically_consistent_projection": bool(not np.allclose(pi, result.pi)),
+        "physically_consistent_projection": bool(not np.allclose(source_pi, source.pi)),
         "residual_rms": _rms(residual, d.fit_rows),
         "residual_rms_holdout": _rms(residual, d.holdout_rows),
         "noise_sigma": result.sigma.tolist(),
@@ -513,7 +529,7 @@ def report_payload(d: Diagnosis) -> dict:
     """``report.json`` as ``docs/outputs.md`` says, with more keys for people."""
     effects = []
     for name, candidate in d.added:
-        parameters, stds = effect_parameters(d.after, name)
+        parameters, stds = effect_parameters(d.final or d.after, name)
         entry = {"name": name, "parameters": parameters, "std": stds, "evidence": candidate.evidence()}
         if name == "flexible" and parameters["damping_ratio"][0] > 0.99:
             entry["note"] = ("damping ratio at its bound: the data ask for an overdamped, filter-like "
@@ -525,8 +541,14 @@ def report_payload(d: Diagnosis) -> dict:
         "effects": effects,
         "unexplained": d.unexplained,
         "before": _estimate(d, d.before, d.before_pi),
-        "after": _estimate(d, d.after, d.after_pi),
-        "identifiable": identifiability(d.after_pi, d.after, d.options.mass is not None),
+        "after": _estimate(d, d.after, d.after_pi, d.final, d.final_pi),
+        "identifiable": identifiability(d.final_pi if d.final is not None else d.after_pi,
+                                        d.final or d.after, d.options.mass is not None),
+        "samples": {"rows": d.rows_in_log or int(len(d.motion.t)), "fit": int(d.fit_rows.sum()),
+                    "holdout": int(d.holdout_rows.sum()),
+                    "estimate": int(d.motion.valid.sum() if d.final is not None else d.fit_rows.sum())},
+        "static_poses": False,
+        "prior": None,
         "removed": [{"name": name, **c.evidence()} for name, c in d.removed],
         "whiteness": {"before": d.whiteness_before.as_dict(), "after": d.whiteness_after.as_dict()},
         "rounds": rounds,

@@ -290,3 +290,19 @@ def test_a_noisy_accelerometer_does_not_bias_the_mass(motions):
     smoothed = report_payload(d)["after"]["mass"]
     assert raw < truth * 0.99  # biased low
     assert abs(smoothed - truth) < 0.2 * abs(raw - truth)
+
+
+def test_a_stop_and_go_log_is_used_whole(empty_robot):
+    """10 s at 100 Hz, four moves at rest at their ends (Nadeau et al.'s benchmark form): the
+    reported estimate uses ≥ 95 % of the rows, and the mass and COM are within 3σ of the truth."""
+    from oed.simulate.motions import stop_and_go_motion
+
+    truth = OBJECTS["B"]
+    log = simulate_measurements(stop_and_go_motion(empty_robot, seed=1), truth, np.random.default_rng(5),
+                                Effects(), Acquisition(force_std=0.1, torque_std=0.005))
+    payload = report_payload(diagnose(log, DiagnoseOptions(candidates=("bias",))))
+    samples = payload["samples"]
+    assert samples["rows"] == 1001 and samples["estimate"] >= 0.95 * samples["rows"]
+    after = payload["after"]
+    assert abs(after["mass"] - truth.mass) <= 3 * after["std"]["mass"]
+    assert np.all(np.abs(np.subtract(after["com"], truth.com)) <= 3 * np.asarray(after["std"]["com"]))

@@ -96,3 +96,16 @@ def test_flexible_filter_against_continuous_simulation():
     _, reference, _ = sps.lsim(system, x[:, 0], t, X0=state)
     assert np.abs(y[:, 0] - reference).max() < 2e-3 * np.abs(reference - x[:, 0]).max() + 1e-3
     np.testing.assert_allclose(flexible_filter(np.full((500, 1), 3.0), rate, f, zeta), 3.0, atol=1e-12)
+
+
+def test_lowpass_keeps_a_rest_at_the_ends():
+    """A signal at rest at both ends low-passed far below its rate: the ends keep the rest value
+    (the padding reflects the signal), where the filter's start-up would otherwise ring."""
+    from oed.identify.signals import lowpass
+
+    rate, t = 100.0, np.arange(0.0, 10.0, 0.01)
+    tau = np.clip((t - 2.0) / 6.0, 0.0, 1.0)
+    x = 1.5 + 10 * tau**3 - 15 * tau**4 + 6 * tau**5  # at rest at 1.5 until 2 s, at 2.5 after 8 s
+    y = lowpass(x[:, None], rate, 1.0)[:, 0]
+    np.testing.assert_allclose(y[:100], 1.5, atol=1e-3)
+    np.testing.assert_allclose(y[-100:], 2.5, atol=1e-3)
