@@ -150,6 +150,7 @@ class Diagnosis:
     final: Fit | None = None  # the chosen model refitted on every usable sample (the reported object)
     final_pi: np.ndarray | None = None
     rows_in_log: int = 0
+    flexible_vs_delay: dict | None = None
 
     @property
     def unexplained(self) -> bool:
@@ -212,6 +213,66 @@ def _heldout_losses(N, v, s, columns: np.ndarray) -> np.ndarray:
     return losses
 
 
+def _candidate(name, base_losses, candidate_losses, threshold, coefficients) -> Candidate:
+    """The evidence of a candidate from its per-block held-out losses and those of the current model."""
+    ratios = np.log(np.maximum(base_losses, 1e-300) / np.maximum(candidate_losses, 1e-300))
+    mean, spread = ratios.mean(), ratios.std(ddof=1)
+    t_stat = mean / (spread / np.sqrt(len(ratios))) if spread > 0 else (np.inf if mean > 0 else 0.0)
+    p_value = float(stats.t.sf(t_stat, len(ratios) - 1))
+    relative = float((base_losses - candidate_losses).sum() / max(base_losses.sum(), 1e-300))
+    return Candidate(name=name, loss_reduction=relative, t_statistic=float(t_stat), p_value=p_value,
+                     threshold=threshold, coefficients=np.asarray(coefficients, dtype=float))
+
+
+def delay_grid(rate: float, fit_samples: int, folds: int) -> np.ndarray:
+    """Delays (s) the line search tries: ± a quarter sample to a quarter of a block, geometric.
+
+    The range is the log's own: a delay longer than a fraction of a cross-validation block
+    would be judged on the block's neighbours rather than on itself.
+    """
+    longest = max(fit_samples / (4.0 * folds), 1.0)
+    samples = np.geomspace(0.25, longest, int(np.ceil(8 * np.log2(4 * longest))) + 1)
+    return np.r_[-samples[::-1], samples] / rate
+
+
+def _delay_losses(problem: Problem, current: Fit, base: np.ndarray, y: np.ndarray, sigma: np.ndarray,
+                  folds: int) -> tuple[np.ndarray, np.ndarray]:
+    """Held-out losses (K,) of the current model with a delay, and the delay's screening coefficient.
+
+    For each delay d of :func:`delay_grid` the candidate column is the exact change that d makes,
+    ``shift(p, d) − p`` of the current prediction p (its coefficient near 1 when d is right), so a
+    delay that is a sizeable part of the motion's period is represented as well as a small one.
+    Within each fold the delay is chosen on the other blocks only (the smallest training loss),
+    then predicts the held-out block: a line search inside the cross-validation. The
+    coefficient returned is d·c at the delay the whole fitting part prefers, a start for
+    Gauss–Newton in the delay's units (:meth:`~oed.identify.effects.Delay.from_screening`).
+    """
+    from oed.identify.signals import shift
+
+    grid = delay_grid(problem.ctx.rate, int(problem.rows.sum()), folds)
+    prediction = current.prediction
+    blocks = np.array_split(np.nonzero(problem.rows)[0], folds)
+    train = np.empty((len(grid), len(blocks)))
+    held = np.empty((len(grid), len(blocks)))
+    whole = np.empty(len(grid))
+    coefficient = np.empty(len(grid))
+    for i, d in enumerate(grid):
+        column = (shift(prediction, d * problem.ctx.rate) - prediction)[:, :, None]
+        N, v, s = _block_statistics(problem, np.concatenate([base, column], axis=2), y, sigma, folds)
+        total_N, total_v, total_s = N.sum(axis=0), v.sum(axis=0), s.sum()
+        beta_all = solve_normal_matrix(total_N, total_v)[0]
+        whole[i] = total_s - beta_all @ total_v
+        coefficient[i] = beta_all[-1]
+        for k in range(len(blocks)):
+            Nk, vk = total_N - N[k], total_v - v[k]
+            beta = solve_normal_matrix(Nk, vk)[0]
+            train[i, k] = (total_s - s[k]) - 2 * beta @ vk + beta @ Nk @ beta
+            held[i, k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta
+    chosen = np.argmin(train, axis=0)
+    best = int(np.argmin(whole))
+    return held[chosen, np.arange(len(blocks))], np.array([grid[best] * coefficient[best]])
+
+
 def screen(problem: Problem, current: Fit, candidates: list[str], folds: int) -> list[Candidate]:
     """Cross-validated evidence for each candidate against the current model (module doc, step 3)."""
     sigma = current.sigma
@@ -227,6 +288,10 @@ def screen(problem: Problem, current: Fit, candidates: list[str], folds: int) ->
     for name, columns in zip(candidates, extra, strict=True):
         index = np.r_[base_index, np.arange(start, start + columns.shape[2])]
         start += columns.shape[2]
+        if name == "delay":  # the delay itself, not its first-order column (see _delay_losses)
+            candidate_losses, coefficients = _delay_losses(problem, current, base, y, sigma, folds)
+            out.append(_candidate(name, base_losses, candidate_losses, threshold, coefficients))
+            continue
         candidate_losses = _heldout_losses(N, v, s, index)
         reductions = base_losses - candidate_losses
         # the test is on log loss ratios: blocks differ in how much the motion excites an
@@ -281,6 +346,61 @@ def _prune(problem: Problem, current: Fit, added: list, folds: int, removed: lis
             added = [(n, c) for n, c in added if n != name]
             removed.append((name, evidence))
     return current, added
+
+
+#: A damping ratio this close to its bound of 1 is at the bound: the mode acts as a filter.
+DAMPING_BOUND = 0.99
+
+
+def _fold_losses(problem: Problem, result: Fit, folds: int) -> np.ndarray:
+    """Per-block held-out losses (K,) of a model, its transforms held at their fitted θ."""
+    X, y = design_columns(problem, result.effects, result.transforms)
+    N, v, s = _block_statistics(problem, X, y, result.sigma, folds)
+    return _heldout_losses(N, v, s, np.arange(X.shape[2]))
+
+
+def equivalent_lag(frequency_hz: float, damping_ratio: float, band_hz: float) -> float:
+    """The lag (s) that a mode's transfer H(s) = (2ζω s + ω²)/(s² + 2ζω s + ω²) acts as at ``band_hz``:
+    −arg H(2πj f)/(2π f)."""
+    omega, s = 2 * np.pi * frequency_hz, 2j * np.pi * band_hz
+    response = (2 * damping_ratio * omega * s + omega**2) / (s**2 + 2 * damping_ratio * omega * s + omega**2)
+    return float(-np.angle(response) / (2 * np.pi * band_hz))
+
+
+def flexible_or_delay(problem: Problem, current: Fit, folds: int) -> tuple[Fit, dict | None]:
+    """A flexible mode at its damping bound against a delay: the simpler one that predicts as well.
+
+    At ζ → 1 the mode is a low-pass, and in the motion's band a low-pass acts as a lag. The
+    model with the mode replaced by a delay (one parameter, where the mode has two and the
+    initial states twelve) is fitted from the mode's equivalent lag; both are scored by the
+    same blocked cross-validation, and the delay is kept unless the mode predicts held-out
+    blocks significantly better (one-sided t-test at ALPHA). Returns (the model kept, the
+    comparison for the report), or (current, None) when the mode is not at its bound.
+    """
+    parameters = EFFECTS["flexible"].parameters(current.transforms["flexible"])
+    frequency, damping = parameters["frequency_hz"][0], parameters["damping_ratio"][0]
+    if damping < DAMPING_BOUND:
+        return current, None
+    band = motion_band(current.prediction[problem.rows], current.sigma, problem.ctx.rate)
+    lag = equivalent_lag(frequency, damping, band)
+    effects = _ordered(tuple(e for e in current.effects if e != "flexible") + ("delay",))
+    transforms = {k: v for k, v in current.transforms.items() if k != "flexible"}
+    # started from the mode's equivalent lag and from the best delay of the line search's grid
+    starts = np.r_[lag, delay_grid(problem.ctx.rate, int(problem.rows.sum()), folds)]
+    losses = [evaluate_loss(problem, effects, dict(transforms, delay=np.array([d])), current.sigma)
+              for d in starts]
+    start = starts[int(np.argmin(losses))]
+    delayed = fit(problem, effects, current.sigma, dict(transforms, delay=np.array([start])))
+    mode_losses, delay_losses = _fold_losses(problem, current, folds), _fold_losses(problem, delayed, folds)
+    evidence = _candidate("flexible", delay_losses, mode_losses, ALPHA, np.zeros(0))
+    kept = "flexible" if evidence.supported else "delay"
+    comparison = {"test": "blocked cross-validation of the mode against a delay, one-sided t-test that the "
+                          "mode predicts better", "frequency_hz": frequency, "damping_ratio": damping,
+                  "equivalent_lag_s": lag, "motion_band_hz": band,
+                  "delay_s": float(delayed.transforms["delay"][0]),
+                  "heldout_loss_reduction_of_mode": evidence.loss_reduction, "p_value": evidence.p_value,
+                  "kept": kept}
+    return (current if kept == "flexible" else delayed), comparison
 
 
 def undetermined(result: Fit, name: str) -> str | None:
@@ -378,6 +498,14 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
                 break
         else:
             break
+    comparison = None
+    if "flexible" in current.effects and "delay" not in current.effects:
+        current, comparison = flexible_or_delay(problem, current, folds)
+        if comparison and comparison["kept"] == "delay":
+            report("a delay predicts as well as the overdamped mode: keeping the delay")
+            entry = next(c for n, c in added if n == "flexible")
+            added = [(n, c) if n != "flexible" else ("delay", dataclasses.replace(entry, name="delay"))
+                     for n, c in added]
     # the last weights follow the last model (no effect added: the rigid fit as it is)
     after = before
     if added:
@@ -397,7 +525,7 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
                           before_pi=_consistent(before, options.mass),
                           options=options, removed=removed, sources=sources, rejected=rejected,
                           final=final, final_pi=_consistent(final, options.mass),
-                          rows_in_log=len(log.t))
+                          rows_in_log=len(log.t), flexible_vs_delay=comparison)
     diagnosis.analysis.update(_analysis(diagnosis))
     return diagnosis
 
@@ -534,6 +662,9 @@ def report_payload(d: Diagnosis) -> dict:
         if name == "flexible" and parameters["damping_ratio"][0] > 0.99:
             entry["note"] = ("damping ratio at its bound: the data ask for an overdamped, filter-like "
                              "dynamic rather than a lightly damped mode")
+        if name == "delay" and (d.flexible_vs_delay or {}).get("kept") == "delay":
+            entry["note"] = ("entered as a flexible mode at its damping bound; a delay predicts as well "
+                             "and is simpler (flexible_vs_delay); the evidence is the mode's screening")
         effects.append(entry)
     rounds = [[{"name": c.name, **c.evidence(), "supported": c.supported} for c in round_]
               for round_ in d.rounds]
@@ -563,6 +694,7 @@ def report_payload(d: Diagnosis) -> dict:
         "mass_known": d.options.mass,
         "candidates": list(d.options.candidates),
         "rejected": d.rejected,
+        "flexible_vs_delay": d.flexible_vs_delay,
     })
 
 

@@ -306,3 +306,22 @@ def test_a_stop_and_go_log_is_used_whole(empty_robot):
     after = payload["after"]
     assert abs(after["mass"] - truth.mass) <= 3 * after["std"]["mass"]
     assert np.all(np.abs(np.subtract(after["com"], truth.com)) <= 3 * np.asarray(after["std"]["com"]))
+
+
+def test_an_overdamped_mode_gives_way_to_the_delay_it_stands_for(motions):
+    """A delayed log fitted with a flexible mode at its damping bound: the comparison keeps a delay,
+    and it is the injected one (the reference), within a quarter of a sample period."""
+    from oed.identify.diagnose import flexible_or_delay, folds_for
+    from oed.identify.effects import Context
+    from oed.identify.estimate import Problem, fit, regressor_of
+    from oed.identify.kinematics import log_motion
+
+    log = _log(motions, Effects(delay=Delay(0.012)), "A", 1, {})
+    m = log_motion(log)
+    problem = Problem(Y=regressor_of(m.omega, m.domega, m.specific_force), wrench=m.wrench, rows=m.valid,
+                      ctx=Context(t=m.t, rate=m.rate, t0=float(m.t[0])))
+    sigma = np.r_[np.full(3, 0.05), np.full(3, 0.005)]
+    mode = fit(problem, ("flexible",), sigma, {"flexible": np.array([np.log(4.0), np.log(0.999 / 0.001)])})
+    kept, comparison = flexible_or_delay(problem, mode, folds_for(int(problem.rows.sum()), 20))
+    assert comparison["kept"] == "delay" and comparison["damping_ratio"] > 0.99
+    assert abs(kept.transforms["delay"][0] - 0.012) < 0.25 / RATE
