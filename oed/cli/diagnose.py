@@ -27,6 +27,15 @@ fits a parameter, it only scores the models. On the rest:
      counts is taken out;
   5. repeat until no candidate counts. If the residual still fails the whiteness
      test, the report says something remains unexplained.
+Before step 1, each kinematic signal's source (a − g: accelerometer at several
+cutoffs, differentiated position, or neglected; ω: gyro or pose; ω̇: logged or
+differentiated) is chosen by the same blocked cross-validation, starting from the
+gravity-only rigid body + bias. The reported object is refitted on every usable
+sample with the effects found.
+
+A log of static poses (--static, or rows far apart in orientation) gives mass, COM
+and bias, with leave-one-pose-out evidence for bias, misalignment and scale; it
+needs at least 3 distinct orientations.
 
 Candidate effects (what each stands for physically):
   bias          the sensor's zero differs from its tare            force, torque [3]
@@ -70,6 +79,12 @@ def add_parser(commands) -> None:
                           f"{','.join(EFFECTS)}); 'none' for the plain rigid-body estimate")
     diagnose.add_argument("--mass", type=positive_float, metavar="KG",
                           help="the object's mass when known (held fixed; makes a common gain identifiable)")
+    static = diagnose.add_mutually_exclusive_group()
+    static.add_argument("--static", dest="static", action="store_true", default=None,
+                        help="read the log as independent static poses (mass, COM, bias; "
+                        "leave-one-pose-out evidence); default: told from the rows")
+    static.add_argument("--motion", dest="static", action="store_false",
+                        help="read the log as a motion even if its rows look like static holds")
     diagnose.add_argument("--no-plots", action="store_true", help="write no figures")
     diagnose.add_argument("-q", "--quiet", action="store_true", help="no progress messages")
     diagnose.set_defaults(run=run)
@@ -85,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     replacing = check_out(args, "diagnose")
     log = read_log(args.log)
-    options = DiagnoseOptions(holdout=args.holdout, candidates=args.effects, mass=args.mass)
+    options = DiagnoseOptions(holdout=args.holdout, candidates=args.effects, mass=args.mass,
+                              static=args.static)
 
     def progress(message: str) -> None:
         if not args.quiet:

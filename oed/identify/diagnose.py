@@ -33,6 +33,7 @@ import numpy as np
 from scipy import stats
 
 from oed.errors import LogError, OedError
+from oed.identify import static
 from oed.identify.effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context, apply_transforms
 from oed.identify.estimate import (
     Fit,
@@ -51,7 +52,7 @@ from oed.identify.estimate import (
     solve_normal_matrix,
     whitened,
 )
-from oed.identify.kinematics import LogMotion, log_motion
+from oed.identify.kinematics import LogMotion, log_motion, robot_for_log
 from oed.identify.logs import MeasuredLog
 from oed.identify.residuals import (
     ALPHA,
@@ -86,6 +87,7 @@ class DiagnoseOptions:
     candidates: tuple[str, ...] = tuple(EFFECTS)
     mass: float | None = None
     folds: int = FOLDS
+    static: bool | None = None  # a log of static poses: True, False, or None to tell from the rows
 
     def __post_init__(self) -> None:
         if not 0.0 < self.holdout < MAX_HOLDOUT:
@@ -138,8 +140,8 @@ class Diagnosis:
     after: Fit
     added: list[tuple[str, Candidate]]
     rounds: list[list[Candidate]]
-    whiteness_before: Whiteness
-    whiteness_after: Whiteness
+    whiteness_before: Whiteness | None  # None for a static-pose log (rows far apart in time)
+    whiteness_after: Whiteness | None
     after_pi: np.ndarray  # the reported π: physically consistent
     before_pi: np.ndarray
     options: DiagnoseOptions
@@ -151,9 +153,17 @@ class Diagnosis:
     final_pi: np.ndarray | None = None
     rows_in_log: int = 0
     flexible_vs_delay: dict | None = None
+    static_labels: np.ndarray | None = None  # a static-pose log: the pose of each row
+
+    @property
+    def static(self) -> bool:
+        return self.static_labels is not None
 
     @property
     def unexplained(self) -> bool:
+        if self.whiteness_after is None:
+            test = self.analysis.get("static_test")
+            return bool(test is not None and not test["passed"])
         return not self.whiteness_after.passed
 
 
@@ -191,10 +201,18 @@ def _candidate_columns(problem: Problem, current: Fit, name: str) -> np.ndarray:
     return effect.screening_columns(current.prediction, problem.ctx)
 
 
+def _blocks(problem: Problem, folds) -> list[np.ndarray]:
+    """The cross-validation blocks: ``folds`` contiguous blocks of the rows used, or ``folds``
+    itself (a list of row-index arrays, such as the poses of a static-pose log), kept to the rows used."""
+    if isinstance(folds, int | np.integer):
+        return np.array_split(np.nonzero(problem.rows)[0], int(folds))
+    return [block[problem.rows[block]] for block in folds if problem.rows[block].any()]
+
+
 def _block_statistics(problem: Problem, X: np.ndarray, y: np.ndarray, sigma: np.ndarray, folds: int):
     """Per block of the fit rows: normal matrix (K, p, p), right side (K, p), ‖y‖² (K,), whitened."""
     N, v, s = [], [], []
-    for block in np.array_split(np.nonzero(problem.rows)[0], folds):
+    for block in _blocks(problem, folds):
         A, b = whitened(X, y, block, sigma)
         N.append(A.T @ A)
         v.append(A.T @ b)
@@ -249,9 +267,9 @@ def _delay_losses(problem: Problem, current: Fit, base: np.ndarray, y: np.ndarra
     """
     from oed.identify.signals import shift
 
-    grid = delay_grid(problem.ctx.rate, int(problem.rows.sum()), folds)
+    grid = delay_grid(problem.ctx.rate, int(problem.rows.sum()), len(_blocks(problem, folds)))
     prediction = current.prediction
-    blocks = np.array_split(np.nonzero(problem.rows)[0], folds)
+    blocks = _blocks(problem, folds)
     train = np.empty((len(grid), len(blocks)))
     held = np.empty((len(grid), len(blocks)))
     whole = np.empty(len(grid))
@@ -386,7 +404,7 @@ def flexible_or_delay(problem: Problem, current: Fit, folds: int) -> tuple[Fit, 
     effects = _ordered(tuple(e for e in current.effects if e != "flexible") + ("delay",))
     transforms = {k: v for k, v in current.transforms.items() if k != "flexible"}
     # started from the mode's equivalent lag and from the best delay of the line search's grid
-    starts = np.r_[lag, delay_grid(problem.ctx.rate, int(problem.rows.sum()), folds)]
+    starts = np.r_[lag, delay_grid(problem.ctx.rate, int(problem.rows.sum()), len(_blocks(problem, folds)))]
     losses = [evaluate_loss(problem, effects, dict(transforms, delay=np.array([d])), current.sigma)
               for d in starts]
     start = starts[int(np.argmin(losses))]
@@ -447,8 +465,19 @@ def _rigid_fit(problem: Problem, sigma: np.ndarray) -> Fit:
 
 def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), robot=None,
              progress: Callable[[str], None] | None = None) -> Diagnosis:
-    """Run the loop of the module doc on ``log``; ``progress(message)`` is told of each stage."""
+    """Run the loop of the module doc on ``log``; ``progress(message)`` is told of each stage.
+
+    A log of static poses (``options.static``, or when its rows read as holds,
+    :func:`~oed.identify.static.reads_as_static`) is read row by row (:mod:`oed.identify.static`).
+    """
     report = progress or (lambda message: None)
+    if len(log.t) < 1:
+        raise LogError(f"{log.source}: no samples")
+    if log.metadata.kinematics == "joints" and robot is None:
+        robot = robot_for_log(log)
+    rest = static.rest_specific_force(log, robot)
+    if options.static if options.static is not None else static.reads_as_static(rest):
+        return _diagnose_static(log, options, rest, report)
     report("kinematics")
     boundary = holdout_boundary(log.t, options.holdout)
     motion = log_motion(log, robot, boundary=boundary)
@@ -457,8 +486,8 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     if fit_rows.sum() < needed or not holdout_rows.any():
         raise LogError(f"{log.source}: {int(fit_rows.sum())} usable samples before the hold-out and "
                        f"{int(holdout_rows.sum())} in it; at least {needed} before it (three "
-                       "cross-validation blocks) and one in it are needed (a longer log, or another "
-                       "--holdout)")
+                       "cross-validation blocks) and one in it are needed (a longer log, another "
+                       "--holdout, or --static for a log of static poses)")
     ctx = Context(t=motion.t, rate=motion.rate, t0=float(motion.t[0]))
     folds = folds_for(int(fit_rows.sum()), options.folds)
     report("choosing the kinematic sources")
@@ -469,13 +498,44 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     weights = noise_sigma(gravity, Problem(Y=Y0, wrench=motion.wrench, rows=fit_rows, ctx=ctx))
     sources = choose_sources(motion, fit_rows, weights, folds, ctx)
     motion = motion_for(motion, sources.chosen)
+    report(f"kinematics: {sources.chosen.label()}")
+    candidates = [n for n in EFFECTS if n in options.candidates]
+    return _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates, report,
+                   sources=sources)
+
+
+def _diagnose_static(log: MeasuredLog, options: DiagnoseOptions, rest: np.ndarray,
+                     report: Callable[[str], None]) -> Diagnosis:
+    """The loop on a static-pose log: rows as they are, leave-one-pose-out evidence (module
+    :mod:`oed.identify.static`)."""
+    report("static poses: each row on its own")
+    labels = static.orientation_groups(rest)
+    static.check_orientations(log.source, labels)
+    motion = static.static_motion(log, rest)
+    boundary = holdout_boundary(motion.t, options.holdout) if len(motion.t) > 1 else np.inf
+    fit_rows, holdout_rows = split_rows(motion, boundary)
+    static.check_orientations(log.source, labels[fit_rows], "the part before the hold-out (another "
+                              "--holdout, or more poses)")
+    if not holdout_rows.any():
+        raise LogError(f"{log.source}: no pose in the last {options.holdout:g} of the log's duration to "
+                       "score the model (another --holdout)")
+    ctx = Context(t=motion.t, rate=motion.rate, t0=float(motion.t[0]))
+    poses = [np.nonzero(labels == k)[0] for k in np.unique(labels[fit_rows])]
+    candidates = [n for n in EFFECTS if n in options.candidates and n not in static.NOT_DETERMINABLE]
+    return _search(log, options, motion, fit_rows, holdout_rows, ctx, poses, candidates, report,
+                   static_labels=labels)
+
+
+def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates, report,
+            sources=None, static_labels=None) -> Diagnosis:
+    """Steps 2–6 of the module doc on a motion whose sources are chosen. ``folds``: a number of
+    contiguous blocks, or the blocks themselves (row indices; the poses of a static-pose log)."""
     Y = regressor_of(motion.omega, motion.domega, motion.specific_force)
     problem = Problem(Y=Y, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass)
-    report(f"kinematics: {sources.chosen.label()}")
     report("rigid-body fit")
     before = _rigid_fit(problem, _initial_sigma(log))
     current, added, rounds, removed, rejected = before, [], [], [], []
-    remaining = [n for n in EFFECTS if n in options.candidates]
+    remaining = list(candidates)
     while remaining:
         report(f"testing {', '.join(remaining)}")
         results = screen(problem, current, remaining, folds)
@@ -510,9 +570,12 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     after = before
     if added:
         after = fit(problem, current.effects, noise_sigma(current, problem), current.transforms)
-    band = motion_band(after.prediction[fit_rows], after.sigma, motion.rate)
-    white_before = whiteness(before.residual(problem)[fit_rows], before.sigma, motion.rate, band)
-    white_after = whiteness(after.residual(problem)[fit_rows], after.sigma, motion.rate, band)
+    if static_labels is None:
+        band = motion_band(after.prediction[fit_rows], after.sigma, motion.rate)
+        white_before = whiteness(before.residual(problem)[fit_rows], before.sigma, motion.rate, band)
+        white_after = whiteness(after.residual(problem)[fit_rows], after.sigma, motion.rate, band)
+    else:
+        white_before = white_after = None
     # the model was chosen on the fitting part and scored on the hold-out; the object reported is
     # then refitted, with the same effects, on every usable sample
     report("refitting the object on every usable sample")
@@ -525,9 +588,30 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
                           before_pi=_consistent(before, options.mass),
                           options=options, removed=removed, sources=sources, rejected=rejected,
                           final=final, final_pi=_consistent(final, options.mass),
-                          rows_in_log=len(log.t), flexible_vs_delay=comparison)
-    diagnosis.analysis.update(_analysis(diagnosis))
+                          rows_in_log=len(log.t), flexible_vs_delay=comparison,
+                          static_labels=static_labels)
+    if static_labels is None:
+        diagnosis.analysis.update(_analysis(diagnosis))
+    else:
+        diagnosis.analysis.update(_static_test(diagnosis, log))
     return diagnosis
+
+
+def _static_test(d: Diagnosis, log: MeasuredLog) -> dict:
+    """Whether the static model explains the poses: χ² of the final residual on the fitting part
+    against the metadata's nominal noise (a whiteness test means nothing on rows far apart)."""
+    force, torque = log.metadata.noise_force, log.metadata.noise_torque
+    if not force or not torque:
+        return {"static_test": None, "static_test_note": "the log's metadata gives no nominal noise, so "
+                "there is nothing to test the residual against"}
+    sigma = np.r_[np.full(3, force), np.full(3, torque)]
+    residual = d.after.residual(d.problem)[d.fit_rows] / sigma
+    dof = max(residual.size - np.linalg.matrix_rank(d.after.covariance), 1)
+    chi2 = float(np.sum(residual**2))
+    p_value = float(stats.chi2.sf(chi2, dof))
+    return {"static_test": {"test": "χ² of the residual against the nominal noise of the metadata",
+                            "chi2": chi2, "dof": int(dof), "p_value": p_value, "alpha": ALPHA,
+                            "passed": bool(p_value >= ALPHA)}}
 
 
 def _consistent(result: Fit, mass: float | None) -> np.ndarray:
@@ -678,10 +762,13 @@ def report_payload(d: Diagnosis) -> dict:
         "samples": {"rows": d.rows_in_log or int(len(d.motion.t)), "fit": int(d.fit_rows.sum()),
                     "holdout": int(d.holdout_rows.sum()),
                     "estimate": int(d.motion.valid.sum() if d.final is not None else d.fit_rows.sum())},
-        "static_poses": False,
+        "static_poses": d.static,
+        "not_determinable": dict(static.NOT_DETERMINABLE) if d.static else {},
+        "orientations": None if not d.static else int(len(np.unique(d.static_labels))),
         "prior": None,
         "removed": [{"name": name, **c.evidence()} for name, c in d.removed],
-        "whiteness": {"before": d.whiteness_before.as_dict(), "after": d.whiteness_after.as_dict()},
+        "whiteness": None if d.static else {"before": d.whiteness_before.as_dict(),
+                                            "after": d.whiteness_after.as_dict()},
         "rounds": rounds,
         "residual_analysis": d.analysis,
         "log": {"samples": int(len(d.motion.t)), "rate_hz": d.motion.rate,

@@ -35,6 +35,7 @@ def write_diagnosis(out_dir: Path, diagnosis: Diagnosis, payload: dict | None = 
     residual_before = d.before.residual(d.problem)
     residual_after = d.problem.wrench - prediction_with(d, d.after, d.after_pi)  # as the numbers
     writers: dict = {"report.json": lambda path: write_json(path, payload)}
+    figures_written = (FIGURES[:1] if d.static else FIGURES) if plots else ()
     if plots:
         held_out = d.motion.t[d.holdout_rows]
         holdout_start = float(held_out[0] if len(held_out) else d.motion.t[-1])
@@ -50,15 +51,17 @@ def write_diagnosis(out_dir: Path, diagnosis: Diagnosis, payload: dict | None = 
                                  nperseg=min(4096, int(rows.sum())))
             figures.diagnosis_spectrum(path, f, before.sum(axis=1), after.sum(axis=1),
                                        d.whiteness_after.motion_hz)
-        writers["spectrum.png"] = spectrum
+        if not d.static:  # rows far apart in time have no spectrum
+            writers["spectrum.png"] = spectrum
 
         def autocorrelation(path):
             lags, before = residual_autocorrelation(d, d.before)
             _, after = residual_autocorrelation(d, d.after)
             figures.diagnosis_autocorrelation(path, lags, before, after, int(d.fit_rows.sum()))
-        writers["autocorrelation.png"] = autocorrelation
+        if not d.static:
+            writers["autocorrelation.png"] = autocorrelation
     writers["report.md"] = lambda path: path.write_text(
-        report_markdown(payload, log_name, FIGURES if plots else ()), encoding="utf-8")
+        report_markdown(payload, log_name, figures_written), encoding="utf-8")
     write_atomically(Path(out_dir), writers)
     return payload
 
@@ -101,7 +104,17 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
     else:
         lines.append("None: no candidate effect improved the prediction of held-out blocks significantly.")
     lines.append("")
-    if p["unexplained"]:
+    if p.get("static_poses"):
+        test = p["residual_analysis"].get("static_test")
+        lines += ["A log of static poses: mass, COM and bias only; not determinable from it: "
+                  + "; ".join(f"{k} ({v})" for k, v in p["not_determinable"].items()) + ".", ""]
+        if test is None:
+            lines += [p["residual_analysis"].get("static_test_note", "") + ".", ""]
+        else:
+            lines += [f"χ² of the residual against the nominal noise: {test['chi2']:.4g} on {test['dof']} "
+                      f"degrees of freedom, p = {test['p_value']:.2g}"
+                      + (" (something remains unexplained)." if not test["passed"] else "."), ""]
+    elif p["unexplained"]:
         w = p["whiteness"]["after"]
         lines += [f"**Something remains unexplained**: the final residual still fails the whiteness test "
                   f"(smallest p = {min(w['p_values']):.2g} < {w['alpha'] / 6:.2g}; residual power in the "
@@ -154,15 +167,30 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
             f"`{c['name']}` {c['heldout_loss_reduction']:+.1%} (t = {c['t_statistic']:.2g}"
             + (", counts)" if c["supported"] else ")") for c in round_))
     analysis = p["residual_analysis"]
-    peaks = analysis["after"]["spectral_peaks"]
-    explained = analysis["before"]["explained_by_effect"]
-    lines += ["", "Share of the rigid-body residual that each candidate's regressor explains in-sample "
-              "(its correlation with the residual; the decisions use held-out blocks): "
-              + ", ".join(f"`{k}` {v:.1%}" for k, v in explained.items()) + "."]
-    lines += ["", "Spectral peaks of the final residual: "
-              + (", ".join(f"{q['frequency_hz']:.3g} Hz (×{q['ratio']:.2g})" for q in peaks) or "none") + ".",
-              "Time offset implied by the rigid-body residual's correlation with the predicted rate of "
-              f"change (r ≈ −d ṗ): {analysis['before']['cross_correlation']['offset_s'] * 1000:.3g} ms.", ""]
+    if "after" in analysis and "before" in analysis:  # a motion log (rows of a static one have no spectrum)
+        peaks = analysis["after"]["spectral_peaks"]
+        explained = analysis["before"]["explained_by_effect"]
+        offset = analysis["before"]["cross_correlation"]["offset_s"]
+        lines += ["", "Share of the rigid-body residual that each candidate's regressor explains in-sample "
+                  "(its correlation with the residual; the decisions use held-out blocks): "
+                  + ", ".join(f"`{k}` {v:.1%}" for k, v in explained.items()) + "."]
+        lines += ["", "Spectral peaks of the final residual: "
+                  + (", ".join(f"{q['frequency_hz']:.3g} Hz (×{q['ratio']:.2g})" for q in peaks) or "none")
+                  + ".", "Time offset implied by the rigid-body residual's correlation with the predicted "
+                  "rate of change (r ≈ −d ṗ): " + ("n/a" if offset is None else f"{offset * 1000:.3g} ms")
+                  + ".", ""]
+    selection = p.get("kinematics_selection")
+    if selection:
+        lines += ["## Kinematic sources", "", f"Chosen by {selection['test']}: {selection['chosen']}; "
+                  f"held-out loss {selection['heldout_loss_reduction_vs_baseline']:+.1%} lower than the "
+                  f"gravity-only baseline ({selection['baseline']}).", "",
+                  "| sources | held-out loss / baseline's |", "| --- | --- |"]
+        lines += [f"| {c['sources']}{' (chosen)' if c['chosen'] else ''} | {c['heldout_loss_relative']:.3g} |"
+                  for c in selection["candidates"]]
+        lines.append("")
+    for rejected in p.get("rejected", []):
+        lines += [f"`{rejected['name']}` counted in the screening but was not added: "
+                  f"{rejected['reason']}.", ""]
     for name in figures:
         lines += [f"![{name[:-4]}]({name})", ""]
     return "\n".join(lines)

@@ -43,3 +43,26 @@ def stop_and_go_motion(robot, seed: int = 0, duration: float = 10.0, rate: float
 
     return Motion(evaluate=evaluate, start=0.0, end=duration, times=uniform_times(0.0, duration, rate),
                   joint_space=True, robot=robot)
+
+
+def static_holds_motion(robot, poses: int = 7, spacing: float = 60.0, seed: int = 0,
+                        amplitude: float = 1.2) -> Motion:
+    """``poses`` static holds of the Panda, ``spacing`` s apart, one sample each, at rest.
+
+    The joints of hold k are the home pose + U(−amplitude, amplitude) rad, from ``seed``; between
+    holds nothing is logged, as when a person calibrates a wrist sensor's payload.
+    """
+    from oed.model.robot import PANDA_HOME
+
+    rng = np.random.default_rng(seed)
+    holds = PANDA_HOME + rng.uniform(-amplitude, amplitude, (poses, len(PANDA_HOME)))
+    times = spacing * np.arange(poses, dtype=float)
+
+    def evaluate(t):
+        t = np.asarray(t, dtype=float)
+        k = np.clip(np.rint(t / spacing).astype(int), 0, poses - 1)
+        zero = np.zeros((len(t), len(PANDA_HOME)))
+        return SampledTrajectory(t=t, q=holds[k], dq=zero, ddq=zero)
+
+    return Motion(evaluate=evaluate, start=0.0, end=float(times[-1]), times=times, joint_space=True,
+                  robot=robot)

@@ -1,0 +1,76 @@
+"""Static-pose logs: a few to a hundred holds far apart in time give mass, COM and bias (the
+reference: the simulator's injected truth), say the inertia is not identifiable and the timing
+and dynamics not determinable, find a misalignment by leave-one-pose-out evidence, and refuse
+fewer than three orientations in one clear error."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from oed.errors import LogError
+from oed.identify.diagnose import DiagnoseOptions, diagnose, report_payload
+from oed.identify.static import orientation_groups, reads_as_static, rest_specific_force
+from oed.simulate.measurements import (
+    Acquisition,
+    Bias,
+    Effects,
+    GroundTruth,
+    Misalignment,
+    simulate_measurements,
+)
+from oed.simulate.motions import static_holds_motion
+
+TRUTH = GroundTruth(0.5, (-0.01, 0.04, 0.10), (1e-3, 2e-3, 1.5e-3))
+BIAS = Bias((0.5, -0.3, 0.2), (0.02, -0.01, 0.015))
+
+
+def _holds(robot, poses, effects, seed=0, form="pose"):
+    motion = static_holds_motion(robot, poses=poses, seed=seed)
+    return simulate_measurements(motion, TRUTH, np.random.default_rng(seed), effects,
+                                 Acquisition(form=form, derivatives=False))
+
+
+@pytest.mark.parametrize("form", ["pose", "joints"])
+def test_seven_holds_give_mass_com_and_bias(empty_robot, form):
+    log = _holds(empty_robot, 7, Effects(bias=BIAS), form=form)
+    payload = report_payload(diagnose(log))
+    assert payload["static_poses"] and payload["orientations"] == 7
+    assert [e["name"] for e in payload["effects"]] == ["bias"]
+    after, std = payload["after"], payload["after"]["std"]
+    assert abs(after["mass"] - TRUTH.mass) <= 3 * std["mass"]
+    assert np.all(np.abs(np.subtract(after["com"], TRUTH.com)) <= 3 * np.asarray(std["com"]))
+    assert payload["identifiable"]["inertia"] is False and std["inertia"][0][0] is None
+    assert {"delay", "drift", "flexible"} <= set(payload["not_determinable"])
+    assert payload["samples"]["estimate"] == 7
+
+
+def test_a_hundred_holds_find_a_misalignment(empty_robot):
+    true = np.array([0.03, -0.02, 0.01])
+    log = _holds(empty_robot, 100, Effects(bias=BIAS, misalignment=Misalignment(tuple(true))), seed=1)
+    payload = report_payload(diagnose(log))
+    found = {e["name"]: e for e in payload["effects"]}
+    assert set(found) == {"bias", "misalignment"}
+    assert np.linalg.norm(np.subtract(found["misalignment"]["parameters"]["rotation_vector"], true)) < 0.1 * 0.038
+    assert "delay" not in payload["candidates"] or all(c["name"] != "delay" for c in payload["rounds"][0])
+
+
+def test_two_orientations_are_one_clear_error(empty_robot):
+    log = _holds(empty_robot, 4, Effects())
+    repeat = np.array([0, 1, 0, 1])  # two orientations, each held twice
+    log = dataclasses.replace(log, quaternion=log.quaternion[repeat], position=log.position[repeat])
+    with pytest.raises(LogError, match=r"2 distinct orientations .* at least 3: hold 1 more orientation$"):
+        diagnose(log, DiagnoseOptions(static=True))
+
+
+def test_a_motion_does_not_read_as_holds(empty_robot):
+    from support import sinusoid_motion
+
+    motion = sinusoid_motion(empty_robot, seed=0, duration=4.0, rate=100.0)
+    log = simulate_measurements(motion, TRUTH, np.random.default_rng(0), Effects(), Acquisition(form="pose"))
+    rest = rest_specific_force(log)
+    assert not reads_as_static(rest)
+    assert reads_as_static(rest_specific_force(_holds(empty_robot, 5, Effects())))
+    assert len(np.unique(orientation_groups(rest[:1]))) == 1
