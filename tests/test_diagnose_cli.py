@@ -112,3 +112,26 @@ def test_a_clock_jump_and_a_too_short_log_are_clear_errors(tmp_path, capsys, emp
     assert main(["diagnose", str(csv_path), "--out", str(tmp_path / "b")]) == 2
     assert "usable samples before the hold-out" in capsys.readouterr().err
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_static_holds_through_the_cli(tmp_path, capsys):
+    """`oed simulate static-holds` then `oed diagnose`: a static-pose report (inertia null, the
+    sample counts); with two orientations, one error line naming how many more, exit 2."""
+    log = tmp_path / "holds"
+    assert main(["simulate", "static-holds", "--poses", "8", "--out", str(log), "--form", "pose",
+                 "--no-derivatives", "--mass", "0.7", "--effect", "bias=0.3,-0.2,0.1,0.01,0,0"]) == 0
+    out = tmp_path / "diagnosis"
+    assert main(["diagnose", str(log) + ".csv", "--out", str(out), "-q"]) == 0
+    text = (out / "report.json").read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    report = json.loads(text)
+    _check_contract(report)
+    assert report["static_poses"] and report["samples"] == {"rows": 8, "fit": 6, "holdout": 2, "estimate": 8}
+    assert report["after"]["std"]["inertia"][0][0] is None and abs(report["after"]["mass"] - 0.7) < 0.01
+    assert (out / "residual.png").is_file() and not (out / "spectrum.png").exists()
+    two = tmp_path / "two"
+    assert main(["simulate", "static-holds", "--poses", "2", "--out", str(two), "--form", "pose",
+                 "--no-derivatives"]) == 0
+    capsys.readouterr()
+    assert main(["diagnose", str(two) + ".csv", "--out", str(tmp_path / "d2")]) == 2
+    assert "hold 1 more orientation" in capsys.readouterr().err

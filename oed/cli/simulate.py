@@ -50,6 +50,12 @@ adds noise to q (rad) in a joints log, or to the gyroscope (rad/s) and accelerom
 (m/s²) columns of a pose log. Everything random comes from --seed: the same seed
 gives the same files.
 
+SOURCE may also name a built-in motion of the Panda (panda_hand_tcp): stop-and-go
+(four minimum-jerk moves at rest at their ends, 10 s, at --rate, default 100 Hz; the form
+of Nadeau, Giamou and Kelly's benchmark) or static-holds (--poses N static holds, 60 s
+apart, one row each). --accelerometer-scale and --accelerometer-bias give the pose
+log's accelerometer errors of its own (per-axis gains, offsets m/s²).
+
 Forms: joints (q1..q7, and dq, ddq) or pose (px..pz, qw..qz of the sensor frame by
 forward kinematics, and gyroscope wx..wz, accelerometer ax..az = a − g, angular
 acceleration dwx..dwz); --no-derivatives writes q (or the pose) alone. A task-space
@@ -59,6 +65,8 @@ example:
   oed simulate out/panda_com/trajectory.csv --out logs/run1 \\
       --mass 0.8 --com 0.01,0,0.06 --inertia 0.003,0.004,0.002 \\
       --effect bias=0.4,-0.2,0.1,0.01,0,0 --effect delay=0.004 --seed 3
+  oed simulate stop-and-go --out logs/sg --form pose --kinematic-noise 0.05 --seed 1
+  oed simulate static-holds --poses 20 --out logs/holds --effect bias=0.4,-0.2,0.1,0.01,0,0
   oed simulate problems/panda_com.yaml --start 2 --out logs/flex \\
       --effect flexible=8,0.05 --hold 4 --drop 0.01 --form pose
 """
@@ -70,7 +78,8 @@ def add_parser(commands) -> None:
                                    description=SIMULATE_HELP,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     simulate.add_argument("source", metavar="SOURCE",
-                          help="trajectory.csv of oed design, or a problem spec YAML")
+                          help="trajectory.csv of oed design, a problem spec YAML, or stop-and-go / "
+                               "static-holds")
     simulate.add_argument("--out", metavar="NAME", required=True,
                           help="writes NAME.csv and NAME.yaml (folders created)")
     simulate.add_argument("--start", type=non_negative_int, metavar="K",
@@ -101,6 +110,12 @@ def add_parser(commands) -> None:
                           help="write q (or the pose) without dq, ddq (or gyroscope, accelerometer, dw)")
     simulate.add_argument("--rate", type=number(0.0, strict=True), metavar="HZ",
                           help="resample the trajectory at HZ (default: its own rate)")
+    simulate.add_argument("--poses", type=positive_int, metavar="N", default=7,
+                          help="static-holds source: number of holds (default 7)")
+    simulate.add_argument("--accelerometer-scale", type=numbers(3), metavar="GX,GY,GZ",
+                          help="pose log: the accelerometer's own per-axis gains (default 1,1,1)")
+    simulate.add_argument("--accelerometer-bias", type=numbers(3), metavar="AX,AY,AZ",
+                          help="pose log: the accelerometer's own offsets, m/s² (default 0,0,0)")
     simulate.add_argument("--seed", type=non_negative_int, metavar="S", default=0,
                           help="seed of every random draw (default 0)")
     simulate.add_argument("--robot", metavar="NAME", help="csv source: robot model (default panda)")
@@ -133,7 +148,9 @@ def run(args: argparse.Namespace) -> int:
         form=form, derivatives=not args.no_derivatives, hold=args.hold, drop=args.drop,
         force_std=noise[0] if args.noise_force is None else args.noise_force,
         torque_std=noise[1] if args.noise_torque is None else args.noise_torque,
-        kinematic_std=args.kinematic_noise)
+        kinematic_std=args.kinematic_noise,
+        accelerometer_scale=tuple(args.accelerometer_scale or (1.0, 1.0, 1.0)),
+        accelerometer_bias=tuple(args.accelerometer_bias or (0.0, 0.0, 0.0)))
     truth = _simulation_truth(args, nominal)
     times = None if args.rate is None else uniform_times(motion.start, motion.end, args.rate)
     log = simulate_measurements(motion, truth, np.random.default_rng(args.seed), effects, acquisition, times)
@@ -143,12 +160,27 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+#: SOURCE words for the built-in motions of :mod:`oed.simulate.motions`.
+BUILT_IN = ("stop-and-go", "static-holds")
+
+
 def _simulation_source(args: argparse.Namespace):
     """(motion, nominal object, (force, torque) noise defaults) of SOURCE."""
     from oed.reports.output import read_trajectory_csv
     from oed.simulate.measurements import motion_from_trajectory
     from oed.spec import NoiseSpec, ObjectSpec
 
+    if args.source in BUILT_IN:
+        from oed.model.robot import RobotModel, load_model
+        from oed.simulate import motions
+
+        robot = RobotModel(load_model("panda"), args.sensor_frame or "panda_hand_tcp")
+        if args.source == "stop-and-go":
+            motion = motions.stop_and_go_motion(robot, seed=args.seed, rate=args.rate or 100.0)
+        else:
+            motion = motions.static_holds_motion(robot, poses=args.poses, seed=args.seed)
+            args.rate = None  # one row per hold
+        return motion, ObjectSpec(), (NoiseSpec.force, NoiseSpec.torque)
     source = Path(args.source)
     designed = None  # the spec of an oed design folder: its object, noise, robot and frame
     if source.is_dir():

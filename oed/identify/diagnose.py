@@ -151,6 +151,8 @@ class Diagnosis:
     rejected: list = field(default_factory=list)  # supported, but the joint fit does not determine them
     final: Fit | None = None  # the chosen model refitted on every usable sample (the reported object)
     final_pi: np.ndarray | None = None
+    before_final: Fit | None = None  # the rigid body alone, refitted on every usable sample
+    before_final_pi: np.ndarray | None = None
     rows_in_log: int = 0
     flexible_vs_delay: dict | None = None
     static_labels: np.ndarray | None = None  # a static-pose log: the pose of each row
@@ -581,6 +583,7 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
     report("refitting the object on every usable sample")
     usable = dataclasses.replace(problem, rows=motion.valid.copy())
     final = fit(usable, after.effects, after.sigma, after.transforms)
+    before_final = final if not added else fit(usable, (), before.sigma)
     diagnosis = Diagnosis(motion=motion, problem=problem, fit_rows=fit_rows, holdout_rows=holdout_rows,
                           before=before, after=after, added=added, rounds=rounds,
                           whiteness_before=white_before, whiteness_after=white_after,
@@ -588,6 +591,8 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
                           before_pi=_consistent(before, options.mass),
                           options=options, removed=removed, sources=sources, rejected=rejected,
                           final=final, final_pi=_consistent(final, options.mass),
+                          before_final=before_final,
+                          before_final_pi=_consistent(before_final, options.mass),
                           rows_in_log=len(log.t), flexible_vs_delay=comparison,
                           static_labels=static_labels)
     if static_labels is None:
@@ -755,7 +760,7 @@ def report_payload(d: Diagnosis) -> dict:
     return finite_payload({
         "effects": effects,
         "unexplained": d.unexplained,
-        "before": _estimate(d, d.before, d.before_pi),
+        "before": _estimate(d, d.before, d.before_pi, d.before_final, d.before_final_pi),
         "after": _estimate(d, d.after, d.after_pi, d.final, d.final_pi),
         "identifiable": identifiability(d.final_pi if d.final is not None else d.after_pi,
                                         d.final or d.after, d.options.mass is not None),
