@@ -111,6 +111,31 @@ def excitation_motion(problem: DesignProblem, duration: float, seed: int) -> tup
     return motion, text
 
 
+def gravity_baseline(log, holdout: float = 0.2) -> dict:
+    """The simplest model a person fits first: rigid body + constant bias, gravity from the
+    orientation alone (linear acceleration and the inertial terms neglected), plain least squares
+    on the rows of the first 80 % of the duration (torque rows ×10, N against N·m), scored on the
+    rest. Held-out RMS over the axes: {"force": N, "torque": N·m, "mass": kg}."""
+    from oed.identify.static import rest_specific_force
+
+    g = rest_specific_force(log)  # −g_s, sensor frame
+    n = len(log.t)
+    A = np.zeros((n, 6, 10))
+    A[:, :3, 0] = g
+    skew = np.zeros((n, 3, 3))
+    skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -g[:, 2], g[:, 1], -g[:, 0]
+    skew -= np.transpose(skew, (0, 2, 1))
+    A[:, 3:, 1:4] = -skew  # τ = m c × (a − g) = −S(a − g) m c
+    A[:, :, 4:] = np.eye(6)
+    weight = np.r_[np.ones(3), np.full(3, 10.0)]
+    fit_rows = log.t < log.t[0] + (1 - holdout) * (log.t[-1] - log.t[0])
+    theta = np.linalg.lstsq((A[fit_rows] * weight[None, :, None]).reshape(-1, 10),
+                            (log.wrench[fit_rows] * weight).reshape(-1), rcond=None)[0]
+    r = log.wrench[~fit_rows] - A[~fit_rows] @ theta
+    return {"force": float(np.sqrt(np.mean(r[:, :3] ** 2))), "torque": float(np.sqrt(np.mean(r[:, 3:] ** 2))),
+            "mass": float(theta[0])}
+
+
 def inertia_matrix(estimate: dict) -> np.ndarray:
     return np.asarray(estimate["inertia"], dtype=float)
 
@@ -205,10 +230,10 @@ def synthetic(duration: float) -> bool:
         started = time.perf_counter()
         d = diagnose(log)
         seconds = time.perf_counter() - started
-        results[label] = (names, report_payload(d), seconds)
+        results[label] = (names, report_payload(d), seconds, gravity_baseline(log))
     clean_com = errors(results["none"][1]["after"])[1]
     rows, effect_rows, right, times = [], [], True, []
-    for label, (names, payload, seconds) in results.items():
+    for label, (names, payload, seconds, baseline) in results.items():
         found = [e["name"] for e in payload["effects"]]
         right &= set(found) == set(names)
         (mb, cb, ib), (ma, ca, ia) = errors(payload["before"]), errors(payload["after"])
@@ -219,7 +244,8 @@ def synthetic(duration: float) -> bool:
                      f"{mb:.3g} → {ma:.3g}", f"{cb:.3g} → {ca:.3g}",
                      f"{np.linalg.norm(payload['after']['std']['com']) * 1e3:.2g}",
                      f"{ib:.3g} → {ia:.3g}", f"{hb['force']:.4g} → {ha['force']:.4g}",
-                     f"{hb['torque']:.3g} → {ha['torque']:.3g}", f"{seconds:.1f}",
+                     f"{hb['torque']:.3g} → {ha['torque']:.3g}",
+                     f"{baseline['force']:.4g}", f"{ha['force'] / baseline['force']:.2f}", f"{seconds:.1f}",
                      f"{ratio:.2f}×", "yes" if ratio <= 2 else "no",
                      f"{seconds / 30:.2f} / {seconds / 10:.2f}"])
         by_name = {e["name"]: e["parameters"] for e in payload["effects"]}
@@ -233,13 +259,14 @@ def synthetic(duration: float) -> bool:
                 effect_rows.append([label, f"{name} (not injected)", parameters, "", "—", ""])
     table(["injected", "found", "unexplained after", "mass err g before → after", "COM err mm before → after",
            "COM ‖1σ‖ after mm", "inertia err before → after", "hold-out RMS force N before → after",
-           "hold-out RMS torque N·m before → after", "diagnose s",
+           "hold-out RMS torque N·m before → after", "gravity baseline hold-out force N",
+           "loop / baseline", "diagnose s",
            "COM err after / clean log's", "within 2×", "time / 30 s target, / 10 s aim"], rows)
     print(f"\nClean log's COM error after: {clean_com:.3g} mm (the baseline of the ratio column). "
           f"Time: median {np.median(times):.1f} s, max {max(times):.1f} s; target < 30 s (aim 10 s) on "
           f"2 cores: max / 30 s = {max(times) / 30:.2f}, median / 10 s = {np.median(times) / 10:.2f}.")
     clean_sigma = np.linalg.norm(results["none"][1]["after"]["std"]["com"]) * 1e3
-    for label, (names, payload, _) in results.items():
+    for label, (names, payload, _, _) in results.items():
         after = payload["after"]
         _, com_error, _ = errors(after)
         sigma = np.linalg.norm(after["std"]["com"]) * 1e3
@@ -273,6 +300,7 @@ def real(directory: Path) -> None:
             print(f"\n### {name}: failed: {exc}")
             continue
         payload = report_payload(d)
+        baseline = gravity_baseline(log)
         info = payload["log"]
         print(f"\n### {name}: {info['samples']} samples, {info['rate_hz']:g} Hz, {info['duration_s']:.1f} s; "
               f"diagnose {seconds:.1f} s")
@@ -297,6 +325,12 @@ def real(directory: Path) -> None:
                   f"{e['residual_rms']['torque']:.4g} N·m; "
                   f"hold-out {e['residual_rms_holdout']['force']:.4g} N, "
                   f"{e['residual_rms_holdout']['torque']:.4g} N·m")
+        selection = payload.get("kinematics_selection") or {}
+        print(f"- kinematics: {selection.get('chosen', payload['kinematics'])} (held-out loss "
+              f"{selection.get('heldout_loss_reduction_vs_baseline', 0.0):+.1%} below the gravity-only's)")
+        print(f"- gravity-only baseline (rigid body + bias, plain LS): mass {baseline['mass']:.4g} kg, "
+              f"hold-out {baseline['force']:.4g} N, {baseline['torque']:.4g} N·m; loop / baseline "
+              f"{payload['after']['residual_rms_holdout']['force'] / baseline['force']:.2f} (force)")
 
 
 
