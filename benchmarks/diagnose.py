@@ -284,6 +284,80 @@ def synthetic(duration: float) -> bool:
     return right
 
 
+#: Nadeau, Giamou and Kelly's (ICRA 2023) noise levels: linear accel. m/s², angular accel. rad/s²,
+#: force N, torque N·m.
+NOISE_LEVELS = {"none": (0.0, 0.0, 0.0, 0.0), "low": (0.025, 0.25, 0.05, 0.0025),
+                "moderate": (0.05, 0.5, 0.1, 0.005), "high": (0.1, 1.0, 0.2, 0.01)}
+#: name → (mass kg, box size a m, COM m): uniform boxes held off their centre.
+BOXES = {"long box": (1.0, (0.32, 0.09, 0.04), (0.07, 0.0, 0.05)),
+         "cube": (2.0, (0.12, 0.12, 0.12), (0.0, 0.02, 0.08)),
+         "plate": (0.6, (0.25, 0.2, 0.02), (0.03, -0.02, 0.04)),
+         "rod": (0.4, (0.03, 0.03, 0.3), (0.01, 0.0, 0.15))}
+
+
+def _origin_inertia(mass, com, inertia_c) -> np.ndarray:
+    c = np.asarray(com, dtype=float)
+    return np.asarray(inertia_c, dtype=float) + mass * (c @ c * np.eye(3) - np.outer(c, c))
+
+
+def stop_and_go(seeds: int = 3) -> None:
+    """(b) The stop-and-go benchmark's form: 10 s at 100 Hz, four moves at rest at their ends, pose
+    form (noise-free pose; noisy accelerometer, logged angular acceleration and wrench), the
+    paper's four noise levels and metrics: mass %; COM % = mean_i 100 |Δc_i| / a_i; inertia % =
+    mean over the 6 entries of the inertia about the sensor origin of
+    100 |ΔJ_ij| / |(m/12)(δ_ij |a|² − a_i a_j)|. Means over the objects the report calls
+    identifiable (inertia) and over ``seeds`` motions; 3σ coverage over mass, COM and inertia entries."""
+    from oed.model.robot import RobotModel, load_model
+    from oed.simulate.motions import stop_and_go_motion
+
+    robot = RobotModel(load_model("panda"))
+    print("\n## Stop-and-go (Nadeau, Giamou and Kelly, ICRA 2023, form): 10 s at 100 Hz, pose form, "
+          f"{len(BOXES)} boxes × {seeds} motions, no shape prior")
+    print("\nPublished means at moderate noise (their objects): least squares far above 100 %, GEO 51.6 %, "
+          "HPS 11.4 % (inertia). Sources: the loop's choice.\n")
+    rows = []
+    for level, (sa, sw, sf, st) in NOISE_LEVELS.items():
+        mass_e, com_e, inertia_e, covered, total, identified, count, chosen = [], [], [], 0, 0, 0, 0, {}
+        for mass, size, com in BOXES.values():
+            a = np.asarray(size)
+            inertia_c = mass / 12 * np.diag([a[1]**2 + a[2]**2, a[0]**2 + a[2]**2, a[0]**2 + a[1]**2])
+            truth = GroundTruth(mass, com, inertia_c)
+            for seed in range(seeds):
+                log = simulate_measurements(stop_and_go_motion(robot, seed=seed), truth,
+                                            np.random.default_rng(100 + seed), Effects(),
+                                            Acquisition(form="pose", force_std=sf, torque_std=st,
+                                                        accelerometer_std=sa, angular_acceleration_std=sw))
+                payload = report_payload(diagnose(log))
+                after, std = payload["after"], payload["after"]["std"]
+                count += 1
+                key = payload["kinematics_selection"]["chosen"]
+                chosen[key] = chosen.get(key, 0) + 1
+                mass_e.append(100 * abs(after["mass"] - mass) / mass)
+                com_e.append(np.mean(100 * np.abs(np.subtract(after["com"], com)) / a))
+                if payload["identifiable"]["inertia"]:
+                    identified += 1
+                    J, J_true = _origin_inertia(after["mass"], after["com"], after["inertia"]), \
+                        _origin_inertia(mass, com, inertia_c)
+                    reference = np.abs(mass / 12 * (np.eye(3) * (a @ a) - np.outer(a, a)))
+                    upper = np.triu_indices(3)
+                    inertia_e.append(np.mean(100 * np.abs(J - J_true)[upper] / reference[upper]))
+                values = np.r_[after["mass"] - mass, np.subtract(after["com"], com),
+                               (np.asarray(after["inertia"]) - inertia_c)[np.triu_indices(3)]]
+                sigmas = np.r_[std["mass"] if std["mass"] is not None else np.nan,
+                               [np.nan if v is None else v for v in std["com"]],
+                               [np.nan if v is None else v for v in np.asarray(std["inertia"],
+                                                                               dtype=object)[np.triu_indices(3)]]]
+                known = np.isfinite(sigmas.astype(float))
+                covered += int(np.sum(np.abs(values[known]) <= 3 * sigmas[known].astype(float)))
+                total += int(known.sum())
+        rows.append([level, f"{np.mean(mass_e):.3g}", f"{np.mean(com_e):.3g}",
+                     f"{np.mean(inertia_e):.3g}" if inertia_e else "—", f"{identified}/{count}",
+                     f"{covered / max(total, 1):.1%}",
+                     "; ".join(f"{k} ×{v}" for k, v in sorted(chosen.items(), key=lambda kv: -kv[1]))])
+    table(["noise", "mass %", "COM %", "inertia % (identifiable)", "inertia identifiable",
+           "|error| ≤ 3σ", "sources chosen"], rows)
+
+
 def real(directory: Path) -> None:
     print(f"\n## Real logs ({directory})")
     for name in ("ati_axia80_holds.csv", "panda_optoforce.csv"):
@@ -344,6 +418,7 @@ def main() -> None:
     print(f"# oed diagnose benchmark, {datetime.datetime.now().isoformat(timespec='minutes')}, "
           f"{machine()}, OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}, {version()}")
     synthetic(DURATION_S / 2 if args.quick else DURATION_S)
+    stop_and_go(seeds=1 if args.quick else 3)
     if not args.quick:
         real(args.real)
 

@@ -305,7 +305,16 @@ def _pose_motion(log: MeasuredLog, grid: _Grid, sources: dict, alternatives: dic
     domega = grid.logged_or_derivative(log.domega, omega, bandwidth, sources, "domega", "ω")
     if log.domega is not None:
         alternatives["domega"]["logged"] = domega
-        chosen["domega"] = "logged"
+        # the first guess (the loop's tie-break, which held-out prediction overrides): the logged
+        # stream when its in-band noise is below that of the differentiated ω it would replace
+        raw = grid.stream(log.domega)
+        parent = gyro if chosen["omega"] == "gyro" else quaternion
+        factor = 1.0 if chosen["omega"] == "gyro" else 4.0  # ω = 2 q̄ ⊗ q̇, as above
+        if grid.in_band_noise(raw, bandwidth, 0) <= factor * grid.in_band_noise(parent, bandwidth, 1):
+            chosen["domega"] = "logged"
+        else:
+            domega = alternatives["domega"][f"differentiated {chosen['omega']}"]
+            sources["domega"] = f"differentiated {chosen['omega']} (less in-band noise than the logged ω̇)"
     gravity_world = np.asarray(log.metadata.gravity)
     position = grid.stream(log.position)
     position_smooth, p_band = grid.smooth(position)

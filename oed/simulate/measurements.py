@@ -328,6 +328,8 @@ class Acquisition:
         force_std, torque_std: white Gaussian wrench noise per axis, N and N·m (0: none).
         kinematic_std: noise added to q (rad, joints) or to the gyroscope (rad/s) and the
             accelerometer (m/s²) columns (pose).
+        accelerometer_std, angular_acceleration_std: white noise on the accelerometer (m/s²) and
+            on the logged angular acceleration (rad/s²) columns (pose), on top of kinematic_std.
         accelerometer_scale, accelerometer_bias: the accelerometer's own per-axis gains (a number:
             one for its three axes) and offset (m/s², sensor axes), errors of the IMU, not of the motion.
         hold: the wrench updates every ``hold`` rows and repeats its value in between (≥ 1).
@@ -339,6 +341,8 @@ class Acquisition:
     force_std: float = 0.05
     torque_std: float = 0.005
     kinematic_std: float = 0.0
+    accelerometer_std: float = 0.0
+    angular_acceleration_std: float = 0.0
     accelerometer_scale: float | tuple[float, float, float] = 1.0
     accelerometer_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
     hold: int = 1
@@ -347,7 +351,8 @@ class Acquisition:
     def __post_init__(self) -> None:
         if self.form not in ("joints", "pose"):
             raise SimulationError(f"form: expected joints or pose, got {self.form!r}")
-        for name in ("force_std", "torque_std", "kinematic_std"):
+        for name in ("force_std", "torque_std", "kinematic_std", "accelerometer_std",
+                     "angular_acceleration_std"):
             object.__setattr__(self, name, _finite_number(name, getattr(self, name), 0.0))
         if isinstance(self.hold, bool) or not isinstance(self.hold, int | np.integer) or self.hold < 1:
             raise SimulationError(f"hold: expected an integer ≥ 1, got {self.hold!r}")
@@ -623,6 +628,12 @@ def _assemble_log(motion: Motion, rows: SensorMotion, wrench: np.ndarray, acquis
     if derivatives:
         accelerometer = (np.asarray(acquisition.accelerometer_scale, dtype=float) * rows.specific_force
                          + np.asarray(acquisition.accelerometer_bias, dtype=float))
-        streams = dict(omega=rows.omega + imu[:, :3], acc=accelerometer + imu[:, 3:],
-                       domega=rows.domega)
+        # drawn only when asked for, so that a seed gives the same log as before these existed
+        extra = np.zeros((len(t), 6))
+        if acquisition.accelerometer_std or acquisition.angular_acceleration_std:
+            stds = np.r_[np.full(3, acquisition.accelerometer_std),
+                         np.full(3, acquisition.angular_acceleration_std)]
+            extra = rng.standard_normal((len(t), 6)) * stds
+        streams = dict(omega=rows.omega + imu[:, :3], acc=accelerometer + imu[:, 3:] + extra[:, :3],
+                       domega=rows.domega + extra[:, 3:])
     return MeasuredLog(**common, metadata=metadata, position=rows.position, quaternion=quaternion, **streams)
