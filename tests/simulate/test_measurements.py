@@ -362,3 +362,20 @@ def test_cli_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, sour
     assert len(err.splitlines()) == 1 and err.startswith("oed: error: ")
     assert re.search(pattern, err), err
     assert _files(tmp_path / "out") == []
+
+
+def test_the_accelerometer_has_errors_of_its_own(joint_problem):
+    """Per-axis gains and offsets act on the accelerometer alone (reference: the clean pose log, itself
+    checked against Pinocchio above); its noise and the logged ω̇'s have the spreads asked for."""
+    clean = _simulate(joint_problem, form="pose", force_std=0.0, torque_std=0.0)
+    gains, offsets = np.array([1.0, 0.97, 1.12]), np.array([0.2, -0.1, 0.3])
+    biased = _simulate(joint_problem, form="pose", force_std=0.0, torque_std=0.0,
+                       accelerometer_scale=tuple(gains), accelerometer_bias=tuple(offsets))
+    np.testing.assert_allclose(biased.acc, gains * clean.acc + offsets, atol=1e-12)
+    for name in ("force", "torque", "omega", "domega", "position", "quaternion"):
+        np.testing.assert_array_equal(getattr(biased, name), getattr(clean, name), err_msg=name)
+    noisy = _simulate(joint_problem, form="pose", force_std=0.0, torque_std=0.0, accelerometer_std=0.05,
+                      angular_acceleration_std=0.5)
+    assert abs(np.std(noisy.acc - clean.acc) / 0.05 - 1) < 0.15
+    assert abs(np.std(noisy.domega - clean.domega) / 0.5 - 1) < 0.15
+    np.testing.assert_array_equal(noisy.omega, clean.omega)
