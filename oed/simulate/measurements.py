@@ -330,6 +330,8 @@ class Acquisition:
             accelerometer (m/s²) columns (pose).
         accelerometer_std, angular_acceleration_std: white noise on the accelerometer (m/s²) and
             on the logged angular acceleration (rad/s²) columns (pose), on top of kinematic_std.
+        accelerometer_rotation: the accelerometer's axes rotated from the sensor frame by this
+            rotation vector (rad): it logs Rᵀ (a − g) before its gains and offsets.
         accelerometer_scale, accelerometer_bias: the accelerometer's own per-axis gains (a number:
             one for its three axes) and offset (m/s², sensor axes), errors of the IMU, not of the motion.
         hold: the wrench updates every ``hold`` rows and repeats its value in between (≥ 1).
@@ -343,6 +345,7 @@ class Acquisition:
     kinematic_std: float = 0.0
     accelerometer_std: float = 0.0
     angular_acceleration_std: float = 0.0
+    accelerometer_rotation: tuple[float, float, float] = (0.0, 0.0, 0.0)
     accelerometer_scale: float | tuple[float, float, float] = 1.0
     accelerometer_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
     hold: int = 1
@@ -626,8 +629,10 @@ def _assemble_log(motion: Motion, rows: SensorMotion, wrench: np.ndarray, acquis
     metadata = LogMetadata("pose", gravity=motion.gravity, noise_force=noise[0], noise_torque=noise[1])
     streams = {}
     if derivatives:
-        accelerometer = (np.asarray(acquisition.accelerometer_scale, dtype=float) * rows.specific_force
-                         + np.asarray(acquisition.accelerometer_bias, dtype=float))
+        tilt = Rotation.from_rotvec(np.asarray(acquisition.accelerometer_rotation, dtype=float)).as_matrix()
+        gains = np.asarray(acquisition.accelerometer_scale, dtype=float)
+        offsets = np.asarray(acquisition.accelerometer_bias, dtype=float)
+        accelerometer = gains * (rows.specific_force @ tilt) + offsets
         # drawn only when asked for, so that a seed gives the same log as before these existed
         extra = np.zeros((len(t), 6))
         if acquisition.accelerometer_std or acquisition.angular_acceleration_std:

@@ -32,6 +32,14 @@ def test_a_miscalibrated_accelerometer_is_not_chosen(motion):
     assert abs(d.after_pi[0] - TRUTH.mass) < 0.02 * TRUTH.mass
 
 
+def test_noisy_tilted_accelerometer_does_not_drag_the_mass(motion):
+    """Errors in variables: 2 m/s² of accelerometer noise, its axes 3° off and its gains 10 % high;
+    the mass after the loop is within 1 % of the truth (the issue's target)."""
+    tilt = tuple(np.radians(3.0) * np.array([1.0, -1.0, 0.5]) / np.linalg.norm([1.0, -1.0, 0.5]))
+    d = _diagnose(motion, accelerometer_std=2.0, accelerometer_rotation=tilt, accelerometer_scale=1.1)
+    assert abs(d.final_pi[0] - TRUTH.mass) < 0.01 * TRUTH.mass
+
+
 def test_the_inertial_terms_are_kept_where_the_motion_excites_them(motion):
     d = _diagnose(motion, derivatives=False)
     chosen = d.motion.chosen

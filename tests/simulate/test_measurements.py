@@ -369,9 +369,13 @@ def test_the_accelerometer_has_errors_of_its_own(joint_problem):
     checked against Pinocchio above); its noise and the logged ω̇'s have the spreads asked for."""
     clean = _simulate(joint_problem, form="pose", force_std=0.0, torque_std=0.0)
     gains, offsets = np.array([1.0, 0.97, 1.12]), np.array([0.2, -0.1, 0.3])
-    biased = _simulate(joint_problem, form="pose", force_std=0.0, torque_std=0.0,
+    tilt = np.array([0.02, -0.04, 0.03])
+    biased = _simulate(joint_problem, form="pose", force_std=0.0, torque_std=0.0, accelerometer_rotation=tuple(tilt),
                        accelerometer_scale=tuple(gains), accelerometer_bias=tuple(offsets))
-    np.testing.assert_allclose(biased.acc, gains * clean.acc + offsets, atol=1e-12)
+    theta = np.linalg.norm(tilt)  # Rodrigues' formula, independent of scipy's Rotation
+    K = np.array([[0, -tilt[2], tilt[1]], [tilt[2], 0, -tilt[0]], [-tilt[1], tilt[0], 0]]) / theta
+    R = np.eye(3) + np.sin(theta) * K + (1 - np.cos(theta)) * K @ K
+    np.testing.assert_allclose(biased.acc, gains * (clean.acc @ R) + offsets, atol=1e-12)
     for name in ("force", "torque", "omega", "domega", "position", "quaternion"):
         np.testing.assert_array_equal(getattr(biased, name), getattr(clean, name), err_msg=name)
     noisy = _simulate(joint_problem, form="pose", force_std=0.0, torque_std=0.0, accelerometer_std=0.05,
