@@ -308,7 +308,7 @@ def stop_and_go(seeds: int = 3) -> None:
     100 |ΔJ_ij| / |(m/12)(δ_ij |a|² − a_i a_j)|. Means over the objects the report calls
     identifiable (inertia) and over ``seeds`` motions; 3σ coverage over mass, COM and inertia entries."""
     from oed.model.robot import RobotModel, load_model
-    from oed.simulate.motions import stop_and_go_motion
+    from oed.simulate.motion import stop_and_go_motion
 
     robot = RobotModel(load_model("panda"))
     print("\n## Stop-and-go (Nadeau, Giamou and Kelly, ICRA 2023, form): 10 s at 100 Hz, pose form, "

@@ -160,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-#: SOURCE words for the built-in motions of :mod:`oed.simulate.motions`.
+#: SOURCE words for the built-in motions of :mod:`oed.simulate.motion`.
 BUILT_IN = ("stop-and-go", "static-holds")
 
 
@@ -172,7 +172,7 @@ def _simulation_source(args: argparse.Namespace):
 
     if args.source in BUILT_IN:
         from oed.model.robot import RobotModel, load_model
-        from oed.simulate import motions
+        from oed.simulate import motion as motions
 
         robot = RobotModel(load_model("panda"), args.sensor_frame or "panda_hand_tcp")
         if args.source == "stop-and-go":

@@ -423,13 +423,29 @@ def flexible_or_delay(problem: Problem, current: Fit, folds: int) -> tuple[Fit, 
     return (current if kept == "flexible" else delayed), comparison
 
 
-def undetermined(result: Fit, name: str) -> str | None:
+def free_response_excess(problem: Problem, result: Fit) -> float:
+    """The largest ratio, over the six axes, of a mode's free response from its fitted initial
+    state (on the rows used) to the measured wrench's own range there; 0 without a mode."""
+    if "flexible" not in result.transforms:
+        return 0.0
+    X, y = design_columns(problem, result.effects, result.transforms)
+    A, b = whitened(X, y, problem.rows, result.sigma)
+    beta = solve_normal_matrix(A.T @ A, A.T @ b)[0]
+    free = EFFECTS["flexible"].free_columns(result.transforms["flexible"], problem.ctx)
+    response = (free @ beta[-free.shape[2]:])[problem.rows]
+    span = np.ptp(problem.wrench[problem.rows], axis=0)
+    return float(np.max(np.abs(response).max(axis=0) / np.maximum(span, 1e-300)))
+
+
+def undetermined(result: Fit, name: str, problem: Problem | None = None) -> str | None:
     """Why the fit does not determine effect ``name`` (None when it does).
 
     An effect is kept only when every standard deviation of its parameters is finite and its size
     stands out of its own uncertainty: the norm of θ (its distance from "no effect") is larger
     than the standard deviation of θ along that direction. A flexible mode also needs its
-    frequency determined (σ of ln f below 1, i.e. σ_f < f). A scale whose gains leave three
+    frequency determined (σ of ln f below 1, i.e. σ_f < f) and, given ``problem``, its free
+    response from the fitted initial state within the measured wrench's range
+    (:func:`free_response_excess`). A scale whose gains leave three
     prior standard deviations (:data:`~oed.identify.effects.GAIN_PRIOR_STD`) contradicts its
     prior: the data ask for something other than a calibration error.
     """
@@ -445,6 +461,10 @@ def undetermined(result: Fit, name: str) -> str | None:
         std_log_f = float(np.sqrt(max(covariance[0, 0], 0.0)))
         if not std_log_f < 1.0:
             return f"its frequency is not determined (σ of ln f = {std_log_f:.3g} ≥ 1: σ_f > f)"
+        excess = 0.0 if problem is None else free_response_excess(problem, result)
+        if excess > 1.0:  # a transient larger than everything measured is not a fit of the data
+            return (f"its free response from the fitted initial state is {excess:.3g}× the measured "
+                    "wrench's range")
         return None
     if name == "scale" and np.abs(theta).max() > 3 * GAIN_PRIOR_STD:
         gain = float(np.exp(theta[np.argmax(np.abs(theta))]))
@@ -546,7 +566,7 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
         for best in supported:  # the best supported candidate whose joint fit does lower the loss
             report(f"adding {best.name}")
             refitted = _refit(problem, current, best)
-            reason = undetermined(refitted, best.name)
+            reason = undetermined(refitted, best.name, problem)
             if reason:
                 report(f"not adding {best.name}: {reason}")
                 rejected.append({"name": best.name, "reason": reason, **best.evidence()})

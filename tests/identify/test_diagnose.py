@@ -295,7 +295,7 @@ def test_a_noisy_accelerometer_does_not_bias_the_mass(motions):
 def test_a_stop_and_go_log_is_used_whole(empty_robot):
     """10 s at 100 Hz, four moves at rest at their ends (Nadeau et al.'s benchmark form): the
     reported estimate uses ≥ 95 % of the rows, and the mass and COM are within 3σ of the truth."""
-    from oed.simulate.motions import stop_and_go_motion
+    from oed.simulate.motion import stop_and_go_motion
 
     truth = OBJECTS["B"]
     log = simulate_measurements(stop_and_go_motion(empty_robot, seed=1), truth, np.random.default_rng(5),
@@ -325,3 +325,21 @@ def test_an_overdamped_mode_gives_way_to_the_delay_it_stands_for(motions):
     kept, comparison = flexible_or_delay(problem, mode, folds_for(int(problem.rows.sum()), 20))
     assert comparison["kept"] == "delay" and comparison["damping_ratio"] > 0.99
     assert abs(kept.transforms["delay"][0] - 0.012) < 0.25 / RATE
+
+
+def test_a_mode_whose_free_response_dwarfs_the_wrench_is_not_a_fit(motions):
+    """The free response of a fitted mode is bounded by the measured wrench: on a real mode it is a
+    fraction of the wrench's range (reference: the injected mode of the simulator, found as itself)."""
+    from oed.identify.diagnose import free_response_excess
+    from oed.identify.effects import Context
+    from oed.identify.estimate import Problem, fit, regressor_of
+    from oed.identify.kinematics import log_motion
+
+    log = _log(motions, Effects(flexible=Flexible(4.0, 0.05)), "A", 0, {})
+    m = log_motion(log)
+    problem = Problem(Y=regressor_of(m.omega, m.domega, m.specific_force), wrench=m.wrench, rows=m.valid,
+                      ctx=Context(t=m.t, rate=m.rate, t0=float(m.t[0])))
+    sigma = np.r_[np.full(3, 0.05), np.full(3, 0.005)]
+    mode = fit(problem, ("flexible",), sigma, {"flexible": np.array([np.log(4.0), np.log(0.05 / 0.95)])})
+    assert 0.0 <= free_response_excess(problem, mode) < 1.0
+    assert free_response_excess(problem, fit(problem, (), sigma)) == 0.0

@@ -21,7 +21,7 @@ from oed.simulate.measurements import (
     Misalignment,
     simulate_measurements,
 )
-from oed.simulate.motions import static_holds_motion
+from oed.simulate.motion import static_holds_motion
 
 TRUTH = GroundTruth(0.5, (-0.01, 0.04, 0.10), (1e-3, 2e-3, 1.5e-3))
 BIAS = Bias((0.5, -0.3, 0.2), (0.02, -0.01, 0.015))

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from oed.simulate.motions import stop_and_go_motion
+from oed.simulate.motion import stop_and_go_motion
 
 
 def test_stop_and_go_derivatives_and_rests(empty_robot):
