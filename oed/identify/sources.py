@@ -181,7 +181,7 @@ def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds
                 current = best
         if current == start:
             break
-    base = losses(baseline).sum()
+    base = max(float(losses(baseline).sum()), np.finfo(float).tiny)  # a log the baseline fits exactly
     scores = [{"sources": c.label(), **c.as_dict(), "heldout_loss_relative": float(losses(c).sum() / base),
                "p_value_vs_current": p_values.get(c), "chosen": c == current}
               for c in sorted(cache, key=lambda c: losses(c).sum())]
