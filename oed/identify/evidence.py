@@ -1,0 +1,210 @@
+"""Blocked cross-validation: the evidence for a candidate effect against the current model.
+
+The fitting part is cut into contiguous blocks (or given blocks: the poses of a static-pose log);
+for each block the current model, with and without the candidate, is fitted to the other blocks
+and predicts it. The evidence is a one-sided t-test on the per-block log ratios of the held-out
+losses (:mod:`oed.identify.diagnose`, step 3). A delay is judged by a line search over delays
+inside the cross-validation (:func:`delay_losses`), not by its first-order column.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+from oed.identify.effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER
+from oed.identify.estimate import (
+    Fit,
+    Problem,
+    design_columns,
+    pack_transforms,
+    rigid_prediction,
+    sensitivities,
+    solve_normal_matrix,
+    whitened,
+)
+from oed.identify.residuals import (
+    ALPHA,
+)
+
+#: Contiguous blocks of the fitting part for cross-validation (fewer on short logs, see :func:`folds_for`).
+FOLDS = 20
+#: Fewest samples in one cross-validation block.
+MIN_BLOCK_SAMPLES = 50
+
+
+def folds_for(samples: int, folds: int) -> int:
+    """Blocks for ``samples`` fit rows: ``folds``, fewer if a block would hold < MIN_BLOCK_SAMPLES (≥ 3)."""
+    return int(max(min(folds, samples // MIN_BLOCK_SAMPLES), 3))
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """The cross-validated evidence for one candidate in one round."""
+
+    name: str
+    loss_reduction: float  # held-out loss reduction over all blocks, relative to the current model's
+    t_statistic: float
+    p_value: float
+    threshold: float
+    coefficients: np.ndarray
+
+    @property
+    def supported(self) -> bool:
+        return self.loss_reduction > 0 and self.p_value < self.threshold
+
+    def evidence(self) -> dict:
+        return {"test": "blocked cross-validation, one-sided t-test on per-block log held-out loss ratios",
+                "heldout_loss_reduction": self.loss_reduction, "t_statistic": self.t_statistic,
+                "p_value": self.p_value, "p_threshold": self.threshold}
+
+
+def base_columns(problem: Problem, current: Fit) -> tuple[np.ndarray, np.ndarray]:
+    """Columns (M, 6, p) of the current model, linearised in its transforms, and the target."""
+    X, y = design_columns(problem, current.effects, current.transforms)
+    names, z = pack_transforms(current.effects, current.transforms)
+    if names:
+        rigid = rigid_prediction(problem, current.pi)
+        X = np.concatenate([X, sensitivities(problem, names, z, rigid)], axis=2)
+    return X, y
+
+
+def candidate_columns(problem: Problem, current: Fit, name: str) -> np.ndarray:
+    effect = EFFECTS[name]
+    if effect.linear:
+        return np.asarray(effect.columns(problem.ctx))
+    return effect.screening_columns(current.prediction, problem.ctx)
+
+
+def blocks_of(problem: Problem, folds) -> list[np.ndarray]:
+    """The cross-validation blocks: ``folds`` contiguous blocks of the rows used, or ``folds``
+    itself (a list of row-index arrays, such as the poses of a static-pose log), kept to the rows used."""
+    if isinstance(folds, int | np.integer):
+        return np.array_split(np.nonzero(problem.rows)[0], int(folds))
+    return [block[problem.rows[block]] for block in folds if problem.rows[block].any()]
+
+
+def block_statistics(problem: Problem, X: np.ndarray, y: np.ndarray, sigma: np.ndarray, folds: int):
+    """Per block of the fit rows: normal matrix (K, p, p), right side (K, p), ‖y‖² (K,), whitened."""
+    N, v, s = [], [], []
+    for block in blocks_of(problem, folds):
+        A, b = whitened(X, y, block, sigma)
+        N.append(A.T @ A)
+        v.append(A.T @ b)
+        s.append(b @ b)
+    return np.array(N), np.array(v), np.array(s)
+
+
+def heldout_losses(N, v, s, columns: np.ndarray) -> np.ndarray:
+    """Held-out loss (K,) of each block for the model made of ``columns`` (indices)."""
+    N, v = N[:, columns][:, :, columns], v[:, columns]
+    total_N, total_v = N.sum(axis=0), v.sum(axis=0)
+    losses = np.empty(len(s))
+    for k in range(len(s)):
+        beta = solve_normal_matrix(total_N - N[k], total_v - v[k])[0]
+        losses[k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta
+    return losses
+
+
+def candidate_from_losses(name, base_losses, candidate_losses, threshold, coefficients) -> Candidate:
+    """The evidence of a candidate from its per-block held-out losses and those of the current model."""
+    ratios = np.log(np.maximum(base_losses, 1e-300) / np.maximum(candidate_losses, 1e-300))
+    mean, spread = ratios.mean(), ratios.std(ddof=1)
+    t_stat = mean / (spread / np.sqrt(len(ratios))) if spread > 0 else (np.inf if mean > 0 else 0.0)
+    p_value = float(stats.t.sf(t_stat, len(ratios) - 1))
+    relative = float((base_losses - candidate_losses).sum() / max(base_losses.sum(), 1e-300))
+    return Candidate(name=name, loss_reduction=relative, t_statistic=float(t_stat), p_value=p_value,
+                     threshold=threshold, coefficients=np.asarray(coefficients, dtype=float))
+
+
+def delay_grid(rate: float, fit_samples: int, folds: int) -> np.ndarray:
+    """Delays (s) the line search tries: ± a quarter sample to a quarter of a block, geometric.
+
+    The range is the log's own: a delay longer than a fraction of a cross-validation block
+    would be judged on the block's neighbours rather than on itself.
+    """
+    longest = max(fit_samples / (4.0 * folds), 1.0)
+    samples = np.geomspace(0.25, longest, int(np.ceil(8 * np.log2(4 * longest))) + 1)
+    return np.r_[-samples[::-1], samples] / rate
+
+
+def delay_losses(problem: Problem, current: Fit, base: np.ndarray, y: np.ndarray, sigma: np.ndarray,
+                  folds: int) -> tuple[np.ndarray, np.ndarray]:
+    """Held-out losses (K,) of the current model with a delay, and the delay's screening coefficient.
+
+    For each delay d of :func:`delay_grid` the candidate column is the exact change that d makes,
+    ``shift(p, d) − p`` of the current prediction p (its coefficient near 1 when d is right), so a
+    delay that is a sizeable part of the motion's period is represented as well as a small one.
+    Within each fold the delay is chosen on the other blocks only (the smallest training loss),
+    then predicts the held-out block: a line search inside the cross-validation. The
+    coefficient returned is d·c at the delay the whole fitting part prefers, a start for
+    Gauss–Newton in the delay's units (:meth:`~oed.identify.effects.Delay.from_screening`).
+    """
+    from oed.identify.signals import shift
+
+    grid = delay_grid(problem.ctx.rate, int(problem.rows.sum()), len(blocks_of(problem, folds)))
+    prediction = current.prediction
+    blocks = blocks_of(problem, folds)
+    train = np.empty((len(grid), len(blocks)))
+    held = np.empty((len(grid), len(blocks)))
+    whole = np.empty(len(grid))
+    coefficient = np.empty(len(grid))
+    for i, d in enumerate(grid):
+        column = (shift(prediction, d * problem.ctx.rate) - prediction)[:, :, None]
+        N, v, s = block_statistics(problem, np.concatenate([base, column], axis=2), y, sigma, folds)
+        total_N, total_v, total_s = N.sum(axis=0), v.sum(axis=0), s.sum()
+        beta_all = solve_normal_matrix(total_N, total_v)[0]
+        whole[i] = total_s - beta_all @ total_v
+        coefficient[i] = beta_all[-1]
+        for k in range(len(blocks)):
+            Nk, vk = total_N - N[k], total_v - v[k]
+            beta = solve_normal_matrix(Nk, vk)[0]
+            train[i, k] = (total_s - s[k]) - 2 * beta @ vk + beta @ Nk @ beta
+            held[i, k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta
+    chosen = np.argmin(train, axis=0)
+    best = int(np.argmin(whole))
+    return held[chosen, np.arange(len(blocks))], np.array([grid[best] * coefficient[best]])
+
+
+def screen(problem: Problem, current: Fit, candidates: list[str], folds: int) -> list[Candidate]:
+    """Cross-validated evidence for each candidate against the current model (module doc, step 3)."""
+    sigma = current.sigma
+    base, y = base_columns(problem, current)
+    extra = [candidate_columns(problem, current, name) for name in candidates]
+    X = np.concatenate([base] + extra, axis=2)
+    N, v, s = block_statistics(problem, X, y, sigma, folds)
+    p_base = base.shape[2]
+    base_index = np.arange(p_base)
+    base_losses = heldout_losses(N, v, s, base_index)
+    threshold = ALPHA / max(len(candidates), 1)
+    out, start = [], p_base
+    for name, columns in zip(candidates, extra, strict=True):
+        index = np.r_[base_index, np.arange(start, start + columns.shape[2])]
+        start += columns.shape[2]
+        if name == "delay":  # the delay itself, not its first-order column (see delay_losses)
+            candidate_losses, coefficients = delay_losses(problem, current, base, y, sigma, folds)
+            out.append(candidate_from_losses(name, base_losses, candidate_losses, threshold, coefficients))
+            continue
+        candidate_losses = heldout_losses(N, v, s, index)
+        reductions = base_losses - candidate_losses
+        # the test is on log loss ratios: blocks differ in how much the motion excites an
+        # effect, and ratios are far more alike across blocks than differences
+        ratios = np.log(np.maximum(base_losses, 1e-300) / np.maximum(candidate_losses, 1e-300))
+        mean, spread = ratios.mean(), ratios.std(ddof=1)
+        t_stat = mean / (spread / np.sqrt(len(ratios))) if spread > 0 else (np.inf if mean > 0 else 0.0)
+        p_value = float(stats.t.sf(t_stat, len(ratios) - 1))
+        total = solve_normal_matrix(N.sum(axis=0)[np.ix_(index, index)], v.sum(axis=0)[index])[0]
+        coefficients = total[p_base:]
+        relative = float(reductions.sum() / max(base_losses.sum(), 1e-300))
+        out.append(Candidate(name=name, loss_reduction=relative,
+                             t_statistic=float(t_stat), p_value=p_value, threshold=threshold,
+                             coefficients=coefficients))
+    return out
+
+
+def ordered(effects) -> tuple[str, ...]:
+    return tuple(n for n in TRANSFORM_ORDER + ADDITIVE_ORDER if n in effects)
+
+

@@ -1,0 +1,230 @@
+"""The numbers of ``report.json``: the estimates before and after, identifiability, the effects, every
+number finite (``docs/outputs.md``). Nothing here decides anything; it reports a :class:`Diagnosis`.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from oed.identify import static
+from oed.identify.effects import EFFECTS, apply_transforms
+from oed.identify.estimate import (
+    Fit,
+    physical_covariance,
+    rigid_prediction,
+    whitened,
+)
+from oed.identify.evidence import candidate_columns
+from oed.identify.residuals import (
+    autocorrelation,
+    cross_correlation,
+    spectral_peaks,
+)
+from oed.model.wrench import inertia_matrix
+
+if TYPE_CHECKING:
+    from oed.identify.diagnose import Diagnosis
+
+#: Scale floors for identifiability: a 1 cm object (physical, not tuned to any data).
+LENGTH_FLOOR_M = 0.01
+#: A quantity is identifiable when its standard error is below this fraction of its scale (z ≥ 3).
+IDENTIFIABLE_RELATIVE_STD = 1.0 / 3.0
+
+
+def _analysis(d: Diagnosis) -> dict:
+    out = {}
+    for label, result in (("before", d.before), ("after", d.after)):
+        residual = result.residual(d.problem)[d.fit_rows]
+        out[label] = {
+            "spectral_peaks": spectral_peaks(residual, result.sigma, d.motion.rate),
+            # whitened, so that N and N·m weigh alike
+            "cross_correlation": cross_correlation(
+                residual / result.sigma, result.prediction[d.fit_rows] / result.sigma, d.motion.rate),
+            "explained_by_effect": _explained(d, result),
+        }
+    return out
+
+
+def _explained(d: Diagnosis, result: Fit) -> dict:
+    """Fraction of the whitened residual's energy (fit rows) that each effect's columns explain.
+
+    The in-sample correlation of the residual with each candidate's regressor: a quick look
+    at which effect the residual resembles (the loop's decisions use held-out blocks instead).
+    """
+    residual = result.residual(d.problem)
+    out = {}
+    for name in EFFECTS:
+        A, b = whitened(candidate_columns(d.problem, result, name), residual, d.fit_rows, result.sigma)
+        total = float(b @ b)
+        coefficients = np.linalg.lstsq(A, b, rcond=None)[0]
+        out[name] = float(1.0 - np.sum((b - A @ coefficients) ** 2) / max(total, 1e-300))
+    return out
+
+
+# --- the report's numbers -------------------------------------------------------------------
+
+def _rms(residual: np.ndarray, rows: np.ndarray) -> dict:
+    """RMS over the rows and the three axes of force (N) and of torque (N·m)."""
+    r = residual[rows]
+    return {"force": float(np.sqrt(np.mean(r[:, :3] ** 2))), "torque": float(np.sqrt(np.mean(r[:, 3:] ** 2)))}
+
+
+def identifiability(pi: np.ndarray, result: Fit, mass_known: bool) -> dict:
+    """Which of mass, COM and inertia the log determines (z ≥ 3 against their scale), with the figures.
+
+    Scales: |m| for the mass; max(‖c‖, 1 cm) for the COM; max(λ_max(I_c), m (1 cm)²) for
+    the inertia about the COM. The relative standard error of each group is its largest
+    standard deviation over its scale; a group with a component along a direction the log
+    does not see at all (:func:`~oed.estimate.physical_covariance`) has none (``null``). A
+    gain common to all six axes fitted without a known mass is such a direction: it is the
+    object's scale, so mass and inertia are then known only up to it.
+    """
+    values, covariance, unseen = physical_covariance(pi, result.pi_covariance, result.pi_null)
+    std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+    mass = abs(values[0])
+    inertia = inertia_matrix(values[4:])
+    scales = {"mass": max(mass, 1e-12), "com": max(np.linalg.norm(values[1:4]), LENGTH_FLOOR_M),
+              "inertia": max(np.abs(np.linalg.eigvalsh(inertia)).max(), mass * LENGTH_FLOOR_M**2, 1e-12)}
+    groups = {"mass": slice(0, 1), "com": slice(1, 4), "inertia": slice(4, 10)}
+    relative = {}
+    for name, rows in groups.items():
+        if name == "mass" and mass_known:
+            relative[name] = 0.0
+        elif unseen[rows].any():
+            relative[name] = None
+        else:
+            relative[name] = float(std[rows].max() / scales[name])
+    out = {name: bool(value is not None and value < IDENTIFIABLE_RELATIVE_STD)
+           for name, value in relative.items()}
+    return out | {"relative_std": relative, "rule": "standard error below 1/3 of the quantity's scale"}
+
+
+def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray, reported: Fit | None = None,
+              reported_pi: np.ndarray | None = None) -> dict:
+    """The numbers of one model: the residual RMS of ``result`` (fitted on the fitting part, so the
+    hold-out figures are predictions), the object and its standard errors from ``reported`` (the
+    same model refitted on every usable sample) when given."""
+    source, source_pi = (result, pi) if reported is None else (reported, reported_pi)
+    values, covariance, unseen = physical_covariance(source_pi, source.pi_covariance, source.pi_null)
+    std = [None if hidden else float(s) for s, hidden in
+           zip(np.sqrt(np.maximum(np.diag(covariance), 0.0)), unseen, strict=True)]
+    residual = d.problem.wrench - prediction_with(d, result, pi)
+    sxx, sxy, syy, sxz, syz, szz = std[4:]
+    return {
+        "mass": float(values[0]), "com": values[1:4].tolist(),
+        "inertia": inertia_matrix(values[4:]).tolist(),
+        "std": {"mass": std[0], "com": std[1:4],
+                "inertia": [[sxx, sxy, sxz], [sxy, syy, syz], [sxz, syz, szz]]},
+        "physically_consistent_projection": bool(not np.allclose(source_pi, source.pi)),
+        "residual_rms": _rms(residual, d.fit_rows),
+        "residual_rms_holdout": _rms(residual, d.holdout_rows),
+        "noise_sigma": result.sigma.tolist(),
+    }
+
+
+def prediction_with(d: Diagnosis, result: Fit, pi: np.ndarray) -> np.ndarray:
+    """Prediction of a fit with π replaced (the consistent projection keeps the effects' values)."""
+    if np.allclose(pi, result.pi):
+        return result.prediction
+    delta = apply_transforms(rigid_prediction(d.problem, pi - result.pi), result.transforms, d.problem.ctx)
+    return result.prediction + delta
+
+
+def effect_parameters(result: Fit, name: str) -> tuple[dict, dict]:
+    """(parameters, their standard deviations) of an effect of a fit, in the contract's names."""
+    effect = EFFECTS[name]
+    theta = result.linear[name] if effect.linear else result.transforms[name]
+    std_theta = result.parameter_std(name)
+    parameters = effect.parameters(theta)
+    if name == "flexible":  # θ = [ln f, logit ζ]: σ_f = f σ_ln f, σ_ζ = ζ (1 − ζ) σ_logit ζ
+        f, z = parameters["frequency_hz"][0], parameters["damping_ratio"][0]
+        return parameters, {"frequency_hz": [float(f * std_theta[0])],
+                            "damping_ratio": [float(z * (1 - z) * std_theta[1])]}
+    spread = effect.parameters(theta + std_theta)
+    return parameters, {k: np.abs(np.asarray(spread[k]) - np.asarray(v)).tolist()
+                        for k, v in parameters.items()}
+
+
+def report_payload(d: Diagnosis) -> dict:
+    """``report.json`` as ``docs/outputs.md`` says, with more keys for people."""
+    effects = []
+    for name, candidate in d.added:
+        parameters, stds = effect_parameters(d.final or d.after, name)
+        entry = {"name": name, "parameters": parameters, "std": stds, "evidence": candidate.evidence()}
+        if name == "flexible" and parameters["damping_ratio"][0] > 0.99:
+            entry["note"] = ("damping ratio at its bound: the data ask for an overdamped, filter-like "
+                             "dynamic rather than a lightly damped mode")
+        if name == "delay" and (d.flexible_vs_delay or {}).get("kept") == "delay":
+            entry["note"] = ("entered as a flexible mode at its damping bound; a delay predicts as well "
+                             "and is simpler (flexible_vs_delay); the evidence is the mode's screening")
+        effects.append(entry)
+    rounds = [[{"name": c.name, **c.evidence(), "supported": c.supported} for c in round_]
+              for round_ in d.rounds]
+    return finite_payload({
+        "effects": effects,
+        "unexplained": d.unexplained,
+        "before": _estimate(d, d.before, d.before_pi, d.before_final, d.before_final_pi),
+        "after": _estimate(d, d.after, d.after_pi, d.final, d.final_pi),
+        "identifiable": identifiability(d.final_pi if d.final is not None else d.after_pi,
+                                        d.final or d.after, d.options.mass is not None),
+        "samples": {"rows": d.rows_in_log or int(len(d.motion.t)), "fit": int(d.fit_rows.sum()),
+                    "holdout": int(d.holdout_rows.sum()),
+                    "estimate": int(d.motion.valid.sum() if d.final is not None else d.fit_rows.sum())},
+        "static_poses": d.static,
+        "not_determinable": dict(static.NOT_DETERMINABLE) if d.static else {},
+        "orientations": None if not d.static else int(len(np.unique(d.static_labels))),
+        "prior": None,
+        "removed": [{"name": name, **c.evidence()} for name, c in d.removed],
+        "whiteness": None if d.static else {"before": d.whiteness_before.as_dict(),
+                                            "after": d.whiteness_after.as_dict()},
+        "rounds": rounds,
+        "residual_analysis": d.analysis,
+        "log": {"samples": int(len(d.motion.t)), "rate_hz": d.motion.rate,
+                "duration_s": float(d.motion.t[-1] - d.motion.t[0]),
+                "fit_samples": int(d.fit_rows.sum()), "holdout_samples": int(d.holdout_rows.sum()),
+                "holdout_fraction": d.options.holdout, "motion_bandwidth_hz": d.motion.bandwidth_hz,
+                "sources": d.motion.sources},
+        "kinematics": dict(d.motion.chosen),
+        "kinematics_selection": None if d.sources is None else d.sources.as_dict(),
+        "mass_known": d.options.mass,
+        "candidates": list(d.options.candidates),
+        "rejected": d.rejected,
+        "flexible_vs_delay": d.flexible_vs_delay,
+    })
+
+
+def finite_payload(payload: dict) -> dict:
+    """A copy of ``payload`` with every inf or NaN replaced by null, and a note per key path why.
+
+    ``report.json`` never holds a number JSON cannot (contract); ``notes`` lists each path
+    replaced (``after.std.mass: not finite (inf)``).
+    """
+    notes: list[str] = list(payload.get("notes", []))
+
+    def clean(value, path):
+        if isinstance(value, dict):
+            return {k: clean(v, f"{path}.{k}" if path else str(k)) for k, v in value.items()}
+        if isinstance(value, list | tuple):
+            return [clean(v, f"{path}[{i}]") for i, v in enumerate(value)]
+        if isinstance(value, np.ndarray):
+            return clean(value.tolist(), path)
+        if isinstance(value, np.generic):
+            value = value.item()
+        if isinstance(value, float) and not np.isfinite(value):
+            notes.append(f"{path}: no finite value ({value}); written as null")
+            return None
+        return value
+
+    out = clean({k: v for k, v in payload.items() if k != "notes"}, "")
+    out["notes"] = notes
+    return out
+
+
+def residual_autocorrelation(d: Diagnosis, result: Fit,
+                             max_lag_s: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """(lags (L,) s, autocorrelation (L, 6)) of a fit's residual on the fit rows."""
+    lags = int(min(max_lag_s * d.motion.rate, d.fit_rows.sum() // 4))
+    r = (result.residual(d.problem)[d.fit_rows]) / result.sigma
+    return np.arange(lags + 1) / d.motion.rate, autocorrelation(r, lags)
