@@ -401,7 +401,7 @@ def real(directory: Path) -> None:
                   f"{e['residual_rms_holdout']['torque']:.4g} N·m")
         selection = payload.get("kinematics_selection") or {}
         print(f"- kinematics: {selection.get('chosen', payload['kinematics'])} (held-out loss "
-              f"{selection.get('heldout_loss_reduction_vs_baseline', 0.0):+.1%} below the gravity-only's)")
+              f"{selection.get('heldout_loss_reduction_vs_baseline', 0.0):.1%} below the gravity-only's)")
         print(f"- gravity-only baseline (rigid body + bias, plain LS): mass {baseline['mass']:.4g} kg, "
               f"hold-out {baseline['force']:.4g} N, {baseline['torque']:.4g} N·m; loop / baseline "
               f"{payload['after']['residual_rms_holdout']['force'] / baseline['force']:.2f} (force)")
