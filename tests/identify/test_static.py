@@ -74,3 +74,17 @@ def test_a_motion_does_not_read_as_holds(empty_robot):
     assert not reads_as_static(rest)
     assert reads_as_static(rest_specific_force(_holds(empty_robot, 5, Effects())))
     assert len(np.unique(orientation_groups(rest[:1]))) == 1
+
+
+def test_sixty_holds_find_the_gains_by_leave_one_pose_out(empty_robot):
+    """Per-axis force gains from static poses (reference: the injected gains, relative to their
+    geometric mean, which without a known mass is all a log can tell)."""
+    from oed.simulate.measurements import Scale
+
+    true = np.array([1.05, 0.97, 1.0])
+    log = _holds(empty_robot, 60, Effects(bias=BIAS, scale=Scale(tuple(true), (1.0, 1.04, 0.96))), seed=0)
+    payload = report_payload(diagnose(log))
+    found = {e["name"]: e for e in payload["effects"]}
+    assert {"bias", "scale"} <= set(found)
+    gains = np.asarray(found["scale"]["parameters"]["force"])
+    np.testing.assert_allclose(gains, true / np.exp(np.mean(np.log(true))), atol=0.01)
