@@ -67,3 +67,23 @@ def test_an_effect_within_its_standard_deviation_is_not_added():
     assert undetermined(FakeFit(0.01, 1e-6), "delay") is None
     assert "within its standard deviation" in undetermined(FakeFit(0.001, 1e-4), "delay")
     assert "infinite" in undetermined(FakeFit(0.01, np.inf), "delay")
+
+
+def test_a_gain_beyond_its_prior_or_an_undetermined_mode_is_not_added():
+    """The issue's 4× torque gains are refused (3σ of the ln s ~ N(0, 0.1²) prior: a gain of 1.35),
+    and so is a mode whose frequency's σ exceeds the frequency (σ of ln f ≥ 1)."""
+    class FakeFit:
+        def __init__(self, name, theta, covariance):
+            self.layout = {name: slice(0, len(theta))}
+            self.linear: dict = {}
+            self.transforms = {name: np.asarray(theta, dtype=float)}
+            self.covariance = np.asarray(covariance, dtype=float)
+
+    gains = np.log([1.0, 1.0, 1.0, 2.46, 2.84, 4.45])
+    assert "beyond three standard deviations" in undetermined(FakeFit("scale", gains, np.eye(6) * 1e-6), "scale")
+    assert undetermined(FakeFit("scale", np.log([1.02, 0.98, 1.0, 1.03, 1.0, 0.97]), np.eye(6) * 1e-8),
+                        "scale") is None
+    mode = [np.log(4.0), 5.0]
+    assert "frequency is not determined" in undetermined(FakeFit("flexible", mode, np.diag([4.0, 1.0])),
+                                                         "flexible")
+    assert undetermined(FakeFit("flexible", mode, np.diag([1e-4, 1.0])), "flexible") is None
