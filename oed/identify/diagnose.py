@@ -2,24 +2,31 @@
 
 1. The log is split in time: the last ``holdout`` fraction is held out and never used to
    choose an effect or fit a parameter; it only scores the models (contract).
-2. The rigid body is fitted to the first part (:mod:`oed.estimate`).
-3. Every candidate effect is tested by **blocked cross-validation** on the first part:
-   it is cut into ``folds`` contiguous blocks; for each block the current model, with and
-   without the candidate, is fitted to the other blocks and predicts the block. The
-   candidate's columns are its first-order change of the logged wrench about "no effect"
-   (:mod:`oed.effects`); the current model's transforms enter with their sensitivities,
-   so every fold re-estimates everything jointly. Blocks, not samples, are the unit:
-   the residual is autocorrelated, so a random split or a likelihood ratio over all
-   samples would overstate the evidence. The evidence of a candidate is a one-sided
-   t-test on the per-block log ratios of the held-out losses without and with it; a candidate counts only if
-   its p-value is below ALPHA divided by the number of candidates (Bonferroni).
+2. Each kinematic signal's source is chosen by blocked cross-validation of the rigid body +
+   bias on the first part, starting from the gravity-only model (:mod:`oed.identify.sources`).
+   Then the rigid body is fitted to the first part (:mod:`oed.identify.estimate`).
+3. Every candidate effect is tested by **blocked cross-validation** on the first part
+   (:mod:`oed.identify.evidence`): it is cut into ``folds`` contiguous blocks; for each block
+   the current model, with and without the candidate, is fitted to the other blocks and
+   predicts the block. The candidate's columns are its first-order change of the logged
+   wrench about "no effect" (:mod:`oed.identify.effects`), a delay's the exact change of
+   each delay of a line search; the current model's transforms enter with their
+   sensitivities, so every fold re-estimates everything jointly. Blocks, not samples, are
+   the unit: the residual is autocorrelated, so a random split or a likelihood ratio over
+   all samples would overstate the evidence. The evidence of a candidate is a one-sided
+   t-test on the per-block log ratios of the held-out losses without and with it; a
+   candidate counts only if its p-value is below ALPHA divided by the number of candidates.
 4. The candidate with the largest held-out loss reduction among those that count is
-   added; everything is refitted jointly (Gauss–Newton from the screening estimate).
+   added if its joint fit determines it (:mod:`oed.identify.acceptance`); everything is
+   refitted jointly (Gauss–Newton from the screening estimate).
 5. The effects added before are tested again against the model without each (backward
    step): one that no longer counts now that others explain the data is taken out.
-6. Repeat until no candidate counts. The final residual's whiteness (:mod:`oed.residuals`)
-   says whether something remains ``unexplained``.
+6. Repeat until no candidate counts. A mode at its damping bound is compared with a delay.
+   The final residual's whiteness (:mod:`oed.identify.residuals`) says whether something
+   remains ``unexplained``. The reported object is refitted on every usable sample.
 
+A log of static poses takes the same steps on its rows, with the poses as the blocks
+(leave-one-pose-out) and only the effects static poses can tell (:mod:`oed.identify.static`).
 Nothing here prints or plots; :func:`diagnose` returns a :class:`Diagnosis`.
 """
 
