@@ -242,13 +242,18 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     ctx = Context(t=motion.t, rate=motion.rate, t0=float(motion.t[0]))
     folds = folds_for(int(fit_rows.sum()), options.folds)
     report("choosing the kinematic sources")
+    # every source is judged on the grid times valid for all of them, so that the losses compare
+    common = fit_rows & motion.common_valid()
+    if common.sum() < needed:
+        common = fit_rows
     baseline = motion_for(motion, gravity_only(motion))
     Y0 = regressor_of(baseline.omega, baseline.domega, baseline.specific_force)
     gravity = fit(Problem(Y=Y0, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass),
                   ("bias",), _initial_sigma(log))
     weights = noise_sigma(gravity, Problem(Y=Y0, wrench=motion.wrench, rows=fit_rows, ctx=ctx))
-    sources = choose_sources(motion, fit_rows, weights, folds, ctx)
+    sources = choose_sources(motion, common, weights, folds, ctx)
     motion = motion_for(motion, sources.chosen)
+    fit_rows, holdout_rows = split_rows(motion, boundary)  # the chosen sources' own valid times
     report(f"kinematics: {sources.chosen.label()}")
     candidates = [n for n in EFFECTS if n in options.candidates]
     return _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates, report,

@@ -59,6 +59,9 @@ GAP_INTERVALS = 1.5
 #: Samples left out at each end of each part (the one-sided stencils of two differences,
 #: see :meth:`_Grid.trim_edges`).
 EDGE_SAMPLES = 2
+#: A grid time where a signal filtered with odd and with even padding differs by more than this
+#: fraction of its RMS depends on the padding, not on the log (see :func:`log_motion`).
+EDGE_TOLERANCE = 0.01
 #: Smoothing cutoffs of an accelerometer tried besides its own bandwidth: each halving of it down
 #: to this (Hz); the loop keeps the one that predicts held-out blocks best.
 LOWEST_CUTOFF_HZ = 0.5
@@ -93,12 +96,33 @@ class LogMotion:
     #: the source of each signal in ``omega``, ``domega``, ``specific_force`` (contract words)
     chosen: dict = field(default_factory=dict)
 
+    #: grid times valid whatever the sources (no gap, not a one-sided difference stencil)
+    base_valid: np.ndarray | None = None
+    #: for each alternative (as ``alternatives``), the grid times where it does not depend on the
+    #: filters' padding (see :func:`log_motion`)
+    alternative_valid: dict = field(default_factory=dict)
+
+    def valid_for(self, pairs) -> np.ndarray:
+        """Grid times valid for the alternatives ``pairs`` [(signal, name), ...]."""
+        valid = (self.valid if self.base_valid is None else self.base_valid).copy()
+        for signal, name in pairs:
+            mask = self.alternative_valid.get(signal, {}).get(name)
+            if mask is not None:
+                valid &= mask
+        return valid
+
+    def common_valid(self) -> np.ndarray:
+        """Grid times valid for every alternative (where all of them can be compared)."""
+        return self.valid_for([(signal, name) for signal, names in self.alternatives.items()
+                               for name in names])
+
     def with_sources(self, omega: str, domega: str, specific_force: str) -> LogMotion:
         """The same log with the signals taken from the named alternatives."""
         alt = self.alternatives
         key = domega if domega == "logged" else f"differentiated {omega}"
+        valid = self.valid_for([("omega", omega), ("domega", key), ("specific_force", specific_force)])
         return dataclasses.replace(self, omega=alt["omega"][omega], domega=alt["domega"][key],
-                                   specific_force=alt["specific_force"][specific_force],
+                                   specific_force=alt["specific_force"][specific_force], valid=valid,
                                    chosen={"omega": omega, "domega": domega,
                                            "specific_force": specific_force})
 
@@ -133,7 +157,8 @@ class _Grid:
     nothing of the held-out part reaches the kinematics of the fitting part.
     """
 
-    def __init__(self, log: MeasuredLog, boundary: float | None) -> None:
+    def __init__(self, log: MeasuredLog, boundary: float | None, padtype: str = "odd") -> None:
+        self.padtype = padtype
         self.t_log = log.t
         self.t = uniform_grid(log.t)
         self.rate = 1.0 / float(self.t[1] - self.t[0]) if len(self.t) > 1 else 1.0
@@ -154,7 +179,7 @@ class _Grid:
     def lowpass(self, values: np.ndarray, cutoff: float) -> np.ndarray:
         out = np.empty_like(values)
         for part in self.segments:
-            out[part] = lowpass(values[part], self.rate, cutoff)
+            out[part] = lowpass(values[part], self.rate, cutoff, self.padtype)
         return out
 
     def derivative(self, values: np.ndarray) -> np.ndarray:
@@ -219,6 +244,14 @@ def log_motion(log: MeasuredLog, robot=None, boundary: float | None = None) -> L
 
     ``robot``: a :class:`~oed.robot.RobotModel` for joint logs (default: the one the
     metadata names). ``boundary`` (s): the start of a held-out part, processed apart.
+
+    **The ends of each part**: every zero-phase filter is padded by an odd reflection (value
+    and slope continue). A log at rest at an end is filtered there as if the rest went on; one
+    that moves through its end is not, for about a period of the cutoff. Which it is, the data
+    tell: the kinematics are computed twice, with odd and with even reflections, and a grid
+    time where an alternative's two versions differ by more than :data:`EDGE_TOLERANCE` of its
+    RMS over its part depends on the padding, not on the log, and is left out for that
+    alternative (``alternative_valid``). At rest the two reflections agree and nothing is lost.
     """
     if len(log.t) < 8:
         raise LogError(f"{log.source}: {len(log.t)} samples; at least 8 are needed to estimate anything")
@@ -229,7 +262,35 @@ def log_motion(log: MeasuredLog, robot=None, boundary: float | None = None) -> L
         raise LogError(f"{log.source}: row {r + 2}, column t: time jumps from {log.t[r - 1]:.6g} to "
                        f"{log.t[r]:.6g} s, {steps[r - 1] / np.median(steps):.3g}× the median step; more than "
                        "half the log's time would hold no rows (split the log at the jump)")
-    grid = _Grid(log, boundary)
+    if log.metadata.kinematics == "joints" and robot is None:
+        robot = robot_for_log(log)
+    motion = _log_motion(log, robot, boundary, "odd")
+    mirror = _log_motion(log, robot, boundary, "even")
+    cut = len(motion.t) if boundary is None else int(np.searchsorted(motion.t, boundary))
+    parts = [part for part in (slice(0, cut), slice(cut, len(motion.t))) if part.stop > part.start]
+    masks = {signal: {name: _padding_free(values, mirror.alternatives[signal][name], parts)
+                      for name, values in names.items()}
+             for signal, names in motion.alternatives.items()}
+    out = dataclasses.replace(motion, base_valid=motion.valid.copy(), alternative_valid=masks)
+    chosen = motion.chosen
+    key = "logged" if chosen["domega"] == "logged" else f"differentiated {chosen['omega']}"
+    return dataclasses.replace(out, valid=out.valid_for([("omega", chosen["omega"]), ("domega", key),
+                                                         ("specific_force", chosen["specific_force"])]))
+
+
+def _padding_free(values: np.ndarray, mirrored: np.ndarray, parts: list[slice]) -> np.ndarray:
+    """Grid times (M,) bool where a signal (M, 3) and its even-padded twin agree to EDGE_TOLERANCE
+    of its RMS over each part."""
+    ok = np.ones(len(values), dtype=bool)
+    for part in parts:
+        scale = np.sqrt(np.mean(np.sum(values[part] ** 2, axis=1)))
+        difference = np.linalg.norm(values[part] - mirrored[part], axis=1)
+        ok[part] = difference <= EDGE_TOLERANCE * max(scale, np.finfo(float).tiny)
+    return ok
+
+
+def _log_motion(log: MeasuredLog, robot, boundary: float | None, padtype: str) -> LogMotion:
+    grid = _Grid(log, boundary, padtype)
     wrench = grid.stream(log.wrench)
     sources: dict[str, str] = {}
     alternatives: dict = {"omega": {}, "domega": {}, "specific_force": {}}

@@ -117,11 +117,13 @@ def noise_floor(x: np.ndarray, rate: float) -> float:
     return float(np.median(p[len(p) // 2:])) if len(p) >= 2 else 0.0
 
 
-def lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
+def lowpass(x: np.ndarray, rate: float, cutoff: float, padtype: str = "odd") -> np.ndarray:
     """Zero-phase Butterworth low-pass of x (N, ...) along time; cutoff in Hz.
 
     No filtering when the cutoff is at or above 0.45 × rate (nothing to remove) or the
-    signal is too short for the filter's padding.
+    signal is too short for the filter's padding. ``padtype``: ``odd`` (the default) or
+    ``even`` reflection; where the two differ, the output depends on the padding
+    (:func:`oed.identify.kinematics.log_motion` leaves such samples out).
     """
     x = np.asarray(x, dtype=float)
     if cutoff >= 0.45 * rate or len(x) < 3 * (SMOOTHING_ORDER + 1) * 2:
@@ -131,7 +133,7 @@ def lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
     # value and the slope at each end, so a log at rest at its ends is filtered as if the rest went
     # on, and the filter's start-up transient falls in the padding, not in the log
     padlen = int(min(len(x) - 1, max(PAD_PERIODS * np.ceil(rate / cutoff), 3 * (2 * len(sos) + 1))))
-    return sps.sosfiltfilt(sos, x, axis=0, padtype="odd", padlen=padlen)
+    return sps.sosfiltfilt(sos, x, axis=0, padtype=padtype, padlen=padlen)
 
 
 def derivative(x: np.ndarray, rate: float) -> np.ndarray:

@@ -96,6 +96,7 @@ def motion_for(motion: LogMotion, config: Configuration) -> LogMotion:
         zero = np.zeros_like(motion.omega)
         sf = motion.alternatives["specific_force"][config.specific_force]
         return dataclasses.replace(motion, omega=zero, domega=zero, specific_force=sf,
+                                   valid=motion.valid_for([("specific_force", config.specific_force)]),
                                    chosen=config.as_dict())
     out = motion.with_sources(config.omega, config.domega, config.specific_force)
     return dataclasses.replace(out, chosen=config.as_dict())

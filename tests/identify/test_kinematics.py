@@ -128,3 +128,28 @@ def test_sensor_motion_of_the_simulator_agrees_with_pinocchio(motion):
     simulated = sensor_motion(motion, t)
     np.testing.assert_allclose(simulated.omega, exact[0], atol=1e-9)
     np.testing.assert_allclose(simulated.specific_force, exact[2], atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["moving", "at rest"])
+def test_the_ends_are_kept_at_rest_and_left_out_where_the_padding_shows(empty_robot, kind):
+    """A pose log without derivatives (every derivative from the filtered pose): at the ends of a
+    log that moves through them, the samples that depend on the filters' padding are left out and
+    the rest match Pinocchio's exact motion (the reference); a stop-and-go log, at rest at its ends,
+    keeps all but the difference stencils."""
+    from oed.simulate.motion import stop_and_go_motion
+
+    motion = (sinusoid_motion(empty_robot, seed=4, duration=6.0, rate=100.0) if kind == "moving"
+              else stop_and_go_motion(empty_robot, seed=4, duration=6.0, rate=100.0, segments=3))
+    log = simulate_measurements(motion, TRUTH, np.random.default_rng(0), acquisition=Acquisition(
+        form="pose", derivatives=False, force_std=0.0, torque_std=0.0))
+    m = log_motion(log)
+    omega, domega, specific_force = _exact(motion, m.t)
+    valid = m.valid
+    scale = np.sqrt(np.mean(np.sum(domega**2, axis=1)))
+    assert np.abs(m.domega - domega)[valid].max() < 0.05 * scale
+    assert np.abs(m.specific_force - specific_force)[valid].max() < 0.05 * np.sqrt(np.mean(
+        np.sum(specific_force**2, axis=1)))
+    if kind == "at rest":
+        assert valid.sum() >= len(valid) - 4
+    else:
+        assert valid.sum() < len(valid) - 4  # something was left out at the moving ends
