@@ -84,6 +84,7 @@ from oed.identify.residuals import (
     ALPHA,
     Whiteness,
     motion_band,
+    spectral_peaks,
     whiteness,
 )
 from oed.identify.sources import SourceChoice, choose_sources, gravity_only, motion_for
@@ -182,6 +183,11 @@ def _refit(problem: Problem, current: Fit, candidate: Candidate) -> Fit:
     if effect.linear:
         return fit(problem, effects, sigma, current.transforms)
     starts = effect.starts(candidate.coefficients, problem.ctx)
+    if candidate.name == "flexible":  # a mode also starts at each significant peak of the residual
+        residual = current.residual(problem)[problem.rows]
+        for peak in spectral_peaks(residual, current.sigma, problem.ctx.rate):
+            frequency = min(peak["frequency_hz"], 0.45 * problem.ctx.rate)
+            starts += [np.array([np.log(frequency), np.log(z / (1 - z))]) for z in (0.02, 0.1)]
     losses = [evaluate_loss(problem, effects, dict(current.transforms, **{candidate.name: theta}), sigma)
               for theta in starts]
     best = starts[int(np.argmin(losses))]
