@@ -84,7 +84,6 @@ from oed.identify.residuals import (
     ALPHA,
     Whiteness,
     motion_band,
-    spectral_peaks,
     whiteness,
 )
 from oed.identify.sources import SourceChoice, choose_sources, gravity_only, motion_for
@@ -183,11 +182,6 @@ def _refit(problem: Problem, current: Fit, candidate: Candidate) -> Fit:
     if effect.linear:
         return fit(problem, effects, sigma, current.transforms)
     starts = effect.starts(candidate.coefficients, problem.ctx)
-    if candidate.name == "flexible":  # a mode also starts at each significant peak of the residual
-        residual = current.residual(problem)[problem.rows]
-        for peak in spectral_peaks(residual, current.sigma, problem.ctx.rate):
-            frequency = min(peak["frequency_hz"], 0.45 * problem.ctx.rate)
-            starts += [np.array([np.log(frequency), np.log(z / (1 - z))]) for z in (0.02, 0.1)]
     losses = [evaluate_loss(problem, effects, dict(current.transforms, **{candidate.name: theta}), sigma)
               for theta in starts]
     best = starts[int(np.argmin(losses))]
@@ -248,16 +242,15 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     ctx = Context(t=motion.t, rate=motion.rate, t0=float(motion.t[0]))
     folds = folds_for(int(fit_rows.sum()), options.folds)
     report("choosing the kinematic sources")
-    # every source is judged on the grid times valid for all of them, so that the losses compare
-    common = fit_rows & motion.common_valid()
-    if common.sum() < needed:
-        common = fit_rows
+    # sources are compared pairwise on the times valid for both (choose_sources)
+    usable = motion.valid if motion.base_valid is None else motion.base_valid
+    candidate_rows = usable & (motion.t < boundary)
     baseline = motion_for(motion, gravity_only(motion))
     Y0 = regressor_of(baseline.omega, baseline.domega, baseline.specific_force)
     gravity = fit(Problem(Y=Y0, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass),
                   ("bias",), _initial_sigma(log))
     weights = noise_sigma(gravity, Problem(Y=Y0, wrench=motion.wrench, rows=fit_rows, ctx=ctx))
-    sources = choose_sources(motion, common, weights, folds, ctx)
+    sources = choose_sources(motion, candidate_rows, weights, folds, ctx)
     motion = motion_for(motion, sources.chosen)
     fit_rows, holdout_rows = split_rows(motion, boundary)  # the chosen sources' own valid times
     report(f"kinematics: {sources.chosen.label()}")

@@ -111,11 +111,6 @@ class LogMotion:
                 valid &= mask
         return valid
 
-    def common_valid(self) -> np.ndarray:
-        """Grid times valid for every alternative (where all of them can be compared)."""
-        return self.valid_for([(signal, name) for signal, names in self.alternatives.items()
-                               for name in names])
-
     def with_sources(self, omega: str, domega: str, specific_force: str) -> LogMotion:
         """The same log with the signals taken from the named alternatives."""
         alt = self.alternatives

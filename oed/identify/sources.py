@@ -16,8 +16,8 @@ rigid body + bias model:
    them); the one with the smallest held-out loss over all blocks replaces the current choice only when its
    per-block log loss ratios against it pass the one-sided t-test at ``ALPHA`` divided by the
    number of alternatives tried (the same test as an effect's, Bonferroni).
-3. Every choice is fitted with the same channel weights (those of the gravity-only fit), so the
-   losses compare.
+3. Every choice is fitted with the same channel weights (those of the gravity-only fit), and two
+   choices are compared on the grid times valid for both, so the losses compare.
 
 The result says which source won and by how much (:class:`SourceChoice`).
 """
@@ -138,22 +138,50 @@ def _agrees(config: Configuration, default: Configuration, stage: str) -> bool:
     return (config.omega, config.domega) == (default.omega, default.domega)
 
 
+def _pairs(config: Configuration) -> list[tuple[str, str]]:
+    """The alternatives (signal, name) a configuration uses (:meth:`LogMotion.valid_for`)."""
+    if config.omega == NEGLECTED:
+        return [("specific_force", config.specific_force)]
+    domega = "logged" if config.domega == "logged" else f"differentiated {config.omega}"
+    return [("omega", config.omega), ("domega", domega), ("specific_force", config.specific_force)]
+
+
 def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds: int, ctx) -> SourceChoice:
-    """The sources that predict held-out blocks of ``rows`` best (module doc). σ (6,) channel weights."""
-    blocks = np.array_split(np.nonzero(rows)[0], folds)
+    """The sources that predict held-out blocks of ``rows`` best (module doc). σ (6,) channel weights.
+
+    Two configurations are compared on the grid times of ``rows`` valid for both (a source whose
+    filter depends on its padding near an end leaves those times out, :func:`log_motion`), cut
+    into ``folds`` blocks.
+    """
     alt = motion.alternatives
     baseline = gravity_only(motion)
-    cache: dict[Configuration, np.ndarray] = {}
+    cache: dict = {}
 
-    def losses(config):
-        if config not in cache:
-            cache[config] = _losses(motion, config, rows, sigma, blocks, ctx)
-        return cache[config]
+    def compare(a: Configuration, b: Configuration) -> tuple[np.ndarray, np.ndarray]:
+        """Per-block held-out losses of a and of b on the rows valid for both."""
+        key = frozenset((a, b))
+        if key not in cache:
+            common = rows & motion.valid_for(_pairs(a) + _pairs(b))
+            if common.sum() < 3 * folds:
+                common = rows
+            blocks = np.array_split(np.nonzero(common)[0], folds)
+            cache[key] = {c: _losses(motion, c, common, sigma, blocks, ctx) for c in (a, b)}
+        return cache[key][a], cache[key][b]
+
+    def reduction(a: Configuration, b: Configuration) -> float:
+        """1 − L_b / L_a over all blocks: how much better b predicts than a."""
+        la, lb = compare(a, b)
+        return float(1.0 - lb.sum() / max(la.sum(), np.finfo(float).tiny))
+
+    def significant(a: Configuration, b: Configuration, threshold: float) -> tuple[bool, float]:
+        """Whether b predicts significantly better than a (and the p-value)."""
+        return _significant(*compare(a, b), threshold)
 
     guess = motion.chosen or {}
     default = Configuration(guess.get("omega", ""), guess.get("domega", ""), guess.get("specific_force", ""))
     current = baseline
     p_values: dict[Configuration, float] = {}
+    tried: set[Configuration] = set()
     omegas = [(o, "differentiated") for o in alt["omega"]] + [(o, "logged") for o in alt["omega"]
                                                                 if "logged" in alt["domega"]]
     for _ in range(MAX_PASSES):  # coordinate search: a − g, then ω with ω̇, until neither changes
@@ -168,23 +196,25 @@ def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds
             options = [c for c in options if c != current]
             if not options:
                 continue
+            tried.update(options)
             threshold = ALPHA / len(options)
-            best = min(options, key=lambda c: losses(c).sum())
+            best = max(options, key=lambda c: reduction(current, c))
             for c in options:
-                p_values[c] = _significant(losses(current), losses(c), threshold)[1]
+                p_values[c] = significant(current, c, threshold)[1]
             # among the options that predict as well as the best (not significantly worse), the
             # one each source's noise floor prefers (log_motion's first guess), when it is there
-            tied = [c for c in options if not _significant(losses(c), losses(best), threshold)[0]]
+            tied = [c for c in options if c == best or not significant(c, best, threshold)[0]]
             preferred = [c for c in tied if _agrees(c, default, stage)]
             if preferred:
                 best = preferred[0]
-            if _significant(losses(current), losses(best), threshold)[0]:
+            if significant(current, best, threshold)[0]:
                 current = best
         if current == start:
             break
-    base = max(float(losses(baseline).sum()), np.finfo(float).tiny)  # a log the baseline fits exactly
-    scores = [{"sources": c.label(), **c.as_dict(), "heldout_loss_relative": float(losses(c).sum() / base),
+    tried.add(baseline)
+    relative = {c: 1.0 - reduction(baseline, c) if c != baseline else 1.0 for c in tried}
+    scores = [{"sources": c.label(), **c.as_dict(), "heldout_loss_relative": float(relative[c]),
                "p_value_vs_current": p_values.get(c), "chosen": c == current}
-              for c in sorted(cache, key=lambda c: losses(c).sum())]
+              for c in sorted(tried, key=lambda c: relative[c])]
     return SourceChoice(chosen=current, baseline=baseline, scores=scores,
-                        improvement=float(1.0 - losses(current).sum() / base))
+                        improvement=float(1.0 - relative[current]))
