@@ -111,6 +111,31 @@ def excitation_motion(problem: DesignProblem, duration: float, seed: int) -> tup
     return motion, text
 
 
+def gravity_baseline(log, holdout: float = 0.2) -> dict:
+    """The simplest model a person fits first: rigid body + constant bias, gravity from the
+    orientation alone (linear acceleration and the inertial terms neglected), plain least squares
+    on the rows of the first 80 % of the duration (torque rows ×10, N against N·m), scored on the
+    rest. Held-out RMS over the axes: {"force": N, "torque": N·m, "mass": kg}."""
+    from oed.identify.static import rest_specific_force
+
+    g = rest_specific_force(log)  # −g_s, sensor frame
+    n = len(log.t)
+    A = np.zeros((n, 6, 10))
+    A[:, :3, 0] = g
+    skew = np.zeros((n, 3, 3))
+    skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -g[:, 2], g[:, 1], -g[:, 0]
+    skew -= np.transpose(skew, (0, 2, 1))
+    A[:, 3:, 1:4] = -skew  # τ = m c × (a − g) = −S(a − g) m c
+    A[:, :, 4:] = np.eye(6)
+    weight = np.r_[np.ones(3), np.full(3, 10.0)]
+    fit_rows = log.t < log.t[0] + (1 - holdout) * (log.t[-1] - log.t[0])
+    theta = np.linalg.lstsq((A[fit_rows] * weight[None, :, None]).reshape(-1, 10),
+                            (log.wrench[fit_rows] * weight).reshape(-1), rcond=None)[0]
+    r = log.wrench[~fit_rows] - A[~fit_rows] @ theta
+    return {"force": float(np.sqrt(np.mean(r[:, :3] ** 2))), "torque": float(np.sqrt(np.mean(r[:, 3:] ** 2))),
+            "mass": float(theta[0])}
+
+
 def inertia_matrix(estimate: dict) -> np.ndarray:
     return np.asarray(estimate["inertia"], dtype=float)
 
@@ -205,10 +230,10 @@ def synthetic(duration: float) -> bool:
         started = time.perf_counter()
         d = diagnose(log)
         seconds = time.perf_counter() - started
-        results[label] = (names, report_payload(d), seconds)
+        results[label] = (names, report_payload(d), seconds, gravity_baseline(log))
     clean_com = errors(results["none"][1]["after"])[1]
     rows, effect_rows, right, times = [], [], True, []
-    for label, (names, payload, seconds) in results.items():
+    for label, (names, payload, seconds, baseline) in results.items():
         found = [e["name"] for e in payload["effects"]]
         right &= set(found) == set(names)
         (mb, cb, ib), (ma, ca, ia) = errors(payload["before"]), errors(payload["after"])
@@ -219,7 +244,8 @@ def synthetic(duration: float) -> bool:
                      f"{mb:.3g} → {ma:.3g}", f"{cb:.3g} → {ca:.3g}",
                      f"{np.linalg.norm(payload['after']['std']['com']) * 1e3:.2g}",
                      f"{ib:.3g} → {ia:.3g}", f"{hb['force']:.4g} → {ha['force']:.4g}",
-                     f"{hb['torque']:.3g} → {ha['torque']:.3g}", f"{seconds:.1f}",
+                     f"{hb['torque']:.3g} → {ha['torque']:.3g}",
+                     f"{baseline['force']:.4g}", f"{ha['force'] / baseline['force']:.2f}", f"{seconds:.1f}",
                      f"{ratio:.2f}×", "yes" if ratio <= 2 else "no",
                      f"{seconds / 30:.2f} / {seconds / 10:.2f}"])
         by_name = {e["name"]: e["parameters"] for e in payload["effects"]}
@@ -233,13 +259,14 @@ def synthetic(duration: float) -> bool:
                 effect_rows.append([label, f"{name} (not injected)", parameters, "", "—", ""])
     table(["injected", "found", "unexplained after", "mass err g before → after", "COM err mm before → after",
            "COM ‖1σ‖ after mm", "inertia err before → after", "hold-out RMS force N before → after",
-           "hold-out RMS torque N·m before → after", "diagnose s",
+           "hold-out RMS torque N·m before → after", "gravity baseline hold-out force N",
+           "loop / baseline", "diagnose s",
            "COM err after / clean log's", "within 2×", "time / 30 s target, / 10 s aim"], rows)
     print(f"\nClean log's COM error after: {clean_com:.3g} mm (the baseline of the ratio column). "
           f"Time: median {np.median(times):.1f} s, max {max(times):.1f} s; target < 30 s (aim 10 s) on "
           f"2 cores: max / 30 s = {max(times) / 30:.2f}, median / 10 s = {np.median(times) / 10:.2f}.")
     clean_sigma = np.linalg.norm(results["none"][1]["after"]["std"]["com"]) * 1e3
-    for label, (names, payload, _) in results.items():
+    for label, (names, payload, _, _) in results.items():
         after = payload["after"]
         _, com_error, _ = errors(after)
         sigma = np.linalg.norm(after["std"]["com"]) * 1e3
@@ -255,6 +282,80 @@ def synthetic(duration: float) -> bool:
     print(f"Right effect in every row: {'yes' if right else 'no'}.\n")
     table(["injected", "effect", "parameter", "estimated", "true", "error"], effect_rows)
     return right
+
+
+#: Nadeau, Giamou and Kelly's (ICRA 2023) noise levels: linear accel. m/s², angular accel. rad/s²,
+#: force N, torque N·m.
+NOISE_LEVELS = {"none": (0.0, 0.0, 0.0, 0.0), "low": (0.025, 0.25, 0.05, 0.0025),
+                "moderate": (0.05, 0.5, 0.1, 0.005), "high": (0.1, 1.0, 0.2, 0.01)}
+#: name → (mass kg, box size a m, COM m): uniform boxes held off their centre.
+BOXES = {"long box": (1.0, (0.32, 0.09, 0.04), (0.07, 0.0, 0.05)),
+         "cube": (2.0, (0.12, 0.12, 0.12), (0.0, 0.02, 0.08)),
+         "plate": (0.6, (0.25, 0.2, 0.02), (0.03, -0.02, 0.04)),
+         "rod": (0.4, (0.03, 0.03, 0.3), (0.01, 0.0, 0.15))}
+
+
+def _origin_inertia(mass, com, inertia_c) -> np.ndarray:
+    c = np.asarray(com, dtype=float)
+    return np.asarray(inertia_c, dtype=float) + mass * (c @ c * np.eye(3) - np.outer(c, c))
+
+
+def stop_and_go(seeds: int = 3) -> None:
+    """(b) The stop-and-go benchmark's form: 10 s at 100 Hz, four moves at rest at their ends, pose
+    form (noise-free pose; noisy accelerometer, logged angular acceleration and wrench), the
+    paper's four noise levels and metrics: mass %; COM % = mean_i 100 |Δc_i| / a_i; inertia % =
+    mean over the 6 entries of the inertia about the sensor origin of
+    100 |ΔJ_ij| / |(m/12)(δ_ij |a|² − a_i a_j)|. Means over the objects the report calls
+    identifiable (inertia) and over ``seeds`` motions; 3σ coverage over mass, COM and inertia entries."""
+    from oed.model.robot import RobotModel, load_model
+    from oed.simulate.motion import stop_and_go_motion
+
+    robot = RobotModel(load_model("panda"))
+    print("\n## Stop-and-go (Nadeau, Giamou and Kelly, ICRA 2023, form): 10 s at 100 Hz, pose form, "
+          f"{len(BOXES)} boxes × {seeds} motions, no shape prior")
+    print("\nPublished means at moderate noise (their objects): least squares far above 100 %, GEO 51.6 %, "
+          "HPS 11.4 % (inertia). Sources: the loop's choice.\n")
+    rows = []
+    for level, (sa, sw, sf, st) in NOISE_LEVELS.items():
+        mass_e, com_e, inertia_e, covered, total, identified, count, chosen = [], [], [], 0, 0, 0, 0, {}
+        for mass, size, com in BOXES.values():
+            a = np.asarray(size)
+            inertia_c = mass / 12 * np.diag([a[1]**2 + a[2]**2, a[0]**2 + a[2]**2, a[0]**2 + a[1]**2])
+            truth = GroundTruth(mass, com, inertia_c)
+            for seed in range(seeds):
+                log = simulate_measurements(stop_and_go_motion(robot, seed=seed), truth,
+                                            np.random.default_rng(100 + seed), Effects(),
+                                            Acquisition(form="pose", force_std=sf, torque_std=st,
+                                                        accelerometer_std=sa, angular_acceleration_std=sw))
+                payload = report_payload(diagnose(log))
+                after, std = payload["after"], payload["after"]["std"]
+                count += 1
+                key = payload["kinematics_selection"]["chosen"]
+                chosen[key] = chosen.get(key, 0) + 1
+                mass_e.append(100 * abs(after["mass"] - mass) / mass)
+                com_e.append(np.mean(100 * np.abs(np.subtract(after["com"], com)) / a))
+                if payload["identifiable"]["inertia"]:
+                    identified += 1
+                    J, J_true = _origin_inertia(after["mass"], after["com"], after["inertia"]), \
+                        _origin_inertia(mass, com, inertia_c)
+                    reference = np.abs(mass / 12 * (np.eye(3) * (a @ a) - np.outer(a, a)))
+                    upper = np.triu_indices(3)
+                    inertia_e.append(np.mean(100 * np.abs(J - J_true)[upper] / reference[upper]))
+                values = np.r_[after["mass"] - mass, np.subtract(after["com"], com),
+                               (np.asarray(after["inertia"]) - inertia_c)[np.triu_indices(3)]]
+                sigmas = np.r_[std["mass"] if std["mass"] is not None else np.nan,
+                               [np.nan if v is None else v for v in std["com"]],
+                               [np.nan if v is None else v for v in np.asarray(std["inertia"],
+                                                                               dtype=object)[np.triu_indices(3)]]]
+                known = np.isfinite(sigmas.astype(float))
+                covered += int(np.sum(np.abs(values[known]) <= 3 * sigmas[known].astype(float)))
+                total += int(known.sum())
+        rows.append([level, f"{np.mean(mass_e):.3g}", f"{np.mean(com_e):.3g}",
+                     f"{np.mean(inertia_e):.3g}" if inertia_e else "—", f"{identified}/{count}",
+                     f"{covered / max(total, 1):.1%}",
+                     "; ".join(f"{k} ×{v}" for k, v in sorted(chosen.items(), key=lambda kv: -kv[1]))])
+    table(["noise", "mass %", "COM %", "inertia % (identifiable)", "inertia identifiable",
+           "|error| ≤ 3σ", "sources chosen"], rows)
 
 
 def real(directory: Path) -> None:
@@ -273,6 +374,7 @@ def real(directory: Path) -> None:
             print(f"\n### {name}: failed: {exc}")
             continue
         payload = report_payload(d)
+        baseline = gravity_baseline(log)
         info = payload["log"]
         print(f"\n### {name}: {info['samples']} samples, {info['rate_hz']:g} Hz, {info['duration_s']:.1f} s; "
               f"diagnose {seconds:.1f} s")
@@ -297,6 +399,12 @@ def real(directory: Path) -> None:
                   f"{e['residual_rms']['torque']:.4g} N·m; "
                   f"hold-out {e['residual_rms_holdout']['force']:.4g} N, "
                   f"{e['residual_rms_holdout']['torque']:.4g} N·m")
+        selection = payload.get("kinematics_selection") or {}
+        print(f"- kinematics: {selection.get('chosen', payload['kinematics'])} (held-out loss "
+              f"{selection.get('heldout_loss_reduction_vs_baseline', 0.0):.1%} below the gravity-only's)")
+        print(f"- gravity-only baseline (rigid body + bias, plain LS): mass {baseline['mass']:.4g} kg, "
+              f"hold-out {baseline['force']:.4g} N, {baseline['torque']:.4g} N·m; loop / baseline "
+              f"{payload['after']['residual_rms_holdout']['force'] / baseline['force']:.2f} (force)")
 
 
 
@@ -310,6 +418,7 @@ def main() -> None:
     print(f"# oed diagnose benchmark, {datetime.datetime.now().isoformat(timespec='minutes')}, "
           f"{machine()}, OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}, {version()}")
     synthetic(DURATION_S / 2 if args.quick else DURATION_S)
+    stop_and_go(seeds=1 if args.quick else 3)
     if not args.quick:
         real(args.real)
 

@@ -56,8 +56,15 @@ from oed.model.rotations import quaternion_to_rotation
 
 #: A grid time inside a gap wider than this many median update intervals of a stream is invalid.
 GAP_INTERVALS = 1.5
-#: Periods of the lowest smoothing cutoff left out at each end of a log (see :meth:`_Grid.trim_edges`).
-EDGE_PERIODS = 3
+#: Samples left out at each end of each part (the one-sided stencils of two differences,
+#: see :meth:`_Grid.trim_edges`).
+EDGE_SAMPLES = 2
+#: A grid time where a signal filtered with odd and with even padding differs by more than this
+#: fraction of its RMS depends on the padding, not on the log (see :func:`log_motion`).
+EDGE_TOLERANCE = 0.01
+#: Smoothing cutoffs of an accelerometer tried besides its own bandwidth: each halving of it down
+#: to this (Hz); the loop keeps the one that predicts held-out blocks best.
+LOWEST_CUTOFF_HZ = 0.5
 
 
 @dataclass(frozen=True)
@@ -80,6 +87,39 @@ class LogMotion:
     valid: np.ndarray
     bandwidth_hz: float
     sources: dict = field(default_factory=dict)
+    #: every source the log offers for each signal: ``{"omega": {name: (M, 3)}, "domega":
+    #: {name: (M, 3)}, "specific_force": {name: (M, 3)}}``; names are the contract's words
+    #: (``gyro``/``pose``/``joints``; ``logged``/``differentiated``; ``accelerometer``/``position``/
+    #: ``quasi-static``). A differentiated ω̇ is keyed ``differentiated <ω source>``. The loop chooses
+    #: among them by held-out prediction (:mod:`oed.identify.sources`).
+    alternatives: dict = field(default_factory=dict)
+    #: the source of each signal in ``omega``, ``domega``, ``specific_force`` (contract words)
+    chosen: dict = field(default_factory=dict)
+
+    #: grid times valid whatever the sources (no gap, not a one-sided difference stencil)
+    base_valid: np.ndarray | None = None
+    #: for each alternative (as ``alternatives``), the grid times where it does not depend on the
+    #: filters' padding (see :func:`log_motion`)
+    alternative_valid: dict = field(default_factory=dict)
+
+    def valid_for(self, pairs) -> np.ndarray:
+        """Grid times valid for the alternatives ``pairs`` [(signal, name), ...]."""
+        valid = (self.valid if self.base_valid is None else self.base_valid).copy()
+        for signal, name in pairs:
+            mask = self.alternative_valid.get(signal, {}).get(name)
+            if mask is not None:
+                valid &= mask
+        return valid
+
+    def with_sources(self, omega: str, domega: str, specific_force: str) -> LogMotion:
+        """The same log with the signals taken from the named alternatives."""
+        alt = self.alternatives
+        key = domega if domega == "logged" else f"differentiated {omega}"
+        valid = self.valid_for([("omega", omega), ("domega", key), ("specific_force", specific_force)])
+        return dataclasses.replace(self, omega=alt["omega"][omega], domega=alt["domega"][key],
+                                   specific_force=alt["specific_force"][specific_force], valid=valid,
+                                   chosen={"omega": omega, "domega": domega,
+                                           "specific_force": specific_force})
 
 
 def robot_for_log(log: MeasuredLog):
@@ -112,7 +152,8 @@ class _Grid:
     nothing of the held-out part reaches the kinematics of the fitting part.
     """
 
-    def __init__(self, log: MeasuredLog, boundary: float | None) -> None:
+    def __init__(self, log: MeasuredLog, boundary: float | None, padtype: str = "odd") -> None:
+        self.padtype = padtype
         self.t_log = log.t
         self.t = uniform_grid(log.t)
         self.rate = 1.0 / float(self.t[1] - self.t[0]) if len(self.t) > 1 else 1.0
@@ -133,7 +174,7 @@ class _Grid:
     def lowpass(self, values: np.ndarray, cutoff: float) -> np.ndarray:
         out = np.empty_like(values)
         for part in self.segments:
-            out[part] = lowpass(values[part], self.rate, cutoff)
+            out[part] = lowpass(values[part], self.rate, cutoff, self.padtype)
         return out
 
     def derivative(self, values: np.ndarray) -> np.ndarray:
@@ -164,16 +205,16 @@ class _Grid:
         return floor * (2 * np.pi) ** (2 * order) * bandwidth ** (2 * order + 1) / (2 * order + 1)
 
     def trim_edges(self) -> None:
-        """Leave out the ends of each part, where the smoother and the differences see one side only.
+        """Leave out the samples at the ends of each part where central differences see one side.
 
-        A zero-phase filter and central differences need samples on both sides; within about
-        three periods of the lowest cutoff used of either end, they ring (errors of 1 % of the
-        signal and more on a log that does not start at rest).
+        The zero-phase low-pass is padded by a reflection of the signal
+        (:func:`oed.identify.signals.lowpass`), which continues value and slope; so only the
+        one-sided difference stencils at the very ends are left out:
+        a log at rest at its ends loses nothing else.
         """
-        cutoff = min(self.cutoffs, default=0.5 * self.rate)
         for part in self.segments:
             length = part.stop - part.start
-            edge = min(max(EDGE_PERIODS * int(np.ceil(self.rate / cutoff)), 2), length // 4)
+            edge = min(EDGE_SAMPLES, length // 4)
             self.valid[part.start:part.start + edge] = False
             self.valid[part.stop - edge:part.stop] = False
 
@@ -198,6 +239,14 @@ def log_motion(log: MeasuredLog, robot=None, boundary: float | None = None) -> L
 
     ``robot``: a :class:`~oed.robot.RobotModel` for joint logs (default: the one the
     metadata names). ``boundary`` (s): the start of a held-out part, processed apart.
+
+    **The ends of each part**: every zero-phase filter is padded by an odd reflection (value
+    and slope continue). A log at rest at an end is filtered there as if the rest went on; one
+    that moves through its end is not, for about a period of the cutoff. Which it is, the data
+    tell: the kinematics are computed twice, with odd and with even reflections, and a grid
+    time where an alternative's two versions differ by more than :data:`EDGE_TOLERANCE` of its
+    RMS over its part depends on the padding, not on the log, and is left out for that
+    alternative (``alternative_valid``). At rest the two reflections agree and nothing is lost.
     """
     if len(log.t) < 8:
         raise LogError(f"{log.source}: {len(log.t)} samples; at least 8 are needed to estimate anything")
@@ -208,16 +257,47 @@ def log_motion(log: MeasuredLog, robot=None, boundary: float | None = None) -> L
         raise LogError(f"{log.source}: row {r + 2}, column t: time jumps from {log.t[r - 1]:.6g} to "
                        f"{log.t[r]:.6g} s, {steps[r - 1] / np.median(steps):.3g}× the median step; more than "
                        "half the log's time would hold no rows (split the log at the jump)")
-    grid = _Grid(log, boundary)
+    if log.metadata.kinematics == "joints" and robot is None:
+        robot = robot_for_log(log)
+    motion = _log_motion(log, robot, boundary, "odd")
+    mirror = _log_motion(log, robot, boundary, "even")
+    cut = len(motion.t) if boundary is None else int(np.searchsorted(motion.t, boundary))
+    parts = [part for part in (slice(0, cut), slice(cut, len(motion.t))) if part.stop > part.start]
+    masks = {signal: {name: _padding_free(values, mirror.alternatives[signal][name], parts)
+                      for name, values in names.items()}
+             for signal, names in motion.alternatives.items()}
+    out = dataclasses.replace(motion, base_valid=motion.valid.copy(), alternative_valid=masks)
+    chosen = motion.chosen
+    key = "logged" if chosen["domega"] == "logged" else f"differentiated {chosen['omega']}"
+    return dataclasses.replace(out, valid=out.valid_for([("omega", chosen["omega"]), ("domega", key),
+                                                         ("specific_force", chosen["specific_force"])]))
+
+
+def _padding_free(values: np.ndarray, mirrored: np.ndarray, parts: list[slice]) -> np.ndarray:
+    """Grid times (M,) bool where a signal (M, 3) and its even-padded twin agree to EDGE_TOLERANCE
+    of its RMS over each part."""
+    ok = np.ones(len(values), dtype=bool)
+    for part in parts:
+        scale = np.sqrt(np.mean(np.sum(values[part] ** 2, axis=1)))
+        difference = np.linalg.norm(values[part] - mirrored[part], axis=1)
+        ok[part] = difference <= EDGE_TOLERANCE * max(scale, np.finfo(float).tiny)
+    return ok
+
+
+def _log_motion(log: MeasuredLog, robot, boundary: float | None, padtype: str) -> LogMotion:
+    grid = _Grid(log, boundary, padtype)
     wrench = grid.stream(log.wrench)
     sources: dict[str, str] = {}
+    alternatives: dict = {"omega": {}, "domega": {}, "specific_force": {}}
     if log.metadata.kinematics == "joints":
-        omega, domega, specific_force, bandwidth = _joint_motion(log, grid, robot, sources)
+        omega, domega, specific_force, bandwidth, chosen = _joint_motion(log, grid, robot, sources,
+                                                                         alternatives)
     else:
-        omega, domega, specific_force, bandwidth = _pose_motion(log, grid, sources)
+        omega, domega, specific_force, bandwidth, chosen = _pose_motion(log, grid, sources, alternatives)
     grid.trim_edges()
     return LogMotion(t=grid.t, rate=grid.rate, omega=omega, domega=domega, specific_force=specific_force,
-                     wrench=wrench, valid=grid.valid, bandwidth_hz=bandwidth, sources=sources)
+                     wrench=wrench, valid=grid.valid, bandwidth_hz=bandwidth, sources=sources,
+                     alternatives=alternatives, chosen=chosen)
 
 
 def _moving(values: np.ndarray | None, name: str, sources: dict) -> np.ndarray | None:
@@ -231,7 +311,7 @@ def _moving(values: np.ndarray | None, name: str, sources: dict) -> np.ndarray |
     return values
 
 
-def _joint_motion(log: MeasuredLog, grid: _Grid, robot, sources: dict):
+def _joint_motion(log: MeasuredLog, grid: _Grid, robot, sources: dict, alternatives: dict):
     robot = robot_for_log(log) if robot is None else robot
     q, bandwidth = grid.smooth(grid.stream(log.q))
     log = dataclasses.replace(log, dq=_moving(log.dq, "dq", sources), ddq=_moving(log.ddq, "ddq", sources))
@@ -239,11 +319,20 @@ def _joint_motion(log: MeasuredLog, grid: _Grid, robot, sources: dict):
     ddq = grid.logged_or_derivative(log.ddq, dq, bandwidth, sources, "ddq", "dq")
     n = len(grid.t)
     _, omega, domega, specific_force, _ = robot.node_function.map(n)(q.T, dq.T, ddq.T)
+    # quasi-static: the same orientation, the linear acceleration neglected (a − g = −Rᵀ g)
+    still = np.zeros_like(q.T)
+    _, _, _, quasi_static, _ = robot.node_function.map(n)(q.T, still, still)
     sources["kinematics"] = f"forward kinematics of {log.metadata.robot} to {log.metadata.sensor_frame}"
-    return np.asarray(omega).T, np.asarray(domega).T, np.asarray(specific_force).T, bandwidth
+    omega, domega = np.asarray(omega).T, np.asarray(domega).T
+    alternatives["omega"]["joints"] = omega
+    alternatives["domega"]["differentiated joints"] = domega
+    alternatives["specific_force"]["position"] = np.asarray(specific_force).T
+    alternatives["specific_force"]["quasi-static"] = np.asarray(quasi_static).T
+    chosen = {"omega": "joints", "domega": "differentiated", "specific_force": "position"}
+    return omega, domega, alternatives["specific_force"]["position"], bandwidth, chosen
 
 
-def _pose_motion(log: MeasuredLog, grid: _Grid, sources: dict):
+def _pose_motion(log: MeasuredLog, grid: _Grid, sources: dict, alternatives: dict):
     log = dataclasses.replace(log, omega=_moving(log.omega, "omega", sources),
                               acc=_moving(log.acc, "acc", sources),
                               domega=_moving(log.domega, "domega", sources))
@@ -253,25 +342,52 @@ def _pose_motion(log: MeasuredLog, grid: _Grid, sources: dict):
     rotations = np.array([quaternion_to_rotation(q) for q in quaternion_smooth])
     omega = _body_rate_from_quaternions(quaternion_smooth, grid.derivative(quaternion_smooth))
     bandwidth = q_band
+    chosen = {"omega": "pose", "domega": "differentiated", "specific_force": "position"}
     sources["omega"] = "differentiated pose"
+    alternatives["omega"]["pose"] = omega
+    alternatives["domega"]["differentiated pose"] = grid.lowpass(grid.derivative(omega), q_band)
     if log.omega is not None:
         gyro = grid.stream(log.omega)
         gyro_smooth, gyro_band = grid.smooth(gyro)
+        alternatives["omega"]["gyro"] = gyro_smooth
+        alternatives["domega"]["differentiated gyro"] = grid.lowpass(grid.derivative(gyro_smooth), gyro_band)
         band = max(gyro_band, q_band)  # both judged over one band
-        # ω = 2 q̄ ⊗ q̇: the quaternion's rate noise counts twice in amplitude
+        # ω = 2 q̄ ⊗ q̇: the quaternion's rate noise counts twice in amplitude (the first guess;
+        # the loop chooses by held-out prediction)
         if grid.in_band_noise(gyro, band, 0) <= 4 * grid.in_band_noise(quaternion, band, 1):
             omega, bandwidth = gyro_smooth, gyro_band
             sources["omega"] = "gyroscope, smoothed"
+            chosen["omega"] = "gyro"
     domega = grid.logged_or_derivative(log.domega, omega, bandwidth, sources, "domega", "ω")
+    if log.domega is not None:
+        alternatives["domega"]["logged"] = domega
+        # the first guess (the loop's tie-break, which held-out prediction overrides): the logged
+        # stream when its in-band noise is below that of the differentiated ω it would replace
+        raw = grid.stream(log.domega)
+        parent = gyro if chosen["omega"] == "gyro" else quaternion
+        factor = 1.0 if chosen["omega"] == "gyro" else 4.0  # ω = 2 q̄ ⊗ q̇, as above
+        if grid.in_band_noise(raw, bandwidth, 0) <= factor * grid.in_band_noise(parent, bandwidth, 1):
+            chosen["domega"] = "logged"
+        else:
+            domega = alternatives["domega"][f"differentiated {chosen['omega']}"]
+            sources["domega"] = f"differentiated {chosen['omega']} (less in-band noise than the logged ω̇)"
     gravity_world = np.asarray(log.metadata.gravity)
     position = grid.stream(log.position)
     position_smooth, p_band = grid.smooth(position)
     acceleration_world = grid.lowpass(grid.derivative(grid.derivative(position_smooth)), p_band)
     specific_force = np.einsum("kji,kj->ki", rotations, acceleration_world - gravity_world)
     sources["specific_force"] = "differentiated position and pose"
+    alternatives["specific_force"]["position"] = specific_force
+    alternatives["specific_force"]["quasi-static"] = np.einsum("kji,j->ki", rotations, -gravity_world)
     if log.acc is not None:
         accelerometer = grid.stream(log.acc)
         accelerometer_smooth, a_band = grid.smooth(accelerometer)
+        alternatives["specific_force"]["accelerometer"] = accelerometer_smooth
+        cutoff = a_band / 2
+        while cutoff >= LOWEST_CUTOFF_HZ:  # the smoothing cutoff is a candidate too
+            smoothed = grid.lowpass(accelerometer, cutoff)
+            alternatives["specific_force"][f"accelerometer {cutoff:.3g} Hz"] = smoothed
+            cutoff /= 2
         band = max(a_band, p_band)
         # Rᵀ (p̈ − g): the position's acceleration noise, and the orientation's noise times g
         # (an angle error of 2 |δq| tilts g by it)
@@ -280,4 +396,5 @@ def _pose_motion(log: MeasuredLog, grid: _Grid, sources: dict):
         if grid.in_band_noise(accelerometer, band, 0) < from_pose:
             specific_force = accelerometer_smooth
             sources["specific_force"] = "accelerometer, smoothed"
-    return omega, domega, specific_force, bandwidth
+            chosen["specific_force"] = "accelerometer"
+    return omega, domega, specific_force, bandwidth, chosen

@@ -5,13 +5,20 @@ All or nothing: the files are written into a temporary folder and moved in whole
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 from scipy import signal as sps
 
-from oed.identify.diagnose import Diagnosis, prediction_with, report_payload, residual_autocorrelation
-from oed.reports.output import write_atomically, write_json
+from oed.identify.diagnose import (
+    Diagnosis,
+    finite_payload,
+    prediction_with,
+    report_payload,
+    residual_autocorrelation,
+)
+from oed.reports.output import _plain, write_atomically, write_json
 
 FIGURES = ("residual.png", "spectrum.png", "autocorrelation.png")
 
@@ -23,11 +30,14 @@ def write_diagnosis(out_dir: Path, diagnosis: Diagnosis, payload: dict | None = 
     ``robot_files`` (:class:`~oed.reports.robot_files.RobotFiles`): also franka_load.json and object.urdf."""
     from oed.reports import plots as figures
 
-    payload = report_payload(diagnosis) if payload is None else payload
+    payload = finite_payload(report_payload(diagnosis) if payload is None else payload)
+    # checked before anything is written: a payload JSON cannot hold fails here, not half-way
+    json.dumps(payload, allow_nan=False, default=_plain)
     d = diagnosis
     residual_before = d.before.residual(d.problem)
     residual_after = d.problem.wrench - prediction_with(d, d.after, d.after_pi)  # as the numbers
     writers: dict = {"report.json": lambda path: write_json(path, payload)}
+    figures_written = (FIGURES[:1] if d.static else FIGURES) if plots else ()
     if plots:
         held_out = d.motion.t[d.holdout_rows]
         holdout_start = float(held_out[0] if len(held_out) else d.motion.t[-1])
@@ -43,15 +53,17 @@ def write_diagnosis(out_dir: Path, diagnosis: Diagnosis, payload: dict | None = 
                                  nperseg=min(4096, int(rows.sum())))
             figures.diagnosis_spectrum(path, f, before.sum(axis=1), after.sum(axis=1),
                                        d.whiteness_after.motion_hz)
-        writers["spectrum.png"] = spectrum
+        if not d.static:  # rows far apart in time have no spectrum
+            writers["spectrum.png"] = spectrum
 
         def autocorrelation(path):
             lags, before = residual_autocorrelation(d, d.before)
             _, after = residual_autocorrelation(d, d.after)
             figures.diagnosis_autocorrelation(path, lags, before, after, int(d.fit_rows.sum()))
-        writers["autocorrelation.png"] = autocorrelation
+        if not d.static:
+            writers["autocorrelation.png"] = autocorrelation
     writers["report.md"] = lambda path: path.write_text(
-        report_markdown(payload, log_name, FIGURES if plots else ()), encoding="utf-8")
+        report_markdown(payload, log_name, figures_written), encoding="utf-8")
     if robot_files is not None:
         from oed.reports.robot_files import add_robot_files
 
@@ -98,7 +110,17 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
     else:
         lines.append("None: no candidate effect improved the prediction of held-out blocks significantly.")
     lines.append("")
-    if p["unexplained"]:
+    if p.get("static_poses"):
+        test = p["residual_analysis"].get("static_test")
+        lines += ["A log of static poses: mass, COM and bias only; not determinable from it: "
+                  + "; ".join(f"{k} ({v})" for k, v in p["not_determinable"].items()) + ".", ""]
+        if test is None:
+            lines += [p["residual_analysis"].get("static_test_note", "") + ".", ""]
+        else:
+            lines += [f"χ² of the residual against the nominal noise: {test['chi2']:.4g} on {test['dof']} "
+                      f"degrees of freedom, p = {test['p_value']:.2g}"
+                      + (" (something remains unexplained)." if not test["passed"] else "."), ""]
+    elif p["unexplained"]:
         w = p["whiteness"]["after"]
         lines += [f"**Something remains unexplained**: the final residual still fails the whiteness test "
                   f"(smallest p = {min(w['p_values']):.2g} < {w['alpha'] / 6:.2g}; residual power in the "
@@ -151,15 +173,30 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
             f"`{c['name']}` {c['heldout_loss_reduction']:+.1%} (t = {c['t_statistic']:.2g}"
             + (", counts)" if c["supported"] else ")") for c in round_))
     analysis = p["residual_analysis"]
-    peaks = analysis["after"]["spectral_peaks"]
-    explained = analysis["before"]["explained_by_effect"]
-    lines += ["", "Share of the rigid-body residual that each candidate's regressor explains in-sample "
-              "(its correlation with the residual; the decisions use held-out blocks): "
-              + ", ".join(f"`{k}` {v:.1%}" for k, v in explained.items()) + "."]
-    lines += ["", "Spectral peaks of the final residual: "
-              + (", ".join(f"{q['frequency_hz']:.3g} Hz (×{q['ratio']:.2g})" for q in peaks) or "none") + ".",
-              "Time offset implied by the rigid-body residual's correlation with the predicted rate of "
-              f"change (r ≈ −d ṗ): {analysis['before']['cross_correlation']['offset_s'] * 1000:.3g} ms.", ""]
+    if "after" in analysis and "before" in analysis:  # a motion log (rows of a static one have no spectrum)
+        peaks = analysis["after"]["spectral_peaks"]
+        explained = analysis["before"]["explained_by_effect"]
+        offset = analysis["before"]["cross_correlation"]["offset_s"]
+        lines += ["", "Share of the rigid-body residual that each candidate's regressor explains in-sample "
+                  "(its correlation with the residual; the decisions use held-out blocks): "
+                  + ", ".join(f"`{k}` {v:.1%}" for k, v in explained.items()) + "."]
+        lines += ["", "Spectral peaks of the final residual: "
+                  + (", ".join(f"{q['frequency_hz']:.3g} Hz (×{q['ratio']:.2g})" for q in peaks) or "none")
+                  + ".", "Time offset implied by the rigid-body residual's correlation with the predicted "
+                  "rate of change (r ≈ −d ṗ): " + ("n/a" if offset is None else f"{offset * 1000:.3g} ms")
+                  + ".", ""]
+    selection = p.get("kinematics_selection")
+    if selection:
+        lines += ["## Kinematic sources", "", f"Chosen by {selection['test']}: {selection['chosen']}; "
+                  f"held-out loss {selection['heldout_loss_reduction_vs_baseline']:+.1%} lower than the "
+                  f"gravity-only baseline ({selection['baseline']}).", "",
+                  "| sources | held-out loss / baseline's |", "| --- | --- |"]
+        lines += [f"| {c['sources']}{' (chosen)' if c['chosen'] else ''} | {c['heldout_loss_relative']:.3g} |"
+                  for c in selection["candidates"]]
+        lines.append("")
+    for rejected in p.get("rejected", []):
+        lines += [f"`{rejected['name']}` counted in the screening but was not added: "
+                  f"{rejected['reason']}.", ""]
     for name in figures:
         lines += [f"![{name[:-4]}]({name})", ""]
     return "\n".join(lines)
