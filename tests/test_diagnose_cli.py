@@ -12,7 +12,7 @@ from support import sinusoid_motion
 from oed.cli import main
 from oed.identify.logs import write_log
 from oed.reports.output import write_trajectory_csv
-from oed.simulate.measurements import Acquisition, Bias, Effects, GroundTruth, simulate_measurements
+from oed.simulate.measurements import Acquisition, Effects, GroundTruth, InjectedBias, simulate_measurements
 
 ESTIMATE_KEYS = {"mass", "com", "inertia", "residual_rms", "residual_rms_holdout"}
 
@@ -63,7 +63,7 @@ def test_simulate_then_diagnose_finds_the_hidden_delay(tmp_path, capsys, traject
 def test_effects_none_and_no_plots(tmp_path, empty_robot):
     motion = sinusoid_motion(empty_robot, seed=1, duration=6.0, rate=200.0)
     log = simulate_measurements(motion, GroundTruth(0.8, (0.0, 0.01, 0.05), (1e-3, 1e-3, 1e-3)),
-                                np.random.default_rng(0), Effects(bias=Bias((0.4, 0.0, 0.0))), Acquisition())
+                                np.random.default_rng(0), Effects(bias=InjectedBias((0.4, 0.0, 0.0))), Acquisition())
     csv_path, _ = write_log(tmp_path / "biased", log)
     out = tmp_path / "plain"
     assert main(["diagnose", str(csv_path), "--out", str(out), "--effects", "none", "--no-plots", "-q",

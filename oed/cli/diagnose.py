@@ -37,14 +37,8 @@ A log of static poses (--static, or rows far apart in orientation) gives mass, C
 and bias, with leave-one-pose-out evidence for bias, misalignment and scale; it
 needs at least 3 distinct orientations.
 
-Candidate effects (what each stands for physically):
-  bias          the sensor's zero differs from its tare            force, torque [3]
-  drift         the zero walks linearly in time (warm-up)           force_rate, torque_rate [3]
-  delay         the wrench stream lags the kinematics (clocks, filters)  delay_s
-  misalignment  the sensor axes are rotated from the model's        rotation_vector [3] rad
-  scale         per-axis gains are off (calibration)                force, torque [3] gains
-  flexible      a lightly damped mode between sensor and object
-                (compliant grasp, ringing tool)                     frequency_hz, damping_ratio
+Candidate effects (what each stands for physically; parameters [units], sensor frame):
+@EFFECTS@
 
 Writes into DIR:
   report.json        effects found, before/after estimates, residual RMS in-sample
@@ -72,11 +66,12 @@ example:
 
 
 def add_parser(commands) -> None:
-    from oed.identify.effects import EFFECTS
+    from oed.model.effects import EFFECTS, help_table
 
     diagnose = commands.add_parser("diagnose", parents=[common()],
                                    help="estimate the object from a measured log and find "
-                                   "the effects the model lacks", description=DIAGNOSE_HELP,
+                                   "the effects the model lacks",
+                                   description=DIAGNOSE_HELP.replace("@EFFECTS@", help_table()),
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     diagnose.add_argument("log", metavar="LOG", help="measured log: LOG.csv with LOG.yaml beside it")
     diagnose.add_argument("--out", metavar="DIR", required=True, help=OUT_HELP)
@@ -152,7 +147,7 @@ def holdout_fraction(text: str) -> float:
 
 
 def effect_list(text: str) -> tuple[str, ...]:
-    from oed.identify.effects import parse_effect_names
+    from oed.model.effects import parse_effect_names
 
     try:
         return parse_effect_names(text)

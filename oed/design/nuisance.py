@@ -1,6 +1,6 @@
 """Nuisance parameters in the design: the sensor effects' columns of the information matrix.
 
-When the sensor has an effect (:mod:`oed.identify.effects`), its parameters ν are estimated together
+When the sensor has an effect (:mod:`oed.model.effects`), its parameters ν are estimated together
 with the object's θ, and they compete for the same information: a constant bias looks like
 a constant gravity term, a slow motion hides a delay. With ``y = H_o θ + H_n ν + noise`` the
 information matrix of (ν, θ) per unit time is ``G = ∫ [H_n H_o]ᵀ R⁻¹ [H_n H_o] dt``, and the
@@ -17,7 +17,7 @@ The columns ``H_n`` at one node, for the outputs of the phase (forces, torques o
 * ``misalignment``: S(f) and S(τ), the rotated wrench's first-order change (rad): Rᵀ w ≈
   w + S(w) φ;
 * ``scale``: diag(w), the per-axis log gains (in the full phase with the force gains' geometric
-  mean at 1, see :func:`scale_gauge`).
+  mean at 1, see :func:`oed.model.effects.scale.scale_gauge`).
 
 The effects that enter nonlinearly (delay, misalignment, scale) are linearised about no
 effect. About a prior value instead, the information is the same to first order: a delay
@@ -36,49 +36,22 @@ import casadi as ca
 import numpy as np
 
 from oed.model import wrench
+from oed.model.effects import EFFECTS, MARGINALISABLE, output_rows
 from oed.model.gramian import output_matrix, vech
 from oed.spec.enums import Phase
 
-#: The effects a design can marginalise, in the order of their columns.
-NUISANCE_EFFECTS = ("bias", "drift", "delay", "misalignment", "scale")
-#: Effects that need the wrench's time derivative (and so third joint derivatives at the nodes).
-NEEDS_RATES = ("delay",)
-#: Effects whose columns are made of the nominal wrench itself (gravity included).
-NEEDS_WRENCH = ("delay", "misalignment", "scale")
+#: The effects a design can marginalise, in the order of their columns (the registry's).
+NUISANCE_EFFECTS = MARGINALISABLE
 
 
 def needs_wrench(names: tuple[str, ...]) -> bool:
     """Whether any of ``names`` has columns made of the nominal wrench (so of gravity too)."""
-    return any(name in NEEDS_WRENCH for name in names)
-
-
-def scale_gauge(phase: Phase):
-    """The gains the design marginalises, as a basis (n_out, k) of log-gain directions.
-
-    In the full phase the wrench is linear in all ten parameters, so a gain common to all six
-    axes is a heavier object (Σ diag(w) e_i = w = Y π): the force gains are taken with their
-    geometric mean at 1, as ``oed diagnose`` reports them (5 directions). In com and inertia
-    the known part of the wrench (m (a − g), or m c × (a − g)) tells every gain (3 directions).
-    """
-    if phase is not Phase.FULL:
-        return ca.DM.eye(3)
-    basis = np.zeros((6, 5))
-    basis[0, 0], basis[2, 0] = 1.0, -1.0
-    basis[1, 1], basis[2, 1] = 1.0, -1.0
-    basis[3:, 2:] = np.eye(3)
-    return ca.DM(basis)
-
-
-def output_rows(phase: Phase) -> slice:
-    """The wrench rows a phase measures: forces (com), torques (inertia) or both (full)."""
-    return {Phase.COM: slice(0, 3), Phase.INERTIA: slice(3, 6), Phase.FULL: slice(0, 6)}[phase]
+    return any(EFFECTS[name].needs_wrench for name in names)
 
 
 def nuisance_size(name: str, phase: Phase) -> int:
     """Number of parameters of effect ``name`` in a design of ``phase``."""
-    outputs = output_rows(phase).stop - output_rows(phase).start
-    scale = 5 if phase is Phase.FULL else outputs  # see scale_gauge
-    return {"bias": outputs, "drift": outputs, "delay": 1, "misalignment": 3, "scale": scale}[name]
+    return EFFECTS[name].design_size(phase)
 
 
 def nuisance_parameter_names(names: tuple[str, ...], phase: Phase) -> list[str]:
@@ -87,32 +60,17 @@ def nuisance_parameter_names(names: tuple[str, ...], phase: Phase) -> list[str]:
 
 
 def nuisance_columns(names: tuple[str, ...], phase: Phase, nominal_wrench, wrench_rate, t):
-    """``H_n`` (n_out, n_ν): the columns of ``names`` (in that order) at one node.
+    """``H_n`` (n_out, n_ν): the design columns of ``names`` (in that order) at one node
+    (:meth:`oed.model.effects.base.Effect.design_columns`).
 
     Args:
         nominal_wrench: w (6,) N, N·m, the rigid-body prediction of the nominal object.
-        wrench_rate: ẇ (6,) per s (only read for ``delay``).
-        t: s, the node's time (only read for ``drift``).
+        wrench_rate: ẇ (6,) per s (only read by effects that need it, e.g. ``delay``).
+        t: s, the node's time (only read by effects that need it, e.g. ``drift``).
     """
     rows = output_rows(phase)
-    n_out = rows.stop - rows.start
-    w = nominal_wrench[rows]
-    blocks = []
-    for name in names:
-        if name == "bias":
-            blocks.append(ca.DM.eye(n_out))
-        elif name == "drift":
-            blocks.append(t * ca.DM.eye(n_out))
-        elif name == "delay":
-            blocks.append(-wrench_rate[rows])
-        elif name == "misalignment":
-            blocks.append(ca.vertcat(*[wrench.skew(w[k:k + 3]) for k in range(0, n_out, 3)]))
-        elif name == "scale":
-            blocks.append(ca.diag(w) @ scale_gauge(phase))
-        else:
-            raise ValueError(f"unknown nuisance effect {name!r}; "
-                             f"expected one of {', '.join(NUISANCE_EFFECTS)}")
-    return ca.horzcat(*blocks)
+    return ca.horzcat(*[EFFECTS[name].design_columns(phase, nominal_wrench[rows], wrench_rate[rows], t)
+                        for name in names])
 
 
 @dataclass(frozen=True)
@@ -140,7 +98,7 @@ class AugmentedInformation:
 
     @property
     def needs_rates(self) -> bool:
-        return any(name in NEEDS_RATES for name in self.names)
+        return any(EFFECTS[name].needs_rates for name in self.names)
 
     @classmethod
     def build(cls, phase: Phase, whitening: np.ndarray, mass: float, nominal_parameters: np.ndarray,

@@ -14,6 +14,7 @@ import numpy as np
 
 from oed.design.nuisance import NUISANCE_EFFECTS
 from oed.errors import SpecError
+from oed.model.effects import EFFECTS
 from oed.model.robot import closest_frames
 from oed.spec import Spec
 
@@ -23,8 +24,7 @@ def validate_spec(spec: Spec) -> Spec:
     order of the design's columns (:data:`~oed.design.nuisance.NUISANCE_EFFECTS`)."""
     for name in spec.nuisance:
         if name not in NUISANCE_EFFECTS:
-            hint = (" (a flexible mode is not linear in a parameter the design can marginalise)"
-                    if name == "flexible" else "")
+            hint = f" ({EFFECTS[name].not_marginalised})" if name in EFFECTS else ""
             raise SpecError(spec.source, "nuisance", f"unknown effect {name!r}{hint}; expected some of "
                             f"{', '.join(NUISANCE_EFFECTS)}")
     ordered = tuple(name for name in NUISANCE_EFFECTS if name in spec.nuisance)

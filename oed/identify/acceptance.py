@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from oed.identify.effects import EFFECTS
 from oed.identify.estimate import (
     Fit,
     Problem,
@@ -34,6 +33,7 @@ from oed.identify.residuals import (
     ALPHA,
     motion_band,
 )
+from oed.model.effects import EFFECTS
 
 #: A damping ratio this close to its bound of 1 is at the bound: the mode acts as a filter.
 DAMPING_BOUND = 0.99
@@ -113,10 +113,10 @@ def undetermined(result: Fit, name: str, problem: Problem | None = None) -> str 
     frequency determined (σ of ln f below 1, i.e. σ_f < f) and, given ``problem``, its free
     response from the fitted initial state within the measured wrench's range
     (:func:`free_response_excess`). A scale whose gains leave three
-    prior standard deviations (:data:`~oed.identify.effects.GAIN_PRIOR_STD`) contradicts its
+    prior standard deviations (:data:`~oed.model.effects.scale.GAIN_PRIOR_STD`) contradicts its
     prior: the data ask for something other than a calibration error.
     """
-    from oed.identify.effects import GAIN_PRIOR_STD
+    from oed.model.effects import GAIN_PRIOR_STD
 
     layout = result.layout[name]
     covariance = result.covariance[layout, layout]

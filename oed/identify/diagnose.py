@@ -9,7 +9,7 @@
    (:mod:`oed.identify.evidence`): it is cut into ``folds`` contiguous blocks; for each block
    the current model, with and without the candidate, is fitted to the other blocks and
    predicts the block. The candidate's columns are its first-order change of the logged
-   wrench about "no effect" (:mod:`oed.identify.effects`), a delay's the exact change of
+   wrench about "no effect" (:mod:`oed.model.effects`), a delay's the exact change of
    each delay of a line search; the current model's transforms enter with their
    sensitivities, so every fold re-estimates everything jointly. Blocks, not samples, are
    the unit: the residual is autocorrelated, so a random split or a likelihood ratio over
@@ -48,7 +48,6 @@ from oed.identify.acceptance import (  # noqa: F401 (re-exported)
     free_response_excess,
     undetermined,
 )
-from oed.identify.effects import EFFECTS, Context
 from oed.identify.estimate import (
     Fit,
     Problem,
@@ -87,6 +86,7 @@ from oed.identify.residuals import (
     whiteness,
 )
 from oed.identify.sources import SourceChoice, choose_sources, gravity_only, motion_for
+from oed.model.effects import EFFECTS, Context
 
 #: The largest fraction of a log that may be held out (the rest must still fit the model).
 MAX_HOLDOUT = 0.9

@@ -29,8 +29,8 @@ import casadi as ca
 import numpy as np
 
 from oed import interrupt
-from oed.identify.effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context, apply_transforms
 from oed.identify.residuals import integrated_autocorrelation_time
+from oed.model.effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context, apply_transforms
 from oed.model.wrench import N_PARAMETERS, inertia_matrix, physical_from_parameters, regressor_samples
 
 #: Gauss–Newton stops when the relative decrease of the weighted loss falls below this.

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from oed.identify.effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER
 from oed.identify.estimate import (
     Fit,
     Problem,
@@ -28,6 +27,7 @@ from oed.identify.estimate import (
 from oed.identify.residuals import (
     ALPHA,
 )
+from oed.model.effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER
 
 #: Contiguous blocks of the fitting part for cross-validation (fewer on short logs, see :func:`folds_for`).
 FOLDS = 20
@@ -140,9 +140,9 @@ def delay_losses(problem: Problem, current: Fit, base: np.ndarray, y: np.ndarray
     Within each fold the delay is chosen on the other blocks only (the smallest training loss),
     then predicts the held-out block: a line search inside the cross-validation. The
     coefficient returned is d·c at the delay the whole fitting part prefers, a start for
-    Gauss–Newton in the delay's units (:meth:`~oed.identify.effects.Delay.from_screening`).
+    Gauss–Newton in the delay's units (:meth:`~oed.model.effects.delay.Delay.from_screening`).
     """
-    from oed.identify.signals import shift
+    from oed.model.signals import shift
 
     grid = delay_grid(problem.ctx.rate, int(problem.rows.sum()), len(blocks_of(problem, folds)))
     prediction = current.prediction

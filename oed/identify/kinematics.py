@@ -44,7 +44,8 @@ import numpy as np
 
 from oed.errors import LogError, ModelError
 from oed.identify.logs import MeasuredLog
-from oed.identify.signals import (
+from oed.model.rotations import quaternion_to_rotation
+from oed.model.signals import (
     derivative,
     lowpass,
     noise_floor,
@@ -52,7 +53,6 @@ from oed.identify.signals import (
     stream_on_grid,
     uniform_grid,
 )
-from oed.model.rotations import quaternion_to_rotation
 
 #: A grid time inside a gap wider than this many median update intervals of a stream is invalid.
 GAP_INTERVALS = 1.5
@@ -208,7 +208,7 @@ class _Grid:
         """Leave out the samples at the ends of each part where central differences see one side.
 
         The zero-phase low-pass is padded by a reflection of the signal
-        (:func:`oed.identify.signals.lowpass`), which continues value and slope; so only the
+        (:func:`oed.model.signals.lowpass`), which continues value and slope; so only the
         one-sided difference stencils at the very ends are left out:
         a log at rest at its ends loses nothing else.
         """

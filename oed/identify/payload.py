@@ -9,7 +9,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from oed.identify import static
-from oed.identify.effects import EFFECTS, apply_transforms
 from oed.identify.estimate import (
     Fit,
     physical_covariance,
@@ -22,6 +21,7 @@ from oed.identify.residuals import (
     cross_correlation,
     spectral_peaks,
 )
+from oed.model.effects import EFFECTS, apply_transforms
 from oed.model.wrench import inertia_matrix
 
 if TYPE_CHECKING:

@@ -29,7 +29,7 @@ import numpy as np
 from scipy import signal as sps
 from scipy import stats
 
-from oed.identify.signals import band_power, derivative
+from oed.model.signals import band_power, derivative
 
 #: Family-wise significance level of every test in the loop (whiteness, effect evidence).
 ALPHA = 0.01

@@ -30,10 +30,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from oed.identify.effects import EFFECTS
 from oed.identify.estimate import regressor_of, solve_normal_matrix, whitened
 from oed.identify.kinematics import LogMotion
 from oed.identify.residuals import ALPHA
+from oed.model.effects import EFFECTS
 
 #: Passes of the coordinate search over the signals (it stops earlier when a pass changes nothing).
 MAX_PASSES = 3

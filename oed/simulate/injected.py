@@ -1,6 +1,6 @@
 """The effects the simulator injects into a log: bias, drift, delay, misalignment, scale, flexible.
 
-Written independently of the estimator's effect library (:mod:`oed.identify.effects`): the
+Written independently of the estimator's effect library (:mod:`oed.model.effects`): the
 simulator is the test oracle. Names and parameters as in ``docs/outputs.md`` (SI, sensor frame).
 The delay is not here: :func:`oed.simulate.measurements.simulate_measurements` evaluates the
 motion at t − d, exactly.
@@ -34,7 +34,7 @@ def _finite_number(name: str, value, low: float | None = None, strict: bool = Fa
 
 
 @dataclass(frozen=True)
-class Bias:
+class InjectedBias:
     """A constant offset added to the wrench (a sensor tared without the object, thermal offset).
 
     ``force`` (3,) N and ``torque`` (3,) N·m, sensor frame.
@@ -49,7 +49,7 @@ class Bias:
 
 
 @dataclass(frozen=True)
-class Drift:
+class InjectedDrift:
     """A bias that grows linearly in time (the sensor warming up): logged += rate · (t − t_first_row).
 
     ``force_rate`` (3,) N/s and ``torque_rate`` (3,) N·m/s, sensor frame.
@@ -64,7 +64,7 @@ class Drift:
 
 
 @dataclass(frozen=True)
-class Delay:
+class InjectedDelay:
     """The wrench stream lags the kinematics by ``delay_s`` s.
 
     Positive when the row at t holds the wrench of t − delay_s. Physically: the sensor's
@@ -78,7 +78,7 @@ class Delay:
 
 
 @dataclass(frozen=True)
-class Misalignment:
+class InjectedMisalignment:
     """The real sensor axes are rotated from the declared ones by ``rotation_vector`` (3,) rad.
 
     The logged force is Rᵀ f and the logged torque Rᵀ τ, R = exp(S(rotation_vector)), f and τ
@@ -100,7 +100,7 @@ class Misalignment:
 
 
 @dataclass(frozen=True)
-class Scale:
+class InjectedScale:
     """Per-axis gains of the wrench (a wrong calibration matrix diagonal): logged_i = gain_i · wrench_i.
 
     ``force`` (3,) and ``torque`` (3,), dimensionless; 1 is none.
@@ -115,7 +115,7 @@ class Scale:
 
 
 @dataclass(frozen=True)
-class Flexible:
+class InjectedFlexible:
     """A compliant mode between sensor and object: a spring and a damper in parallel.
 
     The object's wrench u reaches the sensor through
@@ -141,9 +141,15 @@ class Flexible:
 
 
 #: Effect name → (type, number of values on the command line), in the order they act.
-EFFECTS: dict[str, tuple[type, int]] = {
-    "flexible": (Flexible, 2), "delay": (Delay, 1), "misalignment": (Misalignment, 3),
-    "scale": (Scale, 6), "bias": (Bias, 6), "drift": (Drift, 6),
+#: Any one injected effect.
+InjectedEffect = (InjectedFlexible | InjectedDelay | InjectedMisalignment | InjectedScale | InjectedBias
+                  | InjectedDrift)
+
+#: The injected effects by name: class and number of values, in the order they act (the oracle's
+#: own statement of the chain; a test holds it to :data:`oed.model.effects.CHAIN`).
+INJECTED: dict[str, tuple[type, int]] = {
+    "flexible": (InjectedFlexible, 2), "delay": (InjectedDelay, 1), "misalignment": (InjectedMisalignment, 3),
+    "scale": (InjectedScale, 6), "bias": (InjectedBias, 6), "drift": (InjectedDrift, 6),
 }
 
 
@@ -151,28 +157,28 @@ EFFECTS: dict[str, tuple[type, int]] = {
 class Effects:
     """The injected effects, each None when absent (names and parameters: the cli contract's)."""
 
-    flexible: Flexible | None = None
-    delay: Delay | None = None
-    misalignment: Misalignment | None = None
-    scale: Scale | None = None
-    bias: Bias | None = None
-    drift: Drift | None = None
+    flexible: InjectedFlexible | None = None
+    delay: InjectedDelay | None = None
+    misalignment: InjectedMisalignment | None = None
+    scale: InjectedScale | None = None
+    bias: InjectedBias | None = None
+    drift: InjectedDrift | None = None
 
     @property
     def names(self) -> tuple[str, ...]:
         """Names of the effects present, in the order they act."""
-        return tuple(name for name in EFFECTS if getattr(self, name) is not None)
+        return tuple(name for name in INJECTED if getattr(self, name) is not None)
 
 
-def effect_from_values(name: str, values) -> Flexible | Delay | Misalignment | Scale | Bias | Drift:
+def effect_from_values(name: str, values) -> InjectedEffect:
     """An effect from its name and a flat list of values (``bias``: fx fy fz tx ty tz, SI units).
 
     ``bias``, ``drift``, ``scale``: 6 values (force axes, then torque axes); ``delay``: 1 (s);
     ``misalignment``: 3 (rad); ``flexible``: 2 (Hz, damping ratio).
     """
-    if name not in EFFECTS:
-        raise SimulationError(f"unknown effect {name!r}; expected one of {', '.join(EFFECTS)}")
-    kind, count = EFFECTS[name]
+    if name not in INJECTED:
+        raise SimulationError(f"unknown effect {name!r}; expected one of {', '.join(INJECTED)}")
+    kind, count = INJECTED[name]
     values = _finite_vector(name, values, count)
     if count == 6:
         return kind(values[:3], values[3:])
@@ -181,18 +187,18 @@ def effect_from_values(name: str, values) -> Flexible | Delay | Misalignment | S
     return kind(*values)
 
 
-def parse_effect(text: str) -> tuple[str, Flexible | Delay | Misalignment | Scale | Bias | Drift]:
+def parse_effect(text: str) -> tuple[str, InjectedEffect]:
     """``"NAME=V1,V2,..."`` → (name, effect); e.g. ``"delay=0.004"``, ``"bias=0.5,0,0,0,0,0.01"``."""
     name, sep, values = text.partition("=")
     name = name.strip()
     if not sep or not values.strip():
-        raise SimulationError(f"{text!r}: expected NAME=V1,V2,... with NAME one of {', '.join(EFFECTS)}")
-    if name not in EFFECTS:
-        raise SimulationError(f"unknown effect {name!r}; expected one of {', '.join(EFFECTS)}")
+        raise SimulationError(f"{text!r}: expected NAME=V1,V2,... with NAME one of {', '.join(INJECTED)}")
+    if name not in INJECTED:
+        raise SimulationError(f"unknown effect {name!r}; expected one of {', '.join(INJECTED)}")
     try:
         numbers = [float(v) for v in values.split(",")]
     except ValueError:
-        raise SimulationError(f"{name}: expected {EFFECTS[name][1]} comma-separated numbers, "
+        raise SimulationError(f"{name}: expected {INJECTED[name][1]} comma-separated numbers, "
                               f"got {values!r}") from None
     return name, effect_from_values(name, numbers)
 
@@ -209,8 +215,8 @@ def parse_effects(texts) -> Effects:
 
 
 
-def flexible_response(wrench: np.ndarray, t: np.ndarray, mode: Flexible) -> np.ndarray:
-    """The wrench (N, 6) after the mode ``H(s)`` of :class:`Flexible`, per channel.
+def flexible_response(wrench: np.ndarray, t: np.ndarray, mode: InjectedFlexible) -> np.ndarray:
+    """The wrench (N, 6) after the mode ``H(s)`` of :class:`InjectedFlexible`, per channel.
 
     Continuous-time simulation (``scipy.signal.lsim``, input linear between samples) from
     the steady state of the first sample, at the times ``t`` (N,) s, increasing. lsim needs

@@ -10,8 +10,8 @@ acceleration streams). The injected effects are in :mod:`oed.simulate.injected`,
 
 :func:`simulate_log` is the plain noisy log of a sampled design (the campaign's).
 :func:`simulate_measurements` adds what real logs carry and their metadata never
-declares: injected effects (:class:`Bias`, :class:`Drift`, :class:`Delay`,
-:class:`Misalignment`, :class:`Scale`, :class:`Flexible`; names and parameters as in
+declares: injected effects (:class:`InjectedBias`, :class:`InjectedDrift`, :class:`InjectedDelay`,
+:class:`InjectedMisalignment`, :class:`InjectedScale`, :class:`InjectedFlexible`; names and parameters as in
 ``docs/outputs.md``), kinematic noise, a sample-and-hold wrench
 stream and dropped rows, all drawn from one seeded generator. It evaluates the
 true motion at any time (:class:`Motion`: the excitation basis of a design, or
@@ -34,13 +34,13 @@ from oed.model.rotations import rotation_to_quaternion
 from oed.model.trajectory import SampledTrajectory
 from oed.model.wrench import parameters_from_physical, regressor_samples
 from oed.simulate.injected import (  # noqa: F401 (re-exported: the simulator's public names)
-    Bias,
-    Delay,
-    Drift,
     Effects,
-    Flexible,
-    Misalignment,
-    Scale,
+    InjectedBias,
+    InjectedDelay,
+    InjectedDrift,
+    InjectedFlexible,
+    InjectedMisalignment,
+    InjectedScale,
     _finite_number,
     _finite_vector,
     apply_effects,

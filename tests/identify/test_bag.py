@@ -21,7 +21,7 @@ from support import (
 from oed.cli import main
 from oed.identify.bags import BagImport, Stamps, WrenchSign, import_bag, list_topics
 from oed.identify.logs import read_log
-from oed.simulate.measurements import Acquisition, Bias, Effects, GroundTruth, simulate_measurements
+from oed.simulate.measurements import Acquisition, Effects, GroundTruth, InjectedBias, simulate_measurements
 
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 RATE = 1000.0  # the simulation's rows; each stream is published at a divisor of it
@@ -43,7 +43,7 @@ def joints_log(empty_robot, truth):
     """A 1 kHz joints log whose wrench updates every 4th row (250 Hz), a bias hidden in it."""
     motion = sinusoid_motion(empty_robot, seed=2, duration=1.5, rate=RATE)
     return simulate_measurements(motion, truth, np.random.default_rng(0),
-                                 Effects(bias=Bias((0.3, -0.2, 0.1), (0.01, 0.0, -0.02))),
+                                 Effects(bias=InjectedBias((0.3, -0.2, 0.1), (0.01, 0.0, -0.02))),
                                  Acquisition(form="joints", hold=WRENCH_EVERY))
 
 
@@ -339,7 +339,7 @@ def test_import_then_diagnose_finds_the_hidden_bias(tmp_path, capsys, empty_robo
 
     motion = sinusoid_motion(empty_robot, seed=1, duration=6.0, rate=500.0)
     bias = (0.4, -0.3, 0.2, 0.02, -0.01, 0.015)
-    log = simulate_measurements(motion, truth, np.random.default_rng(5), Effects(bias=Bias(bias[:3], bias[3:])),
+    log = simulate_measurements(motion, truth, np.random.default_rng(5), Effects(bias=InjectedBias(bias[:3], bias[3:])),
                                 Acquisition(form="joints", hold=WRENCH_EVERY // 2))
     # on-sensor driver: the bag holds the negated wrench
     flipped = type(log)(**{**log.__dict__, "force": -log.force, "torque": -log.torque})

@@ -14,14 +14,14 @@ from oed.identify.diagnose import DiagnoseOptions, diagnose, report_payload
 from oed.identify.estimate import is_physical
 from oed.simulate.measurements import (
     Acquisition,
-    Bias,
-    Delay,
-    Drift,
     Effects,
-    Flexible,
     GroundTruth,
-    Misalignment,
-    Scale,
+    InjectedBias,
+    InjectedDelay,
+    InjectedDrift,
+    InjectedFlexible,
+    InjectedMisalignment,
+    InjectedScale,
     simulate_measurements,
 )
 
@@ -30,27 +30,27 @@ OBJECTS = {
     "A": GroundTruth(1.2, (0.03, -0.02, 0.07), ((4e-3, 5e-4, -3e-4), (5e-4, 7e-3, 2e-4), (-3e-4, 2e-4, 9e-3))),
     "B": GroundTruth(0.5, (-0.01, 0.04, 0.10), (1e-3, 2e-3, 1.5e-3)),
 }
-BIAS = Bias((0.5, -0.3, 0.2), (0.02, -0.01, 0.015))
+BIAS = InjectedBias((0.5, -0.3, 0.2), (0.02, -0.01, 0.015))
 CASES = {  # id: (effects, object, seed, acquisition)
     "clean-joints": (Effects(), "A", 0, {}),
     "clean-pose-differentiated": (Effects(), "B", 1, {"form": "pose", "derivatives": False}),
     "clean-joints-held-differentiated": (Effects(), "A", 2, {"derivatives": False, "hold": 2}),
     "clean-pose-noisy-imu": (Effects(), "B", 3, {"form": "pose", "kinematic_std": 0.02}),
     "bias-joints": (Effects(bias=BIAS), "A", 0, {}),
-    "bias-small-pose": (Effects(bias=Bias((0.1, 0.05, -0.08), (0.004, 0.0, -0.003))), "B", 1,
+    "bias-small-pose": (Effects(bias=InjectedBias((0.1, 0.05, -0.08), (0.004, 0.0, -0.003))), "B", 1,
                         {"form": "pose", "derivatives": False}),
-    "drift-joints": (Effects(drift=Drift((0.03, -0.02, 0.02), (2e-3, 1e-3, -2e-3))), "B", 2, {}),
-    "drift-pose": (Effects(drift=Drift((0.02, 0.0, -0.03), (0.0, 1e-3, 1e-3))), "A", 0, {"form": "pose"}),
-    "delay-joints": (Effects(delay=Delay(0.008)), "A", 1, {}),
-    "delay-subsample-pose": (Effects(delay=Delay(0.003)), "B", 0, {"form": "pose", "derivatives": False}),
-    "misalignment-joints": (Effects(misalignment=Misalignment((0.03, -0.02, 0.01))), "B", 0, {}),
-    "misalignment-pose": (Effects(misalignment=Misalignment((0.0, 0.015, -0.01))), "A", 2, {"form": "pose"}),
-    "scale-joints": (Effects(scale=Scale((1.03, 0.98, 1.02), (1.0, 1.04, 0.97))), "A", 3, {}),
-    "scale-pose": (Effects(scale=Scale((0.97, 1.0, 1.03), (1.02, 1.0, 0.98))), "B", 1, {"form": "pose"}),
-    "flexible-joints": (Effects(flexible=Flexible(4.0, 0.05)), "A", 0, {}),
-    "flexible-pose": (Effects(flexible=Flexible(6.0, 0.1)), "B", 2, {"form": "pose"}),
-    "bias-delay-joints": (Effects(bias=BIAS, delay=Delay(0.008)), "A", 1, {}),
-    "bias-delay-pose": (Effects(bias=BIAS, delay=Delay(0.005)), "B", 3, {"form": "pose", "derivatives": False}),
+    "drift-joints": (Effects(drift=InjectedDrift((0.03, -0.02, 0.02), (2e-3, 1e-3, -2e-3))), "B", 2, {}),
+    "drift-pose": (Effects(drift=InjectedDrift((0.02, 0.0, -0.03), (0.0, 1e-3, 1e-3))), "A", 0, {"form": "pose"}),
+    "delay-joints": (Effects(delay=InjectedDelay(0.008)), "A", 1, {}),
+    "delay-subsample-pose": (Effects(delay=InjectedDelay(0.003)), "B", 0, {"form": "pose", "derivatives": False}),
+    "misalignment-joints": (Effects(misalignment=InjectedMisalignment((0.03, -0.02, 0.01))), "B", 0, {}),
+    "misalignment-pose": (Effects(misalignment=InjectedMisalignment((0.0, 0.015, -0.01))), "A", 2, {"form": "pose"}),
+    "scale-joints": (Effects(scale=InjectedScale((1.03, 0.98, 1.02), (1.0, 1.04, 0.97))), "A", 3, {}),
+    "scale-pose": (Effects(scale=InjectedScale((0.97, 1.0, 1.03), (1.02, 1.0, 0.98))), "B", 1, {"form": "pose"}),
+    "flexible-joints": (Effects(flexible=InjectedFlexible(4.0, 0.05)), "A", 0, {}),
+    "flexible-pose": (Effects(flexible=InjectedFlexible(6.0, 0.1)), "B", 2, {"form": "pose"}),
+    "bias-delay-joints": (Effects(bias=BIAS, delay=InjectedDelay(0.008)), "A", 1, {}),
+    "bias-delay-pose": (Effects(bias=BIAS, delay=InjectedDelay(0.005)), "B", 3, {"form": "pose", "derivatives": False}),
 }
 
 
@@ -117,7 +117,7 @@ def test_the_loop_finds_the_hidden_effect(motions, case):
 
 def test_an_effect_outside_the_candidates_is_reported_unexplained(motions):
     """A delay, but only bias and drift allowed: nothing is forced in, and the residual says so."""
-    log = _log(motions, Effects(delay=Delay(0.012)), "A", 1, {})
+    log = _log(motions, Effects(delay=InjectedDelay(0.012)), "A", 1, {})
     payload = report_payload(diagnose(log, DiagnoseOptions(candidates=("bias", "drift"))))
     assert payload["effects"] == [] and payload["unexplained"]
 
@@ -138,7 +138,7 @@ def test_effects_none_is_the_plain_estimate(motions):
 
 
 def test_a_known_mass_makes_a_common_gain_identifiable(motions):
-    truth = Scale((1.05, 1.05, 1.05), (1.05, 1.05, 1.05))
+    truth = InjectedScale((1.05, 1.05, 1.05), (1.05, 1.05, 1.05))
     log = _log(motions, Effects(scale=truth), "A", 3, {})
     payload = report_payload(diagnose(log, DiagnoseOptions(mass=1.2, candidates=("scale",))))
     (effect,) = payload["effects"]
@@ -260,7 +260,7 @@ def test_colored_sensor_noise_alone_is_not_a_model_error(motions, coloring):
 def test_a_mode_already_ringing_when_the_log_starts(motions):
     """A log cut from a longer run starts mid-motion with the mode ringing, unlike the simulator's
     steady start: the mode's free response is fitted too, and the mode is still found."""
-    log = _log(motions, Effects(flexible=Flexible(4.0, 0.05)), "A", 0, {})
+    log = _log(motions, Effects(flexible=InjectedFlexible(4.0, 0.05)), "A", 0, {})
     late = log.t >= 1.0
     arrays = {f.name: getattr(log, f.name)[late] for f in dataclasses.fields(log)
               if isinstance(getattr(log, f.name), np.ndarray)}
@@ -312,11 +312,11 @@ def test_an_overdamped_mode_gives_way_to_the_delay_it_stands_for(motions):
     """A delayed log fitted with a flexible mode at its damping bound: the comparison keeps a delay,
     and it is the injected one (the reference), within a quarter of a sample period."""
     from oed.identify.diagnose import flexible_or_delay, folds_for
-    from oed.identify.effects import Context
     from oed.identify.estimate import Problem, fit, regressor_of
     from oed.identify.kinematics import log_motion
+    from oed.model.effects import Context
 
-    log = _log(motions, Effects(delay=Delay(0.012)), "A", 1, {})
+    log = _log(motions, Effects(delay=InjectedDelay(0.012)), "A", 1, {})
     m = log_motion(log)
     problem = Problem(Y=regressor_of(m.omega, m.domega, m.specific_force), wrench=m.wrench, rows=m.valid,
                       ctx=Context(t=m.t, rate=m.rate, t0=float(m.t[0])))
@@ -331,11 +331,11 @@ def test_a_mode_whose_free_response_dwarfs_the_wrench_is_not_a_fit(motions):
     """The free response of a fitted mode is bounded by the measured wrench: on a real mode it is a
     fraction of the wrench's range (reference: the injected mode of the simulator, found as itself)."""
     from oed.identify.diagnose import free_response_excess
-    from oed.identify.effects import Context
     from oed.identify.estimate import Problem, fit, regressor_of
     from oed.identify.kinematics import log_motion
+    from oed.model.effects import Context
 
-    log = _log(motions, Effects(flexible=Flexible(4.0, 0.05)), "A", 0, {})
+    log = _log(motions, Effects(flexible=InjectedFlexible(4.0, 0.05)), "A", 0, {})
     m = log_motion(log)
     problem = Problem(Y=regressor_of(m.omega, m.domega, m.specific_force), wrench=m.wrench, rows=m.valid,
                       ctx=Context(t=m.t, rate=m.rate, t0=float(m.t[0])))

@@ -7,18 +7,18 @@ import numpy as np
 import pytest
 from support import sinusoid_motion
 
-from oed.identify.effects import Context
 from oed.identify.estimate import Problem, fit, is_physical, physically_consistent, pseudo_inertia
 from oed.identify.kinematics import log_motion
 from oed.identify.residuals import integrated_autocorrelation_time
+from oed.model.effects import Context
 from oed.model.wrench import parameters_from_physical, regressor_samples
 from oed.simulate.measurements import (
     Acquisition,
-    Delay,
     Effects,
-    Flexible,
     GroundTruth,
-    Misalignment,
+    InjectedDelay,
+    InjectedFlexible,
+    InjectedMisalignment,
     simulate_measurements,
 )
 
@@ -84,10 +84,10 @@ def test_autocorrelation_time_of_an_ar1_process():
 
 
 @pytest.mark.parametrize("name, effects, start, expected", [
-    ("delay", Effects(delay=Delay(0.006)), {"delay": np.array([0.0])}, 0.006),
-    ("misalignment", Effects(misalignment=Misalignment((0.03, -0.02, 0.01))), {"misalignment": np.zeros(3)},
+    ("delay", Effects(delay=InjectedDelay(0.006)), {"delay": np.array([0.0])}, 0.006),
+    ("misalignment", Effects(misalignment=InjectedMisalignment((0.03, -0.02, 0.01))), {"misalignment": np.zeros(3)},
      np.array([0.03, -0.02, 0.01])),
-    ("flexible", Effects(flexible=Flexible(6.0, 0.08)), {"flexible": np.array([np.log(5.0), np.log(0.1 / 0.9)])},
+    ("flexible", Effects(flexible=InjectedFlexible(6.0, 0.08)), {"flexible": np.array([np.log(5.0), np.log(0.1 / 0.9)])},
      np.array([6.0, 0.08])),
 ])
 def test_gauss_newton_recovers_transforms_on_noise_free_logs(motion, empty_robot, name, effects, start, expected):

@@ -9,7 +9,7 @@ import pytest
 from support import sinusoid_motion
 
 from oed.identify.diagnose import DiagnoseOptions, diagnose, finite_payload, undetermined
-from oed.simulate.measurements import Acquisition, Bias, Effects, GroundTruth, simulate_measurements
+from oed.simulate.measurements import Acquisition, Effects, GroundTruth, InjectedBias, simulate_measurements
 
 TRUTH = GroundTruth(1.2, (0.03, -0.02, 0.07), ((4e-3, 5e-4, -3e-4), (5e-4, 7e-3, 2e-4), (-3e-4, 2e-4, 9e-3)))
 
@@ -20,7 +20,7 @@ def motion(empty_robot):
 
 
 def _diagnose(motion, **acquisition):
-    log = simulate_measurements(motion, TRUTH, np.random.default_rng(0), Effects(bias=Bias((0.3, -0.2, 0.1),
+    log = simulate_measurements(motion, TRUTH, np.random.default_rng(0), Effects(bias=InjectedBias((0.3, -0.2, 0.1),
                                 (0.01, 0.0, -0.01))), Acquisition(form="pose", **acquisition))
     return diagnose(log, DiagnoseOptions(candidates=("bias",)))
 

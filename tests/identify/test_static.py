@@ -15,16 +15,16 @@ from oed.identify.diagnose import DiagnoseOptions, diagnose, report_payload
 from oed.identify.static import orientation_groups, reads_as_static, rest_specific_force
 from oed.simulate.measurements import (
     Acquisition,
-    Bias,
     Effects,
     GroundTruth,
-    Misalignment,
+    InjectedBias,
+    InjectedMisalignment,
     simulate_measurements,
 )
 from oed.simulate.motion import static_holds_motion
 
 TRUTH = GroundTruth(0.5, (-0.01, 0.04, 0.10), (1e-3, 2e-3, 1.5e-3))
-BIAS = Bias((0.5, -0.3, 0.2), (0.02, -0.01, 0.015))
+BIAS = InjectedBias((0.5, -0.3, 0.2), (0.02, -0.01, 0.015))
 
 
 def _holds(robot, poses, effects, seed=0, form="pose"):
@@ -49,7 +49,7 @@ def test_seven_holds_give_mass_com_and_bias(empty_robot, form):
 
 def test_a_hundred_holds_find_a_misalignment(empty_robot):
     true = np.array([0.03, -0.02, 0.01])
-    log = _holds(empty_robot, 100, Effects(bias=BIAS, misalignment=Misalignment(tuple(true))), seed=1)
+    log = _holds(empty_robot, 100, Effects(bias=BIAS, misalignment=InjectedMisalignment(tuple(true))), seed=1)
     payload = report_payload(diagnose(log))
     found = {e["name"]: e for e in payload["effects"]}
     assert set(found) == {"bias", "misalignment"}
@@ -79,10 +79,10 @@ def test_a_motion_does_not_read_as_holds(empty_robot):
 def test_sixty_holds_find_the_gains_by_leave_one_pose_out(empty_robot):
     """Per-axis force gains from static poses (reference: the injected gains, relative to their
     geometric mean, which without a known mass is all a log can tell)."""
-    from oed.simulate.measurements import Scale
+    from oed.simulate.measurements import InjectedScale
 
     true = np.array([1.05, 0.97, 1.0])
-    log = _holds(empty_robot, 60, Effects(bias=BIAS, scale=Scale(tuple(true), (1.0, 1.04, 0.96))), seed=0)
+    log = _holds(empty_robot, 60, Effects(bias=BIAS, scale=InjectedScale(tuple(true), (1.0, 1.04, 0.96))), seed=0)
     payload = report_payload(diagnose(log))
     found = {e["name"]: e for e in payload["effects"]}
     assert {"bias", "scale"} <= set(found)

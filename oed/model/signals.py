@@ -1,4 +1,4 @@
-"""Numeric signal tools for measured logs: fresh samples, a uniform grid, zero-phase smoothing.
+"""Numeric signal tools: fresh samples, a uniform grid, zero-phase smoothing, the mode filter.
 
 Numeric only (numpy and scipy.signal); no symbols, no robot. Every filter here
 is zero-phase (applied forwards and backwards), so it delays nothing; the one

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
-from oed.identify.signals import (
+from oed.model.signals import (
     derivative,
     flexible_filter,
     fresh_rows,
@@ -101,7 +101,7 @@ def test_flexible_filter_against_continuous_simulation():
 def test_lowpass_keeps_a_rest_at_the_ends():
     """A signal at rest at both ends low-passed far below its rate: the ends keep the rest value
     (the padding reflects the signal), where the filter's start-up would otherwise ring."""
-    from oed.identify.signals import lowpass
+    from oed.model.signals import lowpass
 
     rate, t = 100.0, np.arange(0.0, 10.0, 0.01)
     tau = np.clip((t - 2.0) / 6.0, 0.0, 1.0)
