@@ -33,7 +33,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from oed.collision.check import for_spec
-from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, design, random_starts
+from oed.design.multistart import design
+from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, random_starts
 from oed.design.sampling import sample
 from oed.reports.design_report import design_report
 from oed.spec import Shape, load_spec

@@ -40,7 +40,8 @@ import numpy as np  # noqa: E402
 from _machine import machine, version  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
-from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, design
+from oed.design.multistart import design
+from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem
 from oed.errors import OedError
 from oed.identify.diagnose import diagnose, report_payload
 from oed.simulate.measurements import (

@@ -119,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"prior: {note}", file=sys.stderr)
     from tqdm import tqdm
 
-    from oed.design.problem import DesignProblem, design
+    from oed.design.multistart import design
+    from oed.design.problem import DesignProblem
     from oed.execute.retime import retimed_criteria
 
     starts = spec.multistart.starts

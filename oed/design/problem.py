@@ -1,4 +1,4 @@
-"""The optimal-excitation design: one NLP per spec, solved from many random starts.
+"""The optimal-excitation design problem: one NLP per spec, solvable from many starts.
 
 For the E criterion (the seed paper's) the problem ``max λ_min(G(x))`` is
 written as the epigraph ``max t  s.t.  G(x)/s − t I ⪰ 0`` and the matrix
@@ -10,15 +10,14 @@ G to order one.
 The pieces: :mod:`oed.joint_space` or :mod:`oed.task_space` builds G(x), the limit
 rows and their node-wise derivatives; :mod:`oed.criteria` the slack formulation;
 :mod:`oed.ipopt` the solver; :mod:`oed.starts` the random starts; :mod:`oed.refine`
-the dense-check refinement. :class:`DesignProblem` composes them once per spec, and
-:func:`design` runs the multistart.
+the dense-check refinement. :class:`DesignProblem` composes them once per spec;
+:func:`oed.design.multistart.design` runs the multistart.
 """
 
 from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import casadi as ca
@@ -37,7 +36,6 @@ from oed.design.space import DesignSpace
 from oed.design.starts import gramian_scale, random_start, random_starts
 from oed.design.task_space import TaskSpace
 from oed.design.validate import validate_spec
-from oed.errors import InfeasibleDesignError, SolverFailureError
 from oed.model import wrench
 from oed.model.gramian import (
     InformationTerm,
@@ -48,9 +46,8 @@ from oed.model.gramian import (
     vech,
 )
 from oed.spec import Spec
-from oed.spec.enums import Criterion
 
-__all__ = ["FEASIBILITY_TOLERANCE", "DesignProblem", "DesignResult", "LimitBlock", "StartResult", "design",
+__all__ = ["FEASIBILITY_TOLERANCE", "DesignProblem", "DesignResult", "LimitBlock", "StartResult",
            "random_starts"]
 
 log = logging.getLogger("oed")
@@ -78,7 +75,7 @@ class StartResult:
     criteria_marginal_initial: dict | None = None
     criteria_marginal: dict | None = None
     # The design criteria of what would be written for this start (its timing decided, on the
-    # output samples; see design's ``written``), or None when not judged
+    # output samples; see :func:`oed.design.multistart.design`'s ``written``), or None when not judged
     criteria_written: dict | None = None
 
     @property
@@ -348,81 +345,3 @@ class DesignProblem:
             iterations=refined.iterations, solve_time_s=refined.solve_time_s,
             node_violation=solver.node_violation(x), refinements=refined.rounds,
             dense_violation=refined.dense_violation, **marginal_criteria)
-
-
-def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
-           problem: DesignProblem | None = None,
-           written: Callable[[DesignProblem, np.ndarray], dict] | None = None) -> DesignResult:
-    """Build the problem (unless given) and solve it from ``spec.multistart.starts`` random starts.
-
-    The best start is the one with the best criterion among those that satisfy the margined
-    limits at the nodes (to FEASIBILITY_TOLERANCE), those that also keep every margined limit
-    and the collision proxy on the dense trajectory first, then converged ones. ``written``
-    (``oed.execute.retime.retimed_criteria``: the criteria of the trajectory as it will be
-    written, its timing decided) judges each such start when given, so that a start whose
-    timing must change is weighed on what is left of it; without it, the designed criteria.
-    Raises :class:`InfeasibleDesignError` or :class:`SolverFailureError` with advice when no
-    start is feasible.
-    """
-    problem = problem or DesignProblem(spec)
-    starts = random_starts(problem, spec.multistart.starts, spec.multistart.seed)
-    scale = problem.gramian_scale(starts)
-    results = []
-    for k, x0 in enumerate(starts):
-        result = problem.solve(x0, scale, k)
-        if written is not None and result.node_violation <= FEASIBILITY_TOLERANCE:
-            result = replace(result, criteria_written=written(problem, result.x))
-        log.info("start %d: %s, criterion %.4g → %.4g in %.2f s", k, result.status,
-                 criterion_value(spec.criterion, result.design_criteria_initial),
-                 criterion_value(spec.criterion, result.design_criteria), result.solve_time_s)
-        results.append(result)
-        if progress:
-            progress(result)
-    feasible = [r for r in results if r.node_violation <= FEASIBILITY_TOLERANCE]
-    if not feasible:
-        statuses = sorted({r.status for r in results})
-        if any("Infeasible" in s for s in statuses):
-            raise InfeasibleDesignError(
-                f"{spec.source}: no start reached a point that satisfies the limits (Ipopt: "
-                f"{', '.join(statuses)}); relax limits.margin or limits.table_height"
-                + (", lower collision.margin or move the obstacles (or collision.constrain: false to "
-                   "design without avoiding collisions)" if spec.collision.constrain else "")
-                + ", lengthen duration, or lower excitation.harmonics")
-        raise SolverFailureError(
-            f"{spec.source}: Ipopt ended every start away from a feasible point ({', '.join(statuses)}); "
-            "raise solver.max_iter or solver.max_cpu_time, or add multistart.starts")
-    # Prefer optima that keep every target on the dense trajectory too, then converged ones, then
-    # the criterion of what will be written.
-    best = max(feasible, key=lambda r: (r.dense_violation <= 0, r.success, criterion_value(
-        spec.criterion, r.design_criteria if r.criteria_written is None else r.criteria_written)))
-    pinned = pinned_parameter(problem, results, best.x)
-    if pinned is not None:
-        log.warning("%s: λ_min hardly changes from the random starts to the optima (under %g %%): "
-                    "it is pinned by %s, which no motion here can change; set parameter_scales or "
-                    "object.size so the criterion compares like with like",
-                    spec.source, 100 * PINNED_SPREAD, pinned)
-    return DesignResult(spec=spec, best=best, starts=results, build_time_s=problem.build_time_s,
-                        gramian=problem.gramian(best.x))
-
-
-#: λ_min counts as pinned when it spreads less than this (relative) over every start and optimum.
-PINNED_SPREAD = 0.01
-
-
-def pinned_parameter(problem: DesignProblem, results: list[StartResult], x: np.ndarray) -> str | None:
-    """The parameter that pins λ_min, when no motion changes it, or None.
-
-    Pinned (criterion E, two starts or more): λ_min spreads less than 1 % over every random
-    start and every optimum, so the
-    criterion cannot rank motions (for example the mass in raw SI units, whose information
-    T g²/σ_f² is the same for every motion). The parameter is the one with the largest weight
-    in the eigenvector of λ_min at x.
-    """
-    if problem.spec.criterion is not Criterion.E or len(results) < 2:
-        return None  # λ_min is E's criterion; one start cannot tell a pinned λ_min from a stuck start
-    values = [v for r in results for v in (r.design_criteria_initial["lambda_min"],
-                                           r.design_criteria["lambda_min"])]
-    if min(values) <= 0 or max(values) > (1 + PINNED_SPREAD) * min(values):
-        return None
-    _, vectors = np.linalg.eigh(problem.marginal_gramian(x))
-    return problem.phase.parameter_names[int(np.argmax(np.abs(vectors[:, 0])))]

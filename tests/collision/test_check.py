@@ -223,7 +223,8 @@ def test_bad_obstacles_and_collision_keys_are_named():
 def constrained_and_free():
     """The small Panda spec (one start) holding a 30 cm rod over a table 10 cm above the base,
     designed with collision constraints on and off."""
-    from oed.design.problem import DesignProblem, design
+    from oed.design.multistart import design
+    from oed.design.problem import DesignProblem
     from oed.design.sampling import proxy_samples, sample
 
     rod = {"mass": 1.0, "com": [0, 0, 0.05], "inertia": [0.002, 0.002, 0.002],

@@ -12,7 +12,8 @@ from support import JOINT_SPACE, tiny_spec
 
 from oed.design import compiled
 from oed.design.compiled import CompilationError, compile_function, compiled_functions, find_compiler
-from oed.design.problem import DesignProblem, design
+from oed.design.multistart import design
+from oed.design.problem import DesignProblem
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="no C compiler on this machine")
 

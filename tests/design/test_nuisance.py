@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from support import JOINT_SPACE, TASK_SPACE, sinusoidal_joints, tiny_spec
 
+from oed.design.multistart import design
 from oed.design.nuisance import marginal
 from oed.design.objective import CriterionSlack
-from oed.design.problem import DesignProblem, design, random_starts
+from oed.design.problem import DesignProblem, random_starts
 from oed.design.validate import validate_spec
 from oed.errors import SpecError
 from oed.model import wrench

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from support import JOINT_SPACE, PROBLEMS, TASK_SPACE, tiny_spec, write_spec
 
-from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, design, random_starts
+from oed.design.multistart import design
+from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, random_starts
 from oed.design.sampling import dense_violations, sample, sampled_gramian
 from oed.model.gramian import criteria
 from oed.spec import load_spec

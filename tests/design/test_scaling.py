@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from support import TASK_SPACE, tiny_spec
 
-from oed.design.problem import DesignProblem, design, pinned_parameter, random_starts
+from oed.design.multistart import design, pinned_parameter
+from oed.design.problem import DesignProblem, random_starts
 from oed.errors import SpecError
 from oed.model.gramian import characteristic_size, criteria, spec_parameter_scales
 from oed.reports.design_report import design_report

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from support import JOINT_SPACE, TASK_SPACE, sinusoidal_joints, tiny_spec
 
-from oed.design.problem import DesignProblem, design, random_starts
+from oed.design.multistart import design
+from oed.design.problem import DesignProblem, random_starts
 from oed.design.sampling import limit_samples, sample, torque_rates
 from oed.errors import SpecError
 from oed.spec import PANDA_TORQUE_RATE_LIMIT
