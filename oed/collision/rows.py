@@ -1,17 +1,21 @@
 """The collision proxy as CasADi rows of the joint angles, for the design NLP.
 
-Each row of :class:`oed.collision.proxy.ProxyRows` becomes a smooth function of q: sphere
-centres placed by the robot's own forward kinematics (:meth:`oed.model.robot.RobotModel.joint_placements`),
-centre distances regularised at zero by :data:`CENTRE_EPSILON`, and the soft minimum over the
-row's sphere pairs. The tests compare the rows with ProxyRows' Pinocchio evaluation. Symbolic
-construction only.
+Each row of :class:`oed.collision.proxy.ProxyRows` becomes a function of q: capsule ends placed
+by the robot's own forward kinematics (:meth:`oed.model.robot.RobotModel.joint_placements`), the
+closest points of two segments in closed form (:func:`oed.collision.proxy.segment_distances`,
+its numeric twin: clamped parameters, so the distance is once differentiable and its curvature
+jumps where a closest point reaches a segment's end), distances regularised at zero by
+:data:`CENTRE_EPSILON`, and the soft minimum over the row's capsule pairs. A segment's squared
+length is a constant of its body, so only the dot products move with q. The tests compare the
+rows with ProxyRows' Pinocchio evaluation. Symbolic construction only.
 """
 
 from __future__ import annotations
 
 import casadi as ca
+import numpy as np
 
-from oed.collision.proxy import SOFTMIN_LENGTH, ProxyRows, Side
+from oed.collision.proxy import PARALLEL, SOFTMIN_LENGTH, ProxyRows, Side
 from oed.collision.shapes import frame, half_extents
 from oed.errors import ModelError
 from oed.spec.shapes import Shape
@@ -32,10 +36,38 @@ def _norm(vector) -> ca.SX:
     return ca.sqrt(ca.sumsqr(vector) + CENTRE_EPSILON**2) - CENTRE_EPSILON
 
 
-def _world_centres(placements: list, side: Side) -> list:
-    """The side's sphere centres in the world, one (3,) expression each."""
+def _world_ends(placements: list, side: Side) -> list:
+    """The side's capsules in the world: (start (3,), end (3,) or None for a sphere, its squared
+    length a number) each."""
     rotation, translation = placements[side.joint]
-    return [rotation @ ca.DM(c) + translation for c in side.centres]
+    out = []
+    for start, end, sphere in zip(side.starts, side.ends, side.spheres, strict=True):
+        a = rotation @ ca.DM(start) + translation
+        out.append((a, None, 0.0) if sphere else (a, rotation @ ca.DM(end) + translation,
+                                                  float(np.sum((end - start) ** 2))))
+    return out
+
+
+def _clamp(value) -> ca.SX:
+    return ca.fmin(ca.fmax(value, 0), 1)
+
+
+def capsule_gap(first: tuple, second: tuple):
+    """The distance between two world segments (or points) of :func:`_world_ends`, regularised."""
+    (a1, b1, a), (a2, b2, e) = first, second
+    if b1 is None and b2 is None:
+        return _norm(a1 - a2)
+    if b1 is None or b2 is None:  # a point and a segment
+        point, (start, end, squared) = (a1, second) if b1 is None else (a2, first)
+        direction = end - start
+        t = _clamp(ca.dot(point - start, direction) / squared)
+        return _norm(point - start - t * direction)
+    d1, d2, r = b1 - a1, b2 - a2, a1 - a2
+    b, c, f = ca.dot(d1, d2), ca.dot(d1, r), ca.dot(d2, r)
+    s = _clamp((b * f - c * e) / ca.fmax(a * e - b * b, PARALLEL * a * e))
+    t = _clamp((b * s + f) / e)
+    s = _clamp((b * t - c) / a)
+    return _norm(r + s * d1 - t * d2)
 
 
 def obstacle_distance(obstacle: Shape, point) -> ca.SX:
@@ -60,14 +92,14 @@ def proxy_rows(robot, rows: ProxyRows, q) -> ca.SX:
     placements = robot.joint_placements(q)
     out = []
     for row in rows.rows:
-        first = _world_centres(placements, row.first)
+        first = _world_ends(placements, row.first)
         if row.second is not None:
-            second = _world_centres(placements, row.second)
-            gaps = [_norm(a - b) - ra - rb for a, ra in zip(first, row.first.radii, strict=True)
+            second = _world_ends(placements, row.second)
+            gaps = [capsule_gap(a, b) - ra - rb for a, ra in zip(first, row.first.radii, strict=True)
                     for b, rb in zip(second, row.second.radii, strict=True)]
         else:
             gaps = [obstacle_distance(row.obstacle, a) - r
-                    for a, r in zip(first, row.first.radii, strict=True)]
+                    for (a, _, _), r in zip(first, row.first.radii, strict=True)]
         out.append(softmin(ca.vertcat(*gaps)))
     return ca.vertcat(*out)
 

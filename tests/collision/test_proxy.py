@@ -1,6 +1,7 @@
-"""The sphere proxy of the collision geometry is conservative: its spheres hold every point of each
-surface, its rows never exceed coal's mesh distances, and its CasADi rows agree with an
-independent Pinocchio evaluation (values and finite-difference derivatives)."""
+"""The capsule proxy of the collision geometry is conservative: its capsules hold every point of each
+surface, its segment distance is coal's capsule distance, its rows never exceed coal's mesh
+distances, and its CasADi rows agree with an independent Pinocchio evaluation (values and
+finite-difference derivatives)."""
 
 from __future__ import annotations
 
@@ -13,18 +14,15 @@ import pinocchio as pin
 import pytest
 
 from oed.collision.check import CollisionModel
-from oed.collision.proxy import (
-    SOFTMIN_LENGTH,
-    SPHERES_PER_GEOMETRY,
-    ProxyRows,
-    body_name,
+from oed.collision.cover import (
     box_surface,
     cover_surface,
     cylinder_surface,
-    softmin,
+    segment_point_distance,
     surface_triangles,
 )
-from oed.collision.rows import CENTRE_EPSILON, proxy_function
+from oed.collision.proxy import SOFTMIN_LENGTH, ProxyRows, body_name, segment_distances, softmin
+from oed.collision.rows import CENTRE_EPSILON, capsule_gap, proxy_function
 from oed.errors import ModelError, OedError
 from oed.model.robot import RobotModel, load_model
 from oed.spec import Shape
@@ -41,8 +39,10 @@ def scene():
     return model, ProxyRows(model)
 
 
-def _inside(centres: np.ndarray, radii: np.ndarray, points: np.ndarray) -> np.ndarray:
-    gaps = np.linalg.norm(points[:, None, :] - centres[None, :, :], axis=2) - radii
+def _inside(starts: np.ndarray, ends: np.ndarray, radii: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Which points lie in the union of the capsules, measured point by point against each segment."""
+    gaps = np.column_stack([segment_point_distance(a, b, points) - r
+                            for a, b, r in zip(starts, ends, radii, strict=True)])
     return gaps.min(axis=1) <= 1e-12
 
 
@@ -51,27 +51,76 @@ def _points_on(triangles: np.ndarray, rng, per_triangle: int = 20) -> np.ndarray
     return np.einsum("tkv,tvi->tki", weights, triangles).reshape(-1, 3)
 
 
-def test_the_spheres_hold_every_point_of_a_box_surface():
+def test_the_capsule_holds_every_point_of_a_box_surface():
     rng = np.random.default_rng(0)
     corners, triangles = box_surface(np.array([0.15, 0.04, 0.025]))
     rotation = pin.rpy.rpyToMatrix(0.4, -0.3, 1.1)
     surface = corners[triangles] @ rotation.T + np.array([0.1, -0.2, 0.5])
-    spheres = cover_surface("box", surface)
-    assert len(spheres.radii) == SPHERES_PER_GEOMETRY
-    assert np.all(_inside(spheres.centres, spheres.radii, _points_on(surface, rng)))
-    # a few spheres along a 30 cm bar: each holds a share of it, not the whole bar's half diagonal
-    assert spheres.radii.max() < 0.7 * np.linalg.norm([0.15, 0.04, 0.025])
+    cover = cover_surface("box", surface)
+    assert np.all(_inside(cover.starts, cover.ends, cover.radii, _points_on(surface, rng)))
+    # along the 30 cm bar, through its section's centre: its radius is the half diagonal of the
+    # 8 × 5 cm section (at the corners), and its segment the bar's length (the corners are at its ends)
+    assert cover.radii[0] == pytest.approx(np.linalg.norm([0.04, 0.025]), rel=1e-2)  # Bădoiu–Clarkson: near least
+    np.testing.assert_allclose(np.abs((cover.ends[0] - cover.starts[0]) @ rotation), [0.3, 0, 0], atol=1e-4)
 
 
-def test_the_spheres_of_a_cylinder_hold_its_wall_and_caps():
+def test_the_capsule_of_a_cylinder_holds_its_wall_and_caps_and_hugs_its_wall():
     vertices, triangles = cylinder_surface(0.03, 0.2)
     rng = np.random.default_rng(1)
     angle, height = rng.uniform(0, 2 * np.pi, 500), rng.uniform(-0.1, 0.1, 500)
     wall = np.c_[0.03 * np.cos(angle), 0.03 * np.sin(angle), height]
     radius = 0.03 * np.sqrt(rng.uniform(0, 1, 500))
     caps = np.c_[radius * np.cos(angle), radius * np.sin(angle), rng.choice([-0.1, 0.1], 500)]
-    spheres = cover_surface("cylinder", vertices[triangles])
-    assert np.all(_inside(spheres.centres, spheres.radii, np.vstack([wall, caps])))
+    cover = cover_surface("cylinder", vertices[triangles])
+    assert np.all(_inside(cover.starts, cover.ends, cover.radii, np.vstack([wall, caps])))
+    # the circumscribed prism's corner radius, along the whole axis
+    assert cover.radii[0] == pytest.approx(0.03 / np.cos(np.pi / 16), rel=1e-2)
+    np.testing.assert_allclose(np.abs(cover.ends[0] - cover.starts[0]), [0, 0, 0.2], atol=1e-3)
+
+
+def _coal_capsule(start: np.ndarray, end: np.ndarray, radius: float):
+    """coal's capsule (or sphere) on a segment, and its placement (coal's capsules lie along z)."""
+    length = float(np.linalg.norm(end - start))
+    if length == 0:
+        return coal.Sphere(radius), pin.SE3(np.eye(3), start)
+    z = (end - start) / length
+    x = np.cross(z, [1.0, 0, 0] if abs(z[0]) < 0.9 else [0, 1.0, 0])
+    x /= np.linalg.norm(x)
+    return coal.Capsule(radius, length), pin.SE3(np.column_stack([x, np.cross(z, x), z]), 0.5 * (start + end))
+
+
+def test_the_capsule_distance_is_coals_in_every_case():
+    """Random segments and points (crossing, skew, parallel and collinear ones among them), both in
+    numpy and in the CasADi rows' closed form, against coal's capsule–capsule distance."""
+    rng = np.random.default_rng(7)
+    request, result = coal.DistanceRequest(), coal.DistanceResult()
+    cases = 0
+    for k in range(400):
+        a1, a2 = rng.normal(0, 0.2, (2, 3))
+        d1, d2 = rng.normal(0, 0.15, (2, 3))
+        kind = k % 5
+        if kind == 1:  # parallel
+            d2 = rng.uniform(-2, 2) * d1
+        elif kind == 2:  # collinear, perhaps overlapping
+            a2, d2 = a1 + rng.uniform(-1, 1) * d1, rng.uniform(-2, 2) * d1
+        elif kind == 3:  # a point and a segment
+            d1 = np.zeros(3)
+        elif kind == 4:  # two points
+            d1 = d2 = np.zeros(3)
+        b1, b2 = a1 + d1, a2 + d2
+        r1, r2 = rng.uniform(0.005, 0.05, 2)
+        mine = segment_distances(a1[None], b1[None], a2[None], b2[None])[0, 0] - r1 - r2
+        (g1, m1), (g2, m2) = _coal_capsule(a1, b1, r1), _coal_capsule(a2, b2, r2)
+        result.clear()
+        theirs = coal.distance(g1, m1, g2, m2, request, result)
+        if theirs > 1e-6:  # coal's distance is the penetration's otherwise
+            assert mine == pytest.approx(theirs, abs=1e-7), kind
+            cases += 1
+        ends = [(ca.DM(a1), None if not d1.any() else ca.DM(b1), float(d1 @ d1)),
+                (ca.DM(a2), None if not d2.any() else ca.DM(b2), float(d2 @ d2))]
+        symbolic = float(capsule_gap(*ends)) - r1 - r2
+        assert symbolic == pytest.approx(mine + r1 + r2 - r1 - r2, abs=1.01 * CENTRE_EPSILON)
+    assert cases > 300
 
 
 def test_every_surface_point_of_every_body_is_inside_its_spheres(scene):
@@ -87,7 +136,7 @@ def test_every_surface_point_of_every_body_is_inside_its_spheres(scene):
             placement = geometry_object.placement
             points = _points_on(triangles @ placement.rotation.T + placement.translation, rng, 5)
             assert geometry_object.parentJoint == side.joint
-            assert np.all(_inside(side.centres, side.radii, points)), geometry_object.name
+            assert np.all(_inside(side.starts, side.ends, side.radii, points)), geometry_object.name
 
 
 def test_the_soft_minimum_is_below_the_minimum_by_less_than_its_bound():
@@ -157,7 +206,7 @@ def test_the_casadi_rows_agree_with_pinocchio_and_their_derivatives_with_finite_
 
 
 def test_a_held_sphere_against_each_obstacle_is_coals_distance():
-    """A sphere is its own cover and every obstacle is exact, so a held ball's rows against a plane,
+    """A sphere is its own cover and, for a sphere, every obstacle's row is exact, so a held ball's rows against a plane,
     a rotated box, a tilted cylinder and a sphere equal coal's distances, in the CasADi rows too,
     and inside an obstacle both are negative with a gradient that points out."""
     ball = Shape("sphere", (0.04,), (0.0, 0.0, 0.1))
@@ -205,6 +254,6 @@ def test_a_body_on_two_joints_is_a_model_error_naming_the_key():
 
 
 def test_a_geometry_without_a_sphere_cover_is_a_model_error():
-    with pytest.raises(ModelError, match=r"no sphere cover for a coal Capsule: the collision proxy covers meshes, "
+    with pytest.raises(ModelError, match=r"no capsule cover for a coal Capsule: the collision proxy covers meshes, "
                                          r"boxes, cylinders and spheres \(collision\.constrain: false"):
         surface_triangles(coal.Capsule(0.05, 0.2))
