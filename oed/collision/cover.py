@@ -22,14 +22,18 @@ doc). Numeric only.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from oed.errors import ModelError
 
 #: Bădoiu–Clarkson steps of each enclosing ball (its radius is within about R/√steps of the least).
 ENCLOSING_STEPS = 300
+#: Directions (over a hemisphere) tried as a capsule's axis, beside the principal axes.
+AXES = 200
 #: Sides of the polygon circumscribed about a cylinder's caps (its prism contains the cylinder).
 CYLINDER_SIDES = 16
 #: m: a capsule's segment shorter than this is a sphere at its midpoint (the segment distances
@@ -48,52 +52,57 @@ class Cover:
     radii: np.ndarray  # (K,) m
 
 
-def enclosing_ball(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """A near-minimal ball (centre (D,), radius) holding every point (P, D), in any dimension D:
-    Bădoiu–Clarkson steps from the bounding box's centre; the radius is exact for the centre it
-    ends at."""
-    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
+def _directions(count: int) -> np.ndarray:
+    """(count, 3) unit vectors spread evenly over a hemisphere (a Fibonacci lattice)."""
+    k = np.arange(count) + 0.5
+    z = 1 - k / count
+    angle = np.pi * (1 + 5**0.5) * k
+    return np.c_[np.sqrt(1 - z**2) * np.cos(angle), np.sqrt(1 - z**2) * np.sin(angle), z]
+
+
+def _capsules_along(points: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The capsule along each unit axis (D, 3) that holds the points (P, 3): its line through the
+    centre of the least circle of their projections (Bădoiu–Clarkson, every axis at once), its
+    radius their largest distance from that line, and its segment the shortest that keeps every
+    point within that radius: starts (D, 3), ends (D, 3), radii (D,)."""
+    helper = np.where(np.abs(axes[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+    u = np.cross(axes, helper)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(axes, u)
+    plane = np.stack([points @ u.T, points @ v.T], axis=2).transpose(1, 0, 2)  # (D, P, 2)
+    centre = 0.5 * (plane.min(axis=1) + plane.max(axis=1))
+    rows = np.arange(len(axes))
     for step in range(1, ENCLOSING_STEPS):
-        farthest = points[np.argmax(np.linalg.norm(points - centre, axis=1))]
+        farthest = plane[rows, np.argmax(np.linalg.norm(plane - centre[:, None], axis=2), axis=1)]
         centre = centre + (farthest - centre) / (step + 1)
-    return centre, float(np.linalg.norm(points - centre, axis=1).max())
-
-
-def _capsule_along(points: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """The capsule along a unit ``axis`` that holds the points (P, 3): its line through the centre
-    of the least circle of their projections, its radius their largest distance from that line,
-    and its segment the shortest that keeps every point within that radius."""
-    basis = np.linalg.svd(np.eye(3) - np.outer(axis, axis))[0][:, :2]  # the plane normal to axis
-    centre, radius = enclosing_ball(points @ basis)
-    along = points @ axis
-    across = np.linalg.norm(points @ basis - centre, axis=1)
-    reach = np.sqrt(np.maximum(radius**2 - across**2, 0.0))
-    # a point at s along the axis is within the radius of any segment end e with |s − e| ≤ reach
-    low, high = float(np.min(along + reach)), float(np.max(along - reach))
-    if high < low:  # every point is within the radius of one point of the line
-        low = high = 0.5 * (low + high)
-    origin = basis @ centre
-    return origin + low * axis, origin + high * axis, radius
+    across = np.linalg.norm(plane - centre[:, None], axis=2)  # (D, P)
+    radius = across.max(axis=1)
+    along = points @ axes.T  # (P, D)
+    reach = np.sqrt(np.maximum(radius[:, None] ** 2 - across**2, 0.0)).T
+    # a point at s along the axis is within the radius of a segment end e with |s − e| ≤ reach
+    low, high = np.min(along + reach, axis=0), np.max(along - reach, axis=0)
+    low, high = np.minimum(low, 0.5 * (low + high)), np.maximum(high, 0.5 * (low + high))
+    origin = centre[:, :1] * u + centre[:, 1:] * v
+    return origin + low[:, None] * axes, origin + high[:, None] * axes, radius
 
 
 def enclosing_capsule(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """A small capsule (start (3,), end (3,), radius m) holding every point (P, 3): of the capsules
-    along each principal axis of the points (:func:`_capsule_along`), the least in volume. Its
-    radius is measured for the segment it ends with, so it holds the points exactly."""
-    distinct = np.unique(np.asarray(points, dtype=float).round(9), axis=0)  # split triangles share corners
-    axes = np.linalg.svd(distinct - distinct.mean(axis=0), full_matrices=False)[2]
-    best, volume = None, np.inf
-    for axis in axes:
-        start, end, radius = _capsule_along(distinct, axis)
-        length = float(np.linalg.norm(end - start))
-        if length < SHORTEST_SEGMENT:
-            start = end = 0.5 * (start + end)
-            length = 0.0
-        radius = float(segment_point_distance(start, end, distinct).max())
-        size = np.pi * radius**2 * length + 4 / 3 * np.pi * radius**3
-        if size < volume:
-            best, volume = (start, end, radius), size
-    return best
+    along :data:`AXES` directions and the points' principal axes (:func:`_capsules_along`), the
+    least in volume. Only the points' convex hull matters (a capsule is convex). Its radius is
+    measured for the segment it ends with, so it holds the points exactly."""
+    points = np.unique(np.asarray(points, dtype=float).round(9), axis=0)
+    with contextlib.suppress(QhullError):  # flat or too few points: all of them
+        points = points[ConvexHull(points).vertices]
+    principal = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2]
+    axes = np.vstack([principal, _directions(AXES)])
+    starts, ends, radii = _capsules_along(points, axes)
+    lengths = np.linalg.norm(ends - starts, axis=1)
+    k = int(np.argmin(np.pi * radii**2 * lengths + 4 / 3 * np.pi * radii**3))
+    start, end = starts[k], ends[k]
+    if lengths[k] < SHORTEST_SEGMENT:
+        start = end = 0.5 * (start + end)
+    return start, end, float(segment_point_distance(start, end, points).max())
 
 
 def segment_point_distance(start: np.ndarray, end: np.ndarray, points: np.ndarray) -> np.ndarray:
