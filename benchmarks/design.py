@@ -287,7 +287,7 @@ def compiled_table(rows: list[dict]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    names = ("panda_com", "panda_inertia", "panda_full", "paper_com")
+    names = ("panda_com", "panda_com_bspline", "panda_inertia", "panda_full", "paper_com")
     parser.add_argument("specs", nargs="*", type=Path,
                         default=[ROOT / "problems" / f"{n}.yaml" for n in names])
     parser.add_argument("--baseline", nargs="*", default=["panda_com", "paper_com"],

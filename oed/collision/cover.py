@@ -1,23 +1,20 @@
 """Capsules that hold the collision geometry: the fit behind the distance proxy (:mod:`oed.collision.proxy`).
 
 A capsule is a segment swept by a ball: the points within ``r`` of the segment from ``start`` to
-``end`` (a sphere when they coincide). The fit, per body (a geometry, or the parts of one finger,
-in the frame of the joint they move with):
+``end`` (a sphere when they coincide). Each body (a geometry, or the parts of one finger, in the
+frame of the joint they move with) gets one capsule that holds every corner of its triangles
+(:func:`enclosing_capsule`); a capsule is convex, so it holds the triangles too. Its axis is
+the least-volume one of :data:`AXES` directions and the principal axes; its line passes through
+the centre of the least circle (Bădoiu–Clarkson) of the hull's projections; its radius is the
+largest distance from that line, and its segment the shortest that keeps every corner within
+it. A sphere geometry is its own cover; a box object is its 12 triangles, a cylinder the prism
+on the polygon circumscribed about its caps.
 
-* its triangles are split at their edge midpoints until no edge is longer than
-  :data:`LONGEST_EDGE` (or 1/30 of the body's extent, for large objects);
-* the centroids are grouped into :data:`CAPSULES_PER_GEOMETRY` clusters (k-means from
-  farthest-point seeds, deterministic);
-* each cluster gets one capsule that holds every corner of its triangles
-  (:func:`enclosing_capsule`). A capsule is convex, so holding a triangle's three corners it
-  holds the triangle.
-
-A box object is its 12 triangles, a cylinder the prism on the polygon circumscribed about its
-caps, and a sphere its own cover. The Panda's links are rounded tubes, so a capsule hugs them
-where a sphere must reach past the tube's wall to hold its length: two capsules per link
-(radii 5–9 cm) leave the proxy a median 1.2 cm below coal's mesh distance where two bodies are
-within 8 cm, against 4.2 cm for three spheres (400 random configurations; see the proxy's module
-doc). Numeric only.
+The Panda's links are rounded tubes, so a capsule hugs them where a sphere must reach past the
+tube's wall to hold its length: link radii 4.7–7.6 cm (link 0 10.5 cm), fingers 1.7 cm. Two
+capsules per body, cut across the axis where that saves 15 % of the volume, were never chosen
+on the Panda, and three k-means capsules per body left the proxy further below the meshes
+(2.5 cm median against 2.0 cm, in the first fit), so one it is. Numeric only.
 """
 
 from __future__ import annotations
