@@ -10,7 +10,8 @@ import pytest
 from support import JOINT_SPACE, TASK_SPACE, tiny_spec
 
 from oed.collision.check import CollisionModel, for_spec
-from oed.collision.proxy import box_surface, proxy_for_spec
+from oed.collision.cover import box_surface
+from oed.collision.proxy import proxy_for_spec
 from oed.errors import ModelError, SpecError
 from oed.model.robot import PANDA_HOME, load_model
 from oed.spec import Shape
