@@ -47,6 +47,8 @@ class Cover:
     starts: np.ndarray  # (K, 3) m
     ends: np.ndarray  # (K, 3) m
     radii: np.ndarray  # (K,) m
+    # (H, 3) m: the corners of the body's convex hull (a plane's exact distance), or None
+    hull: np.ndarray | None = None
 
 
 def _directions(count: int) -> np.ndarray:
@@ -175,9 +177,14 @@ def body_cover(name: str, geometry_objects: list) -> Cover:
             radii.append(float(geometry_object.geometry.radius))
         else:
             surfaces.append(triangles @ placement.rotation.T + placement.translation)
+    hull = None
     if surfaces:
         cover = cover_surface(name, np.concatenate(surfaces))
         starts += list(cover.starts)
         ends += list(cover.ends)
         radii += list(cover.radii)
-    return Cover(name, np.array(starts), np.array(ends), np.array(radii))
+        if not radii[:-1]:  # meshes only: their hull's corners are what a plane comes closest to
+            corners = np.unique(np.concatenate(surfaces).reshape(-1, 3).round(9), axis=0)
+            with contextlib.suppress(QhullError):
+                hull = corners[ConvexHull(corners).vertices]
+    return Cover(name, np.array(starts), np.array(ends), np.array(radii), hull)

@@ -79,6 +79,7 @@ class Side:
     starts: np.ndarray  # (K, 3) m, in that joint's frame
     ends: np.ndarray  # (K, 3) m (a capsule whose end is its start is a sphere)
     radii: np.ndarray  # (K,) m
+    hull: np.ndarray | None = None  # (H, 3) m, the corners of the body's convex hull, or None
 
     @property
     def spheres(self) -> np.ndarray:
@@ -98,12 +99,17 @@ class ProxyRow:
 
 
 def obstacle_side(side: Side, obstacle: Shape) -> tuple[Side, Side | None]:
-    """A body's capsules as a row against an obstacle wants them: against a plane, the spheres at
-    each capsule's ends (the lower end is the capsule's distance); against a sphere, the body's
+    """A body's capsules as a row against an obstacle wants them: against a plane, the corners of
+    the body's hull (exact), or, for a body with sphere geometries, the spheres at each capsule's
+    ends (the lower end is the capsule's distance); against a sphere, the body's
     capsules and the obstacle as a sphere of the world (``second``, exact); against a box or a
     cylinder, spheres at most :data:`OBSTACLE_STEP` apart along each segment, each grown by half
     their spacing (a signed distance is 1-Lipschitz, so the nearest sphere is at most that much
     closer than the segment)."""
+    if obstacle.kind == "plane" and side.hull is not None:
+        # a solid's closest point to a plane is a corner of its hull: exact (the capsules' round
+        # ends would reach up to a radius below a link's flat end)
+        return Side(side.joint, side.hull, side.hull, np.zeros(len(side.hull))), None
     if obstacle.kind == "sphere":
         centre = np.asarray(obstacle.position, dtype=float)[None]
         return side, Side(0, centre, centre, np.array(half_extents(obstacle)[:1], dtype=float))
@@ -171,7 +177,8 @@ class ProxyRows:
         self.bodies = {}
         for name, ks in members.items():
             cover = body_cover(name, [objects[k] for k in ks])
-            self.bodies[name] = Side(int(objects[ks[0]].parentJoint), cover.starts, cover.ends, cover.radii)
+            self.bodies[name] = Side(int(objects[ks[0]].parentJoint), cover.starts, cover.ends, cover.radii,
+                                     cover.hull)
         rows: dict[tuple[str, str], ProxyRow] = {}
         for pair in geometry.collisionPairs:
             first, second = pair.first, pair.second

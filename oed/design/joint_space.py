@@ -122,7 +122,7 @@ class JointSpace:
         k = int(below[np.argmin(rows[below])])
         message = (f"at robot.home the collision proxy of {self.proxy.names[k]} is "
                    f"{rows[k] * 1e3:.1f} mm, under collision.margin {spec.collision.margin * 1e3:.0f} mm "
-                   "(its spheres lie up to a few cm outside the meshes); move robot.home or the obstacles, "
+                   "(its capsules lie up to a few cm outside the meshes); move robot.home or the obstacles, "
                    "lower collision.margin, or set collision.constrain: false")
         if spec.excitation.center == "home":
             raise SpecError(spec.source, "collision", message)
