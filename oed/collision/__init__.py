@@ -1,2 +1,2 @@
-"""Collisions: the solids, the mesh check of a trajectory, and the sphere proxy the design keeps
+"""Collisions: the solids, the mesh check of a trajectory, and the capsule proxy the design keeps
 above the margin (its cover and its CasADi rows)."""

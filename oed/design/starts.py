@@ -59,7 +59,7 @@ def random_start(problem, rng: np.random.Generator) -> np.ndarray:
         f"{spec.source}: no random start satisfies the limits near the home configuration "
         "(check robot.home, limits.table_height and limits.margin"
         + (", and collision.margin and the obstacles, which the start keeps clear by the design's "
-           "sphere proxy" if spec.collision.constrain else "") + ")")
+           "capsule proxy" if spec.collision.constrain else "") + ")")
 
 
 def random_starts(problem, count: int, seed: int) -> list[np.ndarray]:
