@@ -33,7 +33,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from oed.collision.check import for_spec
-from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, design, random_starts
+from oed.design.multistart import design
+from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, random_starts
 from oed.design.sampling import sample
 from oed.reports.design_report import design_report
 from oed.spec import Shape, load_spec
@@ -286,7 +287,7 @@ def compiled_table(rows: list[dict]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    names = ("panda_com", "panda_inertia", "panda_full", "paper_com")
+    names = ("panda_com", "panda_com_bspline", "panda_inertia", "panda_full", "paper_com")
     parser.add_argument("specs", nargs="*", type=Path,
                         default=[ROOT / "problems" / f"{n}.yaml" for n in names])
     parser.add_argument("--baseline", nargs="*", default=["panda_com", "paper_com"],

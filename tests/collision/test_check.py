@@ -10,7 +10,8 @@ import pytest
 from support import JOINT_SPACE, TASK_SPACE, tiny_spec
 
 from oed.collision.check import CollisionModel, for_spec
-from oed.collision.proxy import box_surface, proxy_for_spec
+from oed.collision.cover import box_surface
+from oed.collision.proxy import proxy_for_spec
 from oed.errors import ModelError, SpecError
 from oed.model.robot import PANDA_HOME, load_model
 from oed.spec import Shape
@@ -223,7 +224,8 @@ def test_bad_obstacles_and_collision_keys_are_named():
 def constrained_and_free():
     """The small Panda spec (one start) holding a 30 cm rod over a table 10 cm above the base,
     designed with collision constraints on and off."""
-    from oed.design.problem import DesignProblem, design
+    from oed.design.multistart import design
+    from oed.design.problem import DesignProblem
     from oed.design.sampling import proxy_samples, sample
 
     rod = {"mass": 1.0, "com": [0, 0, 0.05], "inertia": [0.002, 0.002, 0.002],
