@@ -58,6 +58,7 @@ from oed.simulate.motion import (  # noqa: F401 (re-exported)
     sensor_motion,
     uniform_times,
 )
+from oed.spec.inertia import inertia_matrix, physical_inertia_problem
 
 
 def body_signals(problem, trajectory: SampledTrajectory):
@@ -127,16 +128,13 @@ class GroundTruth:
     def __post_init__(self) -> None:
         object.__setattr__(self, "mass", _finite_number("mass", self.mass, 0.0, strict=True))
         object.__setattr__(self, "com", _finite_vector("com", self.com, 3))
-        inertia = np.asarray(self.inertia, dtype=float)
-        if inertia.shape == (3,):
-            inertia = np.diag(inertia)
-        if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)) or not np.allclose(inertia, inertia.T):
+        inertia = inertia_matrix(self.inertia)
+        if inertia is None:
             raise SimulationError(f"inertia: expected 3 diagonal values or a symmetric 3x3 matrix, kg·m², "
                                   f"got {self.inertia!r}")
-        moments = np.linalg.eigvalsh(inertia)
-        if moments[0] <= 0 or moments[2] > moments[0] + moments[1] + 1e-12:
-            raise SimulationError(f"inertia: expected a physical inertia (positive, triangle inequality), "
-                                  f"principal moments {moments.round(6).tolist()}")
+        problem = physical_inertia_problem(inertia)
+        if problem:
+            raise SimulationError(f"inertia: {problem}")
         object.__setattr__(self, "inertia", tuple(tuple(row) for row in inertia.tolist()))
 
     @property

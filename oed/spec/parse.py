@@ -18,6 +18,7 @@ import yaml
 
 from oed.errors import SpecError
 from oed.spec.enums import Criterion, Phase, QuadratureRule, RetimeMode
+from oed.spec.inertia import inertia_matrix, physical_inertia_problem
 from oed.spec.section import Section
 from oed.spec.shapes import SHAPE_SIZES, Shape
 from oed.spec.types import (
@@ -100,20 +101,12 @@ def _object(sec: Section) -> ObjectSpec:
     com = sec.vector("com", com_default, 3)
     inertia_default = ([list(r) for r in shape.inertia_about_centre(mass)] if shape is not None
                        else [list(r) for r in d.inertia])
-    inertia_raw = sec.raw("inertia", inertia_default)
-    try:
-        inertia = np.array(inertia_raw, dtype=float)
-        if inertia.shape == (3,):
-            inertia = np.diag(inertia)
-        ok = inertia.shape == (3, 3) and np.allclose(inertia, inertia.T)
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
+    inertia = inertia_matrix(sec.raw("inertia", inertia_default))
+    if inertia is None:
         raise sec.error("inertia", "expected a symmetric 3x3 matrix or its 3 diagonal entries, kg·m²")
-    eig = np.linalg.eigvalsh(inertia)
-    if eig[0] <= 0 or eig[2] > eig[0] + eig[1] + 1e-12:
-        raise sec.error("inertia", f"expected a physical inertia (positive, triangle inequality); "
-                        f"eigenvalues {eig.round(6).tolist()}")
+    problem = physical_inertia_problem(inertia)
+    if problem:
+        raise sec.error("inertia", problem)
     size = sec.number("size", None, low=0, strict_low=True)
     sec.finish()
     return ObjectSpec(mass=mass, com=com, inertia=tuple(tuple(r) for r in inertia.tolist()), size=size,

@@ -8,12 +8,12 @@ from pathlib import Path
 
 import pytest
 import yaml
+from support import PROBLEMS
 
 from oed.errors import OedError, SpecError
 from oed.spec import Spec, load_spec, parse_spec
 from oed.spec.enums import Criterion, Phase, QuadratureRule
 
-PROBLEMS = Path(__file__).parent.parent / "problems"
 PROBLEM_FILES = sorted(PROBLEMS.glob("*.yaml"))
 
 #: A valid joint-space spec (every section present).
