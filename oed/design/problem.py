@@ -2,14 +2,14 @@
 
 For the E criterion (the seed paper's) the problem ``max λ_min(G(x))`` is
 written as the epigraph ``max t  s.t.  G(x)/s − t I ⪰ 0`` and the matrix
-inequality as a smooth equality with a Cholesky slack (:mod:`oed.criteria`), so
+inequality as a smooth equality with a Cholesky slack (:mod:`oed.design.objective`), so
 that Ipopt sees a smooth NLP with exact first and second derivatives. ``s`` is a
 fixed scale (a parameter of the NLP, computed from the random starts) that brings
 G to order one.
 
-The pieces: :mod:`oed.joint_space` or :mod:`oed.task_space` builds G(x), the limit
-rows and their node-wise derivatives; :mod:`oed.criteria` the slack formulation;
-:mod:`oed.ipopt` the solver; :mod:`oed.starts` the random starts; :mod:`oed.refine`
+The pieces: :mod:`oed.design.joint_space` or :mod:`oed.design.task_space` builds G(x), the limit
+rows and their node-wise derivatives; :mod:`oed.design.objective` the slack formulation;
+:mod:`oed.design.ipopt` the solver; :mod:`oed.design.starts` the random starts; :mod:`oed.design.refine`
 the dense-check refinement. :class:`DesignProblem` composes them once per spec;
 :func:`oed.design.multistart.design` runs the multistart.
 """
@@ -69,7 +69,7 @@ class StartResult:
     node_violation: float  # largest excess over the margined limits at the nodes
     refinements: int = 0  # re-solves with node bounds tightened by the dense check
     # largest excess over a real limit at the output rate, or of the collision proxy under its
-    # margin (joint space; see oed.refine.Refined)
+    # margin (joint space; see oed.design.refine.Refined)
     dense_violation: float = 0.0
     # With nuisance effects: the criteria of the object block's Schur complement (what is optimised)
     criteria_marginal_initial: dict | None = None
@@ -130,7 +130,7 @@ class DesignProblem:
             spec.object.mass, spec.object.com, spec.object.inertia)
         whitening = noise_whitening(spec.phase, spec.noise.force, spec.noise.torque)
         # The criterion compares like with like: G of the parameters over their magnitudes
-        # (the full phase mixes kg, kg·m and kg·m²; see oed.gramian.parameter_scales).
+        # (the full phase mixes kg, kg·m and kg·m²; see oed.model.gramian.parameter_scales).
         self.scales = spec_parameter_scales(spec)
         scales = None if np.all(self.scales == 1.0) else self.scales
         self.information = InformationTerm.build(spec.phase, whitening, spec.object.mass, scales)
@@ -265,7 +265,7 @@ class DesignProblem:
                    limit_excess(np.asarray(x, dtype=float), self.x_lower, self.x_upper))
 
     def random_start(self, rng: np.random.Generator) -> np.ndarray:
-        """A random movement inside the bounds (see :func:`oed.starts.random_start`)."""
+        """A random movement inside the bounds (see :func:`oed.design.starts.random_start`)."""
         return random_start(self, rng)
 
     def gramian_scale(self, starts: list[np.ndarray]) -> float:
@@ -273,7 +273,7 @@ class DesignProblem:
         return gramian_scale(self, starts)
 
     def node_bounds(self, tightening: dict[str, tuple[np.ndarray, np.ndarray]] | None = None):
-        """(z_lower, z_upper, row_lower, row_upper), see :func:`oed.limits.node_bounds`."""
+        """(z_lower, z_upper, row_lower, row_upper), see :func:`oed.design.limits.node_bounds`."""
         return node_bounds(self.limit_blocks, self.layout.n_z, tightening)
 
     def run_ipopt(self, x0: np.ndarray, scale: float | np.ndarray,
@@ -317,7 +317,7 @@ class DesignProblem:
 
     def solve(self, x0: np.ndarray, scale: float, index: int = 0) -> StartResult:
         """Run Ipopt from x0 (n_x,) with Gramian scale ``scale``, refined by the dense check
-        in joint space (:func:`oed.refine.refine`); when the dense torque rate exceeds its limit,
+        in joint space (:func:`oed.design.refine.refine`); when the dense torque rate exceeds its limit,
         re-solved from there with the torque rate limited at the nodes as well."""
         parameter = self.nlp_parameter(x0, scale)
         refined = refine(self, x0, parameter)

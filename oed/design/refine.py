@@ -56,7 +56,7 @@ def refine(problem, x0: np.ndarray, scale: float) -> Refined:
     and dual), up to ``limits.refinements`` times, while each round lowers the worst relative
     excess by at least 1 %. A round that makes it worse is undone.
 
-    ``problem`` is a :class:`oed.design.DesignProblem` (``run_ipopt``, ``limit_values``,
+    ``problem`` is a :class:`oed.design.problem.DesignProblem` (``run_ipopt``, ``limit_values``,
     ``limit_blocks``, ``spec``).
     """
     tightening: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -116,7 +116,7 @@ def tighten(values: np.ndarray, blocks, t: np.ndarray, samples: dict, tightening
     Args:
         values: the limited quantities at the nodes (``DesignProblem.limit_values(x)``).
         blocks: the problem's limit blocks (name, rows, times, channels, lower, upper).
-        t: sample times (S,) s; samples: :func:`oed.sampling.limit_samples` at t.
+        t: sample times (S,) s; samples: :func:`oed.design.sampling.limit_samples` at t.
         tightening: the shifts so far, name → (up, down), each like ``LimitBlock.lower``.
     """
     out = dict(tightening)

@@ -101,7 +101,7 @@ class Run:
 
 
 def plan_run(problem, x: np.ndarray) -> Run:
-    """The run of decision vector x (n_x,) of a :class:`oed.design.DesignProblem` at the spec's
+    """The run of decision vector x (n_x,) of a :class:`oed.design.problem.DesignProblem` at the spec's
     output rate: retimed, approached and returned from, and checked (see :class:`Run`)."""
     spec = problem.spec
     designed = sample(problem, x, spec.output_rate)

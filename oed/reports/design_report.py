@@ -1,4 +1,4 @@
-"""From a :class:`~oed.design.DesignResult` to the files and the summary of ``oed design``.
+"""From a :class:`~oed.design.problem.DesignResult` to the files and the summary of ``oed design``.
 
 The run itself (its timing, the approach and return, the collision checks) is planned by
 :func:`oed.execute.run.plan_run`; this module turns it and the design into result.json's

@@ -107,7 +107,7 @@ def campaign_figure(paths: list[Path], random, optimal, threshold: float, unit: 
                     convergence_medians: dict[str, float | None] | None = None) -> Figure:
     """The seed paper's Fig. 1: λ_max(P) over time, final error per axis, error norm over time.
 
-    ``random``/``optimal``: lists of :class:`oed.campaign.MovementOutcome`; lines are medians
+    ``random``/``optimal``: lists of :class:`oed.simulate.compare.MovementOutcome`; lines are medians
     across movements and bands the interquartile range, as in summary.json.
     ``convergence_medians``: summary.json's median convergence times (None: never), drawn as
     vertical lines; a movement that never stays under the threshold counts as never.

@@ -2,7 +2,7 @@
 
 Each random movement is also the initial guess of one optimisation, so there are
 N random and N optimal movements. Every movement is timed for execution
-(:mod:`oed.retime`, the spec's ``retime``), its noisy wrench simulated for the
+(:mod:`oed.execute.retime`, the spec's ``retime``), its noisy wrench simulated for the
 spec's nominal object with the noise of movement k shared by the random and the
 optimal movement k, and replayed through the EKF. Movement k depends only on
 (seed, k), so results are the same whatever the number of worker processes.
