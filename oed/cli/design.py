@@ -127,6 +127,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"building {spec.name}: phase {spec.phase.value}, criterion {spec.criterion.value}, "
           f"{starts} start{'s' if starts != 1 else ''}", file=sys.stderr)
     problem = DesignProblem(spec)
+    if not args.quiet:
+        _show_compilation()
+    problem.build_solver()  # before the bar: a first run of a problem structure compiles here
     with tqdm(total=spec.multistart.starts, desc="starts", unit="start", file=sys.stderr,
               disable=args.quiet) as bar:
         def progress(result) -> None:
@@ -146,3 +149,17 @@ def run(args: argparse.Namespace) -> int:
     print(report.summary())
     wrote(args, replacing)
     return 0
+
+
+def _show_compilation() -> None:
+    """Print the library's notice of a compilation (the first run of a problem structure takes a
+    minute there, before the first start's bar moves)."""
+    import logging
+
+    compile_log = logging.getLogger("oed.compile")
+    if not compile_log.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        compile_log.addHandler(handler)
+    compile_log.setLevel(logging.INFO)
+    compile_log.propagate = False

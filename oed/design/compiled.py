@@ -27,6 +27,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +37,8 @@ import casadi as ca
 from oed.errors import OedError
 
 log = logging.getLogger("oed")
+#: Where a compilation is announced (INFO): the command line shows it, a library caller may.
+progress_log = logging.getLogger("oed.compile")
 
 #: -O1: on panda_com's Hessian of the Lagrangian, 12× faster than the virtual machine for 13 s
 #: of compilation (-O0: 5× for 4.5 s; measured on 2 cores, under load).
@@ -130,6 +133,9 @@ def compile_function(function: ca.Function, compiler: Compiler, identity: str | 
         loaded = _load(name, library, function)
         if loaded is not None:
             return loaded
+        progress_log.info("compiling %s (%.1f MB of C, once per problem structure; cached in %s) …",
+                          name, len(code) / 1e6, directory)
+        started = time.perf_counter()
         built = Path(build) / library.name
         result = subprocess.run([compiler.path, *compiler.flags, "-o", str(built), str(source)],
                                 capture_output=True, text=True)
@@ -138,6 +144,7 @@ def compile_function(function: ca.Function, compiler: Compiler, identity: str | 
             raise CompilationError(f"compiling {name} with {compiler.path} failed: {message} "
                                    "(OED_COMPILE=0 evaluates in CasADi's virtual machine instead)")
         os.replace(built, library)
+        progress_log.info("compiled %s in %.0f s", name, time.perf_counter() - started)
     loaded = _load(name, library, function)
     if loaded is None:
         raise CompilationError(f"{library}: a library just compiled does not load "

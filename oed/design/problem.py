@@ -216,6 +216,11 @@ class DesignProblem:
     def ipopt(self, solver: Ipopt) -> None:
         self._ipopt = solver
 
+    def build_solver(self) -> Ipopt:
+        """Build the solver now (it is otherwise built at the first solve): its derivatives, and
+        their compilation the first time this problem structure is seen on this machine."""
+        return self.ipopt
+
     @property
     def solver(self) -> ca.Function:
         """Ipopt's CasADi function (cold start)."""

@@ -83,3 +83,14 @@ def test_a_compiled_design_is_the_same_design(tmp_path, monkeypatch):
     np.testing.assert_allclose(results["1"].criteria["lambda_min"], results["0"].criteria["lambda_min"],
                                rtol=1e-9)
     assert len(list(tmp_path.glob("nlp_*.so"))) == 2  # the Jacobian and the Hessian
+
+
+def test_a_compilation_is_announced_once_and_a_cached_one_not(tmp_path, caplog):
+    """The command line shows these lines: a first run of a problem structure waits for the
+    compiler, a later one loads the library silently."""
+    f = _function()
+    with caplog.at_level(logging.INFO, logger="oed.compile"):
+        compile_function(f, find_compiler(), directory=tmp_path)
+        compile_function(f, find_compiler(), directory=tmp_path)
+    messages = [r.getMessage() for r in caplog.records if r.name == "oed.compile"]
+    assert len(messages) == 2 and messages[0].startswith("compiling f (") and messages[1].startswith("compiled f in")
