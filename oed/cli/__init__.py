@@ -35,7 +35,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Optimal excitation design for the inertial parameters of a grasped object.",
     )
     parser.add_argument("--version", action="version", version=f"oed {__version__}")
-    parser.add_argument("-v", "--verbose", action="store_true", help="log each solver start")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="log what the library does (each solver start, each round of the loop)")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     design.add_parser(commands)
     compare.add_parser(commands)

@@ -21,9 +21,10 @@ position, velocity, acceleration, jerk, torque and torque-rate limits. In
 joint space it avoids collisions: self-collision, the held object
 (`object.shape`) and the obstacles (`collision.obstacles`: planes
 `{kind: plane, height: h}`, the half-space below h m, and boxes, cylinders,
-spheres), kept apart by `collision.margin` through a sphere proxy that never
-exceeds the mesh distance; every written trajectory is checked against the
-meshes (`collision.constrain: false` designs without avoiding them, faster).
+spheres), kept apart by `collision.margin` through a capsule proxy (one
+capsule around each body) that never exceeds the mesh distance; every
+written trajectory is checked against the meshes (`collision.constrain:
+false` designs without avoiding them, faster).
 
 With sensor effects to expect (the spec's `nuisance: [bias, delay]`, or the
 effects of an `oed diagnose` report given by --prior), their parameters are

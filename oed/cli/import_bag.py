@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from oed.cli.options import common, number, numbers
+from oed.cli.options import check_log_out, common, number, numbers
 
 IMPORT_HELP = """\
 Turn a ROS bag into a measured log (NAME.csv + NAME.yaml, docs/log-format.md) that
@@ -77,6 +77,8 @@ def add_parser(commands) -> None:
     parser.add_argument("--list", action="store_true", help="print each topic's type, count, rate and span; "
                         "write nothing")
     parser.add_argument("--out", metavar="NAME", help="writes NAME.csv and NAME.yaml (folders created)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace an existing NAME.csv / NAME.yaml (a measured log, perhaps)")
     parser.add_argument("--wrench", metavar="TOPIC", help="geometry_msgs/WrenchStamped topic")
     parser.add_argument("--wrench-sign", choices=[s.value for s in WrenchSign],
                         help="on-object: the sensor's force on the object (the log's); on-sensor: the load "
@@ -124,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
     for option, value in required:
         if value is None:
             raise OedError(f"{option}: required to import (or --list to see the topics)")
+    check_log_out(args.out, args.force)
     settings = BagImport(
         wrench=args.wrench, wrench_sign=WrenchSign(args.wrench_sign), joints=args.joints, pose=args.pose,
         tf=tuple(args.tf) if args.tf else None, imu=args.imu, stamps=Stamps(args.stamps), start=args.start,

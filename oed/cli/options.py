@@ -18,7 +18,7 @@ def common() -> argparse.ArgumentParser:
     when it is not given there)."""
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
-                        help="log each solver start")
+                        help="log what the library does (each solver start, each round of the loop)")
     return common
 
 
@@ -27,6 +27,19 @@ def check_out(args: argparse.Namespace, command: str) -> str | None:
     from oed.reports.output import check_output_folder
 
     return check_output_folder(Path(args.out), command, args.force)
+
+
+def check_log_out(name: str, force: bool) -> None:
+    """``--out NAME`` of a command that writes a log, checked before any work: an existing NAME.csv
+    or NAME.yaml (perhaps a measured log) is replaced only with --force."""
+    from oed.errors import OedError
+    from oed.identify.logs import log_paths
+
+    existing = [str(p) for p in log_paths(name) if p.exists()]
+    if existing and not force:
+        verb = "exists" if len(existing) == 1 else "exist"
+        raise OedError(f"--out {name}: {' and '.join(existing)} already {verb}; "
+                       "choose another NAME, or --force to replace it")
 
 
 def wrote(args: argparse.Namespace, replacing: str | None) -> None:

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from oed.cli.options import common, fraction, non_negative_int, number, numbers, positive_int
+from oed.cli.options import check_log_out, common, fraction, non_negative_int, number, numbers, positive_int
 from oed.errors import OedError
 
 SIMULATE_HELP = """\
@@ -82,6 +82,8 @@ def add_parser(commands) -> None:
                                "static-holds")
     simulate.add_argument("--out", metavar="NAME", required=True,
                           help="writes NAME.csv and NAME.yaml (folders created)")
+    simulate.add_argument("--force", action="store_true",
+                          help="replace an existing NAME.csv / NAME.yaml (a measured log, perhaps)")
     simulate.add_argument("--start", type=non_negative_int, metavar="K",
                           help="spec source: its random start K (default 0)")
     simulate.add_argument("--mass", type=number(0.0, strict=True), metavar="M",
@@ -135,6 +137,7 @@ def run(args: argparse.Namespace) -> int:
         uniform_times,
     )
 
+    check_log_out(args.out, args.force)
     try:
         effects = parse_effects(args.effect or [])
     except OedError as exc:

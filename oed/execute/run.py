@@ -2,7 +2,7 @@
 
 :func:`plan_run` takes a designed decision vector to a :class:`Run`: the trajectory retimed as
 the spec says (:mod:`oed.execute.retime`), its dense limit checks, the closest approach of the
-arm's meshes (:mod:`oed.collision.check`) and the design's sphere proxy along it, and, in joint
+arm's meshes (:mod:`oed.collision.check`) and the design's capsule proxy along it, and, in joint
 space, the whole run with the approach from ``robot.approach_from`` and the return
 (:mod:`oed.execute.approach`), checked the same way. Numeric only; the design report writes it.
 """
@@ -76,7 +76,7 @@ class Run:
             are the limits'), and ``collision`` (m) when the meshes are checked.
         checks: the retimed excitation's :class:`Checks` (margins and limit use too).
         closest: the meshes' closest approach along the excitation, or None (not checked).
-        proxy: the design's sphere proxy along the excitation, or None (not kept).
+        proxy: the design's capsule proxy along the excitation, or None (not kept).
         executed: joint space: approach, excitation and return on one clock; else None.
         executed_violations: like ``violations``, over the whole run (or None).
         executed_closest: the meshes' closest approach over the whole run (or None).

@@ -70,7 +70,8 @@ class MeasuredLog:
         return np.hstack([self.force, self.torque])
 
 
-def _paths(path: str | Path) -> tuple[Path, Path]:
+def log_paths(path: str | Path) -> tuple[Path, Path]:
+    """NAME.csv and NAME.yaml of a log named NAME (or NAME.csv, NAME.yaml)."""
     path = Path(path)
     stem = path.with_suffix("") if path.suffix in (".csv", ".yaml", ".yml") else path
     return stem.with_suffix(".csv"), stem.with_suffix(".yaml")
@@ -166,7 +167,9 @@ def _group(path: Path, header: list[str], table: np.ndarray, names: tuple[str, .
 
 def read_log(path: str | Path) -> MeasuredLog:
     """Read NAME.csv and NAME.yaml (``path`` may name either, or the stem)."""
-    csv_path, yaml_path = _paths(path)
+    csv_path, yaml_path = log_paths(path)
+    if not csv_path.is_file():
+        raise LogError(f"{csv_path}: no such file; a log is NAME.csv with NAME.yaml beside it")
     metadata = read_metadata(yaml_path)
     header, table = read_table(csv_path)
     duplicates = sorted({n for n in header if header.count(n) > 1})
@@ -210,7 +213,7 @@ def write_log(path: str | Path, log: MeasuredLog, extra: dict | None = None) -> 
     """Write NAME.csv and NAME.yaml; returns their paths. Writes each file whole, then renames.
 
     ``extra``: more keys for NAME.yaml (how the log was made; readers ignore them)."""
-    csv_path, yaml_path = _paths(path)
+    csv_path, yaml_path = log_paths(path)
     csv_path.parent.mkdir(parents=True, exist_ok=True)
     columns: list[tuple[str, np.ndarray]] = [("t", log.t[:, None])]
     columns += [(n, log.force[:, [i]]) for i, n in enumerate(WRENCH_COLUMNS[:3])]

@@ -73,7 +73,7 @@ class DesignReport:
                          f"{c['distance_m'] * 1e3:.1f} mm (safety distance {c['margin_m'] * 1e3:.0f} mm)"
                          + (" — COLLISION" if c["distance_m"] < c["margin_m"] else ""))
             if c.get("constrained"):
-                lines.append(f"  avoided in the design: its sphere proxy (never above the mesh distance) "
+                lines.append(f"  avoided in the design: its capsule proxy (never above the mesh distance) "
                              f"comes to {c['proxy_min_m'] * 1e3:.1f} mm "
                              f"({c['proxy_pair']} at {c['proxy_time_s']:.2f} s)"
                              + ("" if c["proxy_holds"] else

@@ -284,7 +284,19 @@ def _check_output_size(top: Section, spec: Spec) -> None:
 
 class NumberLoader(yaml.SafeLoader):
     """PyYAML's safe loader with YAML 1.2's floats: ``1e3`` and ``1.0e9`` are numbers (YAML 1.1
-    needs the exponent's sign, so PyYAML reads them as strings)."""
+    needs the exponent's sign, so PyYAML reads them as strings), and a key given twice in one
+    mapping is an error (PyYAML keeps the last silently, so a typo'd copy would win)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    "while reading a mapping", node.start_mark,
+                    f"the key {key!r} is given twice (each key once)", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 NumberLoader.yaml_implicit_resolvers = {

@@ -42,7 +42,7 @@ class CollisionSpec:
 
     check: bool = True
     margin: float = 0.01  # m, the safety distance every pair must keep
-    # keep the sphere proxy (oed.collision.proxy) above the margin at the nodes of the design
+    # keep the capsule proxy (oed.collision.proxy) above the margin at the nodes of the design
     constrain: bool = True
     obstacles: tuple[Shape, ...] = ()  # world frame; planes, boxes, cylinders, spheres
 

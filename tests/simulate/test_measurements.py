@@ -383,3 +383,16 @@ def test_the_accelerometer_has_errors_of_its_own(joint_problem):
     assert abs(np.std(noisy.acc - clean.acc) / 0.05 - 1) < 0.15
     assert abs(np.std(noisy.domega - clean.domega) / 0.5 - 1) < 0.15
     np.testing.assert_array_equal(noisy.omega, clean.omega)
+
+
+def test_an_existing_log_is_replaced_only_with_force(tmp_path, capsys, sources):
+    """A measured log of the same NAME is never overwritten by accident: one line, exit 2, untouched."""
+    out = tmp_path / "lab"
+    (tmp_path / "lab.csv").write_text("t,fx\n0,1\n")
+    args = ["simulate", str(sources / "joints.csv"), "--out", str(out)]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "lab.csv already exists; choose another NAME, or --force" in err
+    assert (tmp_path / "lab.csv").read_text() == "t,fx\n0,1\n" and not (tmp_path / "lab.yaml").exists()
+    assert main([*args, "--force"]) == 0
+    assert (tmp_path / "lab.csv").read_text().startswith("t,fx,fy,fz")

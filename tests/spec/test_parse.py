@@ -478,3 +478,12 @@ def test_the_spec_and_its_shapes_import_no_casadi_pinocchio_or_coal():
             "print(sorted(m for m in ('casadi', 'pinocchio', 'coal') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_a_key_given_twice_is_an_error_naming_it_and_its_line(tmp_path):
+    path = tmp_path / "twice.yaml"
+    path.write_text((PROBLEMS / "paper_com.yaml").read_text() + "duration: 5.0\n")
+    line = len(path.read_text().splitlines())
+    with pytest.raises(SpecError, match=rf"twice\.yaml: not valid YAML at line {line}, column 1: "
+                                        r"the key 'duration' is given twice \(each key once\)"):
+        load_spec(path)
