@@ -60,7 +60,8 @@ class DesignReport:
             margin = p["spec"]["limits"]["margin"]
             lines.append("  largest share of each limit used: "
                          + ", ".join(f"{k} {100 * v:.1f} %" for k, v in p["limit_use"].items())
-                         + f" (the margin keeps {100 * (1 - margin):.0f} %)")
+                         + (" (ω's box is the design's own bound, kept whole)" if "robot" not in p["spec"]
+                            else f" (the margin keeps {100 * (1 - margin):.0f} %)"))
             broken = {k: v for k, v in p["margin_violation"].items() if v > 0 and k in p["limit_use"]
                       and p["limit_use"][k] > (1 - margin) * (1 + 1e-6)}
             if broken:

@@ -202,16 +202,20 @@ def add_robot_files(writers: dict, payload: dict, files: RobotFiles) -> None:
             writers[FRANKA_LOAD] = lambda path: write_json(path, load)
             entries[FRANKA_LOAD] = {"written": True, "frame": files.flange.name, "inertia": inertia,
                                     "sensor_in_flange_from": files.flange.source}
-        text = object_urdf(after, files.sensor_frame, files.log_name, inertia)
-        writers[OBJECT_URDF] = lambda path: path.write_text(text, encoding="utf-8")
-        entries[OBJECT_URDF] = {"written": True, "frame": files.sensor_frame, "link": OBJECT_LINK,
-                                "inertia": inertia}
-        if not inertia:
-            note = ("the inertia is not identified by this log: left null (franka_load.json), "
-                    "zeros (object.urdf)")
-            for entry in entries.values():
-                if entry["written"]:
-                    entry["note"] = note
+        if inertia:
+            text = object_urdf(after, files.sensor_frame, files.log_name, inertia)
+            writers[OBJECT_URDF] = lambda path: path.write_text(text, encoding="utf-8")
+            entries[OBJECT_URDF] = {"written": True, "frame": files.sensor_frame, "link": OBJECT_LINK,
+                                    "inertia": inertia}
+        else:
+            # a URDF <inertial> needs an inertia, and zeros break most simulators and planners
+            entries[OBJECT_URDF] = {"written": False, "why": (
+                "the log does not identify the inertia (relative standard error "
+                f"{_relative(ident, 'inertia')}), and a URDF <inertial> needs one; add it from CAD, or "
+                "log a motion that turns the object")}
+            if entries[FRANKA_LOAD]["written"]:
+                entries[FRANKA_LOAD]["note"] = ("the inertia is not identified by this log: load_inertia "
+                                                "is null")
     payload["robot_files"] = entries
     if files.imported is not None:
         keys = ("bag", "stamps", "time_origin_ns", "topics", "wrench_sign", "notes")

@@ -110,8 +110,10 @@ def test_written_only_for_what_the_log_identifies(tmp_path):
     writers = _written(no_inertia, files)
     writers[FRANKA_LOAD](tmp_path / FRANKA_LOAD)
     assert json.loads((tmp_path / FRANKA_LOAD).read_text())["load_inertia"] is None
-    writers[OBJECT_URDF](tmp_path / OBJECT_URDF)
-    assert np.all(_parsed_inertia((tmp_path / OBJECT_URDF).read_text()).inertia == 0)
+    assert OBJECT_URDF not in writers  # a URDF <inertial> needs an inertia: none is better than zeros
+    assert no_inertia["robot_files"][OBJECT_URDF]["written"] is False
+    assert "does not identify the inertia" in no_inertia["robot_files"][OBJECT_URDF]["why"]
+    assert no_inertia["robot_files"][FRANKA_LOAD]["note"].endswith("load_inertia is null")
 
     no_com = {"identifiable": {**IDENTIFIED, "com": False, "relative_std": {"com": None}}, "after": ESTIMATE}
     writers = _written(no_com, files)
