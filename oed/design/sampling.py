@@ -76,8 +76,9 @@ def sampled_information(problem, trajectory: SampledTrajectory) -> np.ndarray:
             rate = np.zeros_like(omega)
     weights = np.full(n, trajectory.t[1] - trajectory.t[0])
     weights[[0, -1]] /= 2
-    return np.asarray(augmented.gramian(omega.T, domega.T, ddomega.T, specific_force.T, rate.T, trajectory.t,
-                                        weights))
+    # the drift column's t is the time since the trajectory's start (oed.design.nuisance), not its clock
+    return np.asarray(augmented.gramian(omega.T, domega.T, ddomega.T,
+                                        specific_force.T, rate.T, trajectory.t - trajectory.t[0], weights))
 
 
 def task_space_rotations(problem, trajectory: SampledTrajectory) -> np.ndarray:
