@@ -14,6 +14,7 @@ import pytest
 
 from oed.collision.check import CollisionModel
 from oed.collision.proxy import (
+    CYLINDER_SIDES,
     SOFTMIN_LENGTH,
     SPHERES_PER_GEOMETRY,
     ProxyRows,
@@ -72,6 +73,34 @@ def test_the_spheres_of_a_cylinder_hold_its_wall_and_caps():
     caps = np.c_[radius * np.cos(angle), radius * np.sin(angle), rng.choice([-0.1, 0.1], 500)]
     spheres = cover_surface("cylinder", vertices[triangles])
     assert np.all(_inside(spheres.centres, spheres.radii, np.vstack([wall, caps])))
+
+
+@pytest.mark.parametrize(("radius", "length"), [(0.03, 0.2), (0.1, 0.05)])
+def test_the_cylinders_prism_contains_its_wall_at_every_angle_and_is_the_circumscribed_one(radius, length):
+    """The prism the cover is fitted to holds the cylinder: every point of its wall (3,600 angles,
+    at the caps and between) lies inside every face's half-space (the prism is convex; outward
+    normals point away from the axis). It is the circumscribed prism, no looser: its corners lie
+    at r / cos(π/S) from the axis, its sides' midpoints on the wall, and its caps at ±length/2."""
+    vertices, triangles = cylinder_surface(radius, length)
+    corners = vertices[triangles]
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    normals *= np.sign(np.einsum("ti,ti->t", normals, corners.mean(axis=1)))[:, None]  # outward
+    angle = np.linspace(0.0, 2 * np.pi, 3600, endpoint=False)
+    wall = np.vstack([np.c_[radius * np.cos(angle), radius * np.sin(angle), np.full(angle.size, z)]
+                      for z in (-length / 2, 0.0, 0.3 * length, length / 2)])
+    heights = np.einsum("ti,pi->pt", normals, wall) - np.einsum("ti,ti->t", normals, corners[:, 0])[None]
+    assert heights.max() <= 1e-12
+    sides = CYLINDER_SIDES
+    radial = np.linalg.norm(vertices[:, :2], axis=1)
+    ring = radial > 1e-12
+    np.testing.assert_allclose(radial[ring], radius / np.cos(np.pi / sides), rtol=1e-12)
+    np.testing.assert_allclose(np.sort(np.abs(vertices[:, 2])), length / 2, rtol=1e-12)
+    # each side face touches the wall: the face's distance from the axis is the radius
+    side = np.abs(normals[:, 2]) < 1e-9
+    offsets = np.einsum("ti,ti->t", normals[side], corners[side, 0])
+    np.testing.assert_allclose(offsets, radius, rtol=1e-9)
+    assert side.sum() == 2 * sides
 
 
 def test_every_surface_point_of_every_body_is_inside_its_spheres(scene):

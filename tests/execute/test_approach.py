@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 import yaml
-from support import JOINT_SPACE
+from support import JOINT_SPACE, tiny_spec
 
 from oed.cli import main
 from oed.execute.approach import minimum_jerk
@@ -124,3 +124,107 @@ def test_a_collision_in_the_approach_alone_is_said(written):
             "to -20.0 mm at 0.40 s — COLLISION; choose another robot.approach_from") in text
     payload["execute"]["collision"]["distance_m"] = 0.03
     assert "approach or return" not in DesignReport(None, None, None, payload).summary()
+
+
+# --- the moves themselves: closed-form durations, margined limits, one time axis --------------
+
+#: The small Panda spec without a torque-rate limit, so that velocity, acceleration or jerk binds.
+NO_TORQUE_RATE = {**JOINT_SPACE, "limits": {"margin": 0.1, "table_height": 0.2, "torque_rate": False}}
+MOVE_RATE = 2000.0  # Hz: the moves' durations are whole samples, so a fine grid pins them
+
+
+@pytest.fixture(scope="module")
+def start_of():
+    """(problem, a designed trajectory at MOVE_RATE) of a spec."""
+    from oed.design.problem import DesignProblem, random_starts
+    from oed.design.sampling import sample
+
+    def build(data):
+        problem = DesignProblem(tiny_spec(data))
+        return problem, sample(problem, random_starts(problem, 1, 0)[0], MOVE_RATE)
+
+    return build
+
+
+def _closed_form_durations(model, keep: float, distance: np.ndarray) -> dict[str, float]:
+    """The shortest quintic rest-to-rest move over ``distance`` (nq,) rad that keeps each margined
+    rate limit: peak |q'| = 15/8 d/T, |q''| = 10/√3 d/T², |q'''| = 60 d/T³ (the quintic's own
+    extrema, from s(τ) = 10τ³ − 15τ⁴ + 6τ⁵), the URDF's velocity and the robot's acceleration
+    and jerk limits."""
+    from oed.model.robot import RobotModel
+
+    limits = RobotModel(model).limits
+    return {"velocity": np.max(15 / 8 * distance / (keep * np.asarray(model.velocityLimit))),
+            "acceleration": np.sqrt(np.max(10 / np.sqrt(3) * distance / (keep * limits.acceleration))),
+            "jerk": np.cbrt(np.max(60 * distance / (keep * limits.jerk)))}
+
+
+@pytest.mark.parametrize(("joint", "distance", "binding"), [(6, 2e-4, "jerk"), (0, 0.2, "acceleration"),
+                                                            (0, 1.0, "velocity")])
+def test_a_move_lasts_the_closed_form_minimum_jerk_bound_of_the_limit_that_binds(start_of, joint, distance,
+                                                                               binding):
+    """The approach's duration is the quintic's closed-form least duration under the margined
+    velocity, acceleration and jerk limits, rounded up to whole samples; its samples keep those
+    margined limits, and the binding one is used to within a sample's rounding."""
+    from oed.execute.approach import APPROACH, executable
+
+    problem, trajectory = start_of(NO_TORQUE_RATE)
+    keep = 1 - problem.spec.limits.margin
+    q0 = trajectory.q[0]
+    delta = np.zeros(problem.robot.nq)
+    delta[joint] = distance if q0[joint] < 0 else -distance  # away from the nearer joint limit
+    run = executable(problem, trajectory, q0 + delta, MOVE_RATE)
+    bounds = _closed_form_durations(problem.robot.model, keep, np.abs(delta))
+    assert max(bounds, key=bounds.get) == binding
+    least = max(bounds.values())
+    assert run.approach_s == pytest.approx(np.ceil(least * MOVE_RATE - 1e-9) / MOVE_RATE, abs=1e-12)
+    move = run.trajectory
+    approach = run.segment == APPROACH
+    limits = problem.robot.limits
+    uses = {"velocity": np.max(np.abs(move.dq[approach]) / (keep * limits.velocity)),
+            "acceleration": np.max(np.abs(move.ddq[approach]) / (keep * limits.acceleration)),
+            "jerk": np.max(np.abs(move.dddq[approach]) / (keep * limits.jerk))}
+    assert max(uses.values()) <= 1 + 1e-9
+    order = {"velocity": 1, "acceleration": 2, "jerk": 3}[binding]
+    assert uses[binding] >= (least / run.approach_s) ** order * (1 - 1e-3)
+
+
+@pytest.mark.parametrize("distance", [1e-4, 3e-4, 1e-3])
+def test_a_short_move_keeps_the_margined_torque_rate(start_of, distance):
+    """Where the torque rate binds (a short, quick move of the shoulder), the move keeps
+    (1 − margin) of the spec's torque-rate limit, from central differences of Pinocchio's rnea,
+    and is not slowed far past it (one lengthening of 10 % cuts the rate by at least 1.1²)."""
+    import pinocchio as pin
+
+    from oed.execute.approach import APPROACH, executable
+
+    problem, trajectory = start_of(JOINT_SPACE)
+    keep, limit = 1 - problem.spec.limits.margin, problem.spec.limits.torque_rate
+    delta = np.zeros(problem.robot.nq)
+    delta[1] = distance
+    run = executable(problem, trajectory, trajectory.q[0] + delta, MOVE_RATE)
+    approach = run.segment == APPROACH
+    move = run.trajectory
+    model, data = problem.robot.model, problem.robot.model.createData()
+    tau = np.array([pin.rnea(model, data, q, dq, ddq) for q, dq, ddq in
+                    zip(move.q[approach], move.dq[approach], move.ddq[approach], strict=True)])
+    use = np.max(np.abs(np.gradient(tau, move.t[approach], axis=0))) / (keep * limit)
+    assert 1 / 1.1**2 < use <= 1 + 1e-6
+
+
+def test_the_run_has_one_time_axis_from_zero_whatever_the_trajectorys_clock(start_of):
+    """A trajectory whose samples start at t = 100 s: the run's axis still starts at 0, steps by
+    one sample throughout, and its excitation is the trajectory shifted by the approach."""
+    from oed.execute.approach import EXCITATION, executable
+    from oed.model.trajectory import SampledTrajectory
+
+    problem, trajectory = start_of(JOINT_SPACE)
+    late = SampledTrajectory(t=trajectory.t + 100.0, q=trajectory.q, dq=trajectory.dq, ddq=trajectory.ddq,
+                             dddq=trajectory.dddq)
+    start = trajectory.q[0] + 0.05
+    run, reference = executable(problem, late, start, MOVE_RATE), executable(problem, trajectory, start, MOVE_RATE)
+    t = run.trajectory.t
+    assert t[0] == 0.0
+    np.testing.assert_allclose(np.diff(t), 1 / MOVE_RATE, rtol=1e-6)
+    np.testing.assert_allclose(t[run.segment == EXCITATION], trajectory.t[1:] + run.approach_s, atol=1e-9)
+    np.testing.assert_allclose(t, reference.trajectory.t, atol=1e-9)

@@ -8,9 +8,16 @@ tests there (``-x``, one process); a defect is caught when they fail. The list i
 honest: defects a person could write (a dropped divisor, a flipped sign, a margin forgotten), not
 ones written to be caught.
 
-    python tests/mutation/run.py [--only CLASS] [--jobs 2] [NAME ...]
+A defect counts as caught only when its tests fail (pytest's exit code 1) or the mutant no longer
+imports or collects (2, shown as ``caught*``); a test path that does not exist or selects nothing
+(4, 5) is an error of the list, not a catch. Before the defects, each distinct set of tests runs
+once on the unchanged tree (``--no-baseline`` skips it): a set that already fails would "catch"
+every defect, so the run stops there.
 
-Prints one line per defect and the catch rate per class and overall. Not collected by pytest.
+    python tests/mutation/run.py [--only CLASS] [--jobs 2] [--no-baseline] [NAME ...]
+
+Prints one line per defect and the catch rate per class and overall; exits 1 when a defect's
+tests fail on the unchanged tree or cannot run. Not collected by pytest (not a ``test_*.py``).
 """
 
 from __future__ import annotations
@@ -32,36 +39,71 @@ IGNORE = shutil.ignore_patterns(".venv", ".git", "__pycache__", "out", "*.egg-in
                                 ".ruff_cache")
 
 
+KEYS = {"name", "class", "file", "find", "replace", "tests"}
+
+
 def load_defects(path: Path) -> list[dict]:
+    """The list, checked: every key there, names unique, ``find`` one whole line occurring once in
+    its file, ``replace`` one different line, every test file present."""
     defects = yaml.safe_load(path.read_text(encoding="utf-8"))
+    names = set()
     for d in defects:
-        source = (ROOT / d["file"]).read_text(encoding="utf-8")
-        count = source.count(d["find"])
+        where = f"{path}: defect {d.get('name')!r}"
+        if set(d) - {"note"} != KEYS:
+            raise SystemExit(f"{where}: keys {sorted(d)}, expected {sorted(KEYS)} (and an optional note)")
+        if d["name"] in names:
+            raise SystemExit(f"{where}: the name is used twice")
+        names.add(d["name"])
+        if "\n" in d["find"] or "\n" in d["replace"] or d["find"] == d["replace"]:
+            raise SystemExit(f"{where}: 'find' and 'replace' must be two different single lines")
+        lines = (ROOT / d["file"]).read_text(encoding="utf-8").splitlines()
+        count = sum(d["find"] in line for line in lines)
         if count != 1:
-            raise SystemExit(f"{path}: defect {d['name']}: 'find' occurs {count} times in {d['file']} "
-                             "(expected exactly once)")
+            raise SystemExit(f"{where}: 'find' occurs on {count} lines of {d['file']} (expected exactly one)")
+        for test in d["tests"]:
+            if not (ROOT / test.split("::")[0]).exists():
+                raise SystemExit(f"{where}: no test file {test}")
     return defects
 
 
+def _pytest(tree: Path, tests: list[str], timeout: float) -> int | None:
+    """pytest's exit code for ``tests`` in ``tree`` (one process, stop at the first failure), or
+    None on timeout."""
+    env = {**os.environ, "PYTHONPATH": str(tree), "OED_COMPILE": "0"}
+    command = [sys.executable, "-m", "pytest", "-q", "-x", "-n", "0", "-p", "no:cacheprovider", *tests]
+    try:
+        return subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True,
+                              timeout=timeout).returncode
+    except subprocess.TimeoutExpired:
+        return None
+
+
+#: pytest's exit codes → the outcome of a defect
+OUTCOMES = {0: "survived", 1: "caught", 2: "caught*", 3: "error", 4: "error", 5: "error", None: "timeout"}
+
+
 def run_one(defect: dict, timeout: float) -> tuple[dict, str, float]:
-    """('caught' | 'survived' | 'timeout', seconds) of one defect, in a scratch copy."""
+    """('caught' | 'caught*' | 'survived' | 'timeout' | 'error', seconds) of one defect, in a
+    scratch copy of the project."""
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="oed-mutant-") as scratch:
         tree = Path(scratch) / "oed-project"
         shutil.copytree(ROOT, tree, ignore=IGNORE)
         target = tree / defect["file"]
-        target.write_text(target.read_text(encoding="utf-8").replace(defect["find"], defect["replace"]),
-                          encoding="utf-8")
-        env = {**os.environ, "PYTHONPATH": str(tree), "OED_COMPILE": "0"}
-        command = [sys.executable, "-m", "pytest", "-q", "-x", "-n", "0", "-p", "no:cacheprovider",
-                   *defect["tests"]]
-        try:
-            result = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True,
-                                    timeout=timeout)
-            outcome = "caught" if result.returncode != 0 else "survived"
-        except subprocess.TimeoutExpired:
-            outcome = "timeout"
+        source = target.read_text(encoding="utf-8")
+        mutated = source.replace(defect["find"], defect["replace"])
+        assert mutated != source, defect["name"]
+        target.write_text(mutated, encoding="utf-8")
+        outcome = OUTCOMES.get(_pytest(tree, defect["tests"], timeout), "error")
     return defect, outcome, time.perf_counter() - started
+
+
+def baseline(defects: list[dict], timeout: float, jobs: int) -> list[str]:
+    """The distinct test sets that do not pass on the unchanged tree (with their exit codes)."""
+    sets = sorted({tuple(d["tests"]) for d in defects})
+    with concurrent.futures.ThreadPoolExecutor(max_workers=jobs) as pool:
+        codes = list(pool.map(lambda tests: _pytest(ROOT, list(tests), timeout), sets))
+    return [f"{' '.join(tests)} (exit {code})" for tests, code in zip(sets, codes, strict=True) if code != 0]
 
 
 def main() -> int:
@@ -71,22 +113,36 @@ def main() -> int:
     parser.add_argument("--jobs", type=int, default=2, help="defects checked at once (default 2)")
     parser.add_argument("--timeout", type=float, default=600.0, help="s per defect (default 600)")
     parser.add_argument("--defects", type=Path, default=Path(__file__).with_name("defects.yaml"))
+    parser.add_argument("--no-baseline", action="store_true",
+                        help="skip running each test set on the unchanged tree first")
     args = parser.parse_args()
     defects = [d for d in load_defects(args.defects)
                if (not args.names or d["name"] in args.names) and (not args.only or d["class"] == args.only)]
+    unknown = set(args.names) - {d["name"] for d in defects}
+    if unknown:
+        raise SystemExit(f"no defect named {', '.join(sorted(unknown))}")
+    if not args.no_baseline:
+        failing = baseline(defects, args.timeout, args.jobs)
+        if failing:
+            print("these tests fail on the unchanged tree, so they would catch any defect:\n  "
+                  + "\n  ".join(failing))
+            return 1
     outcomes: dict[str, list[str]] = {}
     with concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs) as pool:
         for defect, outcome, seconds in pool.map(lambda d: run_one(d, args.timeout), defects):
             outcomes.setdefault(defect["class"], []).append(outcome)
             print(f"{outcome:8s} {seconds:6.1f} s  [{defect['class']}] {defect['name']}: {defect['file']}",
                   flush=True)
+    def caught(results: list[str]) -> int:
+        return sum(r.startswith("caught") for r in results)
+
     total = sum(len(v) for v in outcomes.values())
-    caught = sum(v.count("caught") for v in outcomes.values())
     print("\n| class | caught | defects |\n| --- | --- | --- |")
     for name, results in sorted(outcomes.items()):
-        print(f"| {name} | {results.count('caught')} | {len(results)} |")
-    print(f"| all | {caught} ({100 * caught / max(total, 1):.0f} %) | {total} |")
-    return 0
+        print(f"| {name} | {caught(results)} | {len(results)} |")
+    everything = [r for v in outcomes.values() for r in v]
+    print(f"| all | {caught(everything)} ({100 * caught(everything) / max(total, 1):.0f} %) | {total} |")
+    return 1 if "error" in everything else 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,247 @@
+# One-line defects for tests/mutation/run.py: {name, class, file, find, replace, tests, note?}.
+# `find` is part of exactly one line of `file`; `replace` is what a person might have written
+# instead. `tests` are the pytest paths that exercise that code (node ids keep the run short).
+# Not here yet: oed/identify/ and oed/simulate/ (being rewritten; a later pass adds them).
+# Lines in oed/collision/proxy.py and oed/design/ may move when the tighter proxy and the split
+# of problem.py land: refresh `find` then.
+
+# --- margins: what the NLP, the refinement and the moves keep --------------------------------
+- name: nlp-proxy-rows-at-zero
+  class: margins
+  file: oed/design/limits.py
+  find: "return np.full(count, space.spec.collision.margin), np.full(count, np.inf)"
+  replace: "return np.zeros(count), np.full(count, np.inf)"
+  tests: [tests/design/test_refine.py::test_the_dense_targets_are_the_margined_limits]
+- name: refinement-targets-unmargined
+  class: margins
+  file: oed/design/sampling.py
+  find: "return {**limit_samples(problem, trajectory, margined=True), **proxy_samples(problem, trajectory)}"
+  replace: "return {**limit_samples(problem, trajectory), **proxy_samples(problem, trajectory)}"
+  tests: [tests/design/test_refine.py::test_the_dense_targets_are_the_margined_limits]
+- name: move-rate-limits-unmargined
+  class: margins
+  file: oed/execute/approach.py
+  find: "limits, keep = problem.robot.limits, 1.0 - problem.spec.limits.margin"
+  replace: "limits, keep = problem.robot.limits, 1.0"
+  tests: [tests/execute/test_approach.py]
+- name: move-dense-check-unmargined
+  class: margins
+  file: oed/execute/approach.py
+  find: "excess = channel_excess({name: (values, *LIMITS[name].margined(lower, upper, margin))"
+  replace: "excess = channel_excess({name: (values, lower, upper)"
+  tests: [tests/execute/test_approach.py]
+- name: move-jerk-bound-square-root
+  class: margins
+  file: oed/execute/approach.py
+  find: "float(np.cbrt(np.max(PEAK_JERK * distance / (keep * limits.jerk)))), 1.0 / rate)"
+  replace: "float(np.sqrt(np.max(PEAK_JERK * distance / (keep * limits.jerk)))), 1.0 / rate)"
+  tests: [tests/execute/test_approach.py]
+- name: move-peak-acceleration-without-root
+  class: margins
+  file: oed/execute/approach.py
+  find: "PEAK_VELOCITY, PEAK_ACCELERATION, PEAK_JERK = 1.875, 10 / np.sqrt(3), 60.0"
+  replace: "PEAK_VELOCITY, PEAK_ACCELERATION, PEAK_JERK = 1.875, 10 / 3, 60.0"
+  tests: [tests/execute/test_approach.py]
+- name: move-peak-velocity-of-a-cubic
+  class: margins
+  file: oed/execute/approach.py
+  find: "PEAK_VELOCITY, PEAK_ACCELERATION, PEAK_JERK = 1.875, 10 / np.sqrt(3), 60.0"
+  replace: "PEAK_VELOCITY, PEAK_ACCELERATION, PEAK_JERK = 1.5, 10 / np.sqrt(3), 60.0"
+  tests: [tests/execute/test_approach.py]
+- name: cylinder-polygon-inscribed
+  class: margins
+  file: oed/collision/proxy.py
+  find: "corner = radius / np.cos(np.pi / sides)"
+  replace: "corner = radius"
+  tests: [tests/collision/test_proxy.py]
+- name: cylinder-polygon-cos-multiplied
+  class: margins
+  file: oed/collision/proxy.py
+  find: "corner = radius / np.cos(np.pi / sides)"
+  replace: "corner = radius * np.cos(np.pi / sides)"
+  tests: [tests/collision/test_proxy.py]
+- name: cylinder-polygon-half-turn
+  class: margins
+  file: oed/collision/proxy.py
+  find: "angles = 2 * np.pi * np.arange(sides) / sides"
+  replace: "angles = np.pi * np.arange(sides) / sides"
+  tests: [tests/collision/test_proxy.py]
+- name: cylinder-obstacle-axial-unsigned
+  class: margins
+  file: oed/collision/proxy.py
+  find: "excess = np.c_[np.linalg.norm(local[:, :2], axis=1) - half[0], np.abs(local[:, 2]) - half[1]]"
+  replace: "excess = np.c_[np.linalg.norm(local[:, :2], axis=1) - half[0], local[:, 2] - half[1]]"
+  tests: [tests/collision/test_proxy.py]
+- name: casadi-softmin-above-minimum
+  class: margins
+  file: oed/collision/rows.py
+  find: "return low - length * ca.log(ca.sum1(ca.exp(-(values - low) / length)))"
+  replace: "return low + length * ca.log(ca.sum1(ca.exp(-(values - low) / length)))"
+  tests: [tests/collision/test_proxy.py]
+
+# --- timing: auto, slow, stretch ---------------------------------------------------------------
+- name: torque-rate-not-a-timing-limit
+  class: timing
+  file: oed/design/limits.py
+  find: "at_nodes=lambda space: space.torque_rate_rows, timing=True, slowing=_torque_rate_slowed),"
+  replace: "at_nodes=lambda space: space.torque_rate_rows, timing=False, slowing=_torque_rate_slowed),"
+  tests: [tests/execute/test_retime.py::test_auto_stretches_a_design_that_breaks_only_the_torque_rate]
+- name: slowed-torque-rate-without-chain-rule
+  class: timing
+  file: oed/design/limits.py
+  find: "return (gravity_rate + (_torque_rate_dense(s) - gravity_rate) / k**2) / k"
+  replace: "return gravity_rate + (_torque_rate_dense(s) - gravity_rate) / k**2"
+  tests: [tests/execute/test_retime.py::test_least_slowing_matches_the_closed_forms,
+          tests/execute/test_retime.py::test_auto_stretches_a_design_that_breaks_only_the_torque_rate]
+- name: slowed-torque-linear-in-k
+  class: timing
+  file: oed/design/limits.py
+  find: "return gravity + (s.tau - gravity) / k**2"
+  replace: "return gravity + (s.tau - gravity) / k"
+  tests: [tests/execute/test_retime.py::test_least_slowing_matches_the_closed_forms]
+- name: stretch-torque-rate-unmargined
+  class: timing
+  file: oed/execute/retime.py
+  find: "needed.append(np.cbrt(np.max(np.abs(rates) / (keep * bound))))"
+  replace: "needed.append(np.cbrt(np.max(np.abs(rates) / bound)))"
+  tests: [tests/execute/test_retime.py]
+- name: toppra-effort-unmargined
+  class: timing
+  file: oed/execute/retime.py
+  find: "effort = keep * limits.effort"
+  replace: "effort = limits.effort"
+  tests: [tests/execute/test_retime.py]
+
+# --- the margin rule of a limit (oed/design/limits.py) ----------------------------------------
+- name: range-margin-whole-at-each-end
+  class: margin-rule
+  file: oed/design/limits.py
+  find: "half = margin / 2 * (upper - lower)"
+  replace: "half = margin * (upper - lower)"
+  tests: [tests/design/test_limits.py]
+- name: position-margin-scaled
+  class: margin-rule
+  file: oed/design/limits.py
+  find: "dense=lambda s: s.trajectory.q, margin=Margin.RANGE, order=0),"
+  replace: "dense=lambda s: s.trajectory.q, order=0),"
+  tests: [tests/design/test_limits.py]
+- name: table-height-scaled
+  class: margin-rule
+  file: oed/design/limits.py
+  find: "dense=lambda s: s.position[2].reshape(-1, 1), margin=Margin.NONE,"
+  replace: "dense=lambda s: s.position[2].reshape(-1, 1),"
+  tests: [tests/design/test_limits.py]
+- name: scale-margin-widens-lower
+  class: margin-rule
+  file: oed/design/limits.py
+  find: "return (1.0 - margin) * lower, (1.0 - margin) * upper"
+  replace: "return (1.0 + margin) * lower, (1.0 - margin) * upper"
+  tests: [tests/design/test_limits.py]
+
+# --- quadrature weights of the Gramian ---------------------------------------------------------
+- name: trapezoid-one-end-halved
+  class: quadrature
+  file: oed/model/gramian.py
+  find: "        w[[0, -1]] /= 2"
+  replace: "        w[[0]] /= 2"
+  tests: [tests/model/test_gramian.py]
+- name: simpson-weights-swapped
+  class: quadrature
+  file: oed/model/gramian.py
+  find: "w[1:-1:2], w[2:-1:2] = 4, 2"
+  replace: "w[1:-1:2], w[2:-1:2] = 2, 4"
+  tests: [tests/model/test_gramian.py]
+- name: gauss-weights-full-width
+  class: quadrature
+  file: oed/model/gramian.py
+  find: "w = np.tile(wx * h / 2, intervals)"
+  replace: "w = np.tile(wx * h, intervals)"
+  tests: [tests/model/test_gramian.py]
+- name: gauss-nodes-full-width
+  class: quadrature
+  file: oed/model/gramian.py
+  find: "t = (starts[:, None] + (x[None, :] + 1) * h / 2).reshape(-1)"
+  replace: "t = (starts[:, None] + (x[None, :] + 1) * h).reshape(-1)"
+  tests: [tests/model/test_gramian.py]
+- name: sampled-gramian-step-off-by-one
+  class: quadrature
+  file: oed/design/sampling.py
+  find: "weights = np.full(len(trajectory.t), trajectory.t[1] - trajectory.t[0])"
+  replace: "weights = np.full(len(trajectory.t), trajectory.t[-1] / len(trajectory.t))"
+  tests: [tests/design/test_sampling.py]
+- name: sampled-information-step-of-the-output-rate
+  class: quadrature
+  file: oed/design/sampling.py
+  find: "weights = np.full(n, trajectory.t[1] - trajectory.t[0])"
+  replace: "weights = np.full(n, 1.0 / problem.spec.output_rate)"
+  tests: [tests/design/test_sampling.py]
+
+# --- nuisance: the scale's gauge, the columns, the time origin ---------------------------------
+- name: scale-gauge-second-direction-sign
+  class: nuisance
+  file: oed/design/nuisance.py
+  find: "basis[1, 1], basis[2, 1] = 1.0, -1.0"
+  replace: "basis[1, 1], basis[2, 1] = 1.0, 1.0"
+  tests: [tests/design/test_nuisance.py]
+- name: scale-columns-without-gauge
+  class: nuisance
+  file: oed/design/nuisance.py
+  find: "blocks.append(ca.diag(w) @ scale_gauge(phase))"
+  replace: "blocks.append(ca.diag(w))"
+  tests: [tests/design/test_nuisance.py]
+- name: drift-column-constant
+  class: nuisance
+  file: oed/design/nuisance.py
+  find: "blocks.append(t * ca.DM.eye(n_out))"
+  replace: "blocks.append(ca.DM.eye(n_out))"
+  tests: [tests/design/test_nuisance.py]
+- name: delay-column-sign
+  class: nuisance
+  file: oed/design/nuisance.py
+  find: "blocks.append(-wrench_rate[rows])"
+  replace: "blocks.append(wrench_rate[rows])"
+  tests: [tests/design/test_nuisance.py]
+- name: drift-time-from-the-clock
+  class: time-origin
+  file: oed/design/sampling.py
+  find: "specific_force.T, rate.T, trajectory.t - trajectory.t[0], weights))"
+  replace: "specific_force.T, rate.T, trajectory.t, weights))"
+  tests: [tests/design/test_sampling.py]
+- name: run-time-axis-from-the-parts-clock
+  class: time-origin
+  file: oed/execute/approach.py
+  find: "arrays[\"t\"].append(part.t[keep] - part.t[0] + offset)"
+  replace: "arrays[\"t\"].append(part.t[keep] + offset)"
+  tests: [tests/execute/test_approach.py]
+
+# --- criteria, starts, solver options ----------------------------------------------------------
+- name: d-criterion-counts-the-nuisance-block
+  class: criterion
+  file: oed/design/objective.py
+  find: "self.objective = -2 * ca.sum1(ca.log(ca.vertcat(*[lvec[k] for k in self.diagonal[n_nuisance:]])))"
+  replace: "self.objective = -2 * ca.sum1(ca.log(ca.vertcat(*[lvec[k] for k in self.diagonal])))"
+  tests: [tests/design/test_objective.py]
+- name: e-criterion-shifts-the-nuisance-block
+  class: criterion
+  file: oed/design/objective.py
+  find: "self.matrix = t * (object_identity if n_nuisance else ca.DM.eye(n)) + L @ L.T"
+  replace: "self.matrix = t * ca.DM.eye(n + n_nuisance) + L @ L.T"
+  tests: [tests/design/test_objective.py]
+- name: a-criterion-maximised
+  class: criterion
+  file: oed/design/objective.py
+  find: "return -values[\"trace_inverse\"]"
+  replace: "return values[\"trace_inverse\"]"
+  tests: [tests/design/test_objective.py]
+- name: gramian-scale-branch-flipped
+  class: criterion
+  file: oed/design/starts.py
+  find: "scale = traces if smallest >= WIDE_SPECTRUM * traces else max(smallest, 1e-9 * traces)"
+  replace: "scale = traces if smallest <= WIDE_SPECTRUM * traces else max(smallest, 1e-9 * traces)"
+  tests: [tests/design/test_starts.py]
+- name: barrier-mu-init-only-when-asked
+  class: criterion
+  file: oed/design/ipopt.py
+  find: "if strategy == \"monotone\":"
+  replace: "if solver.barrier == \"monotone\":"
+  tests: [tests/design/test_ipopt.py]
