@@ -239,3 +239,23 @@ class BagWriter:
 def bag_path(tmp_path: Path, kind: str, name: str = "run") -> Path:
     """Where a bag of ``kind`` goes: ``name.bag`` (ros1) or the folder ``name`` (ros2)."""
     return tmp_path / (f"{name}.bag" if kind == "ros1" else name)
+
+
+def pinocchio_sensor_motion(robot, q, dq, ddq, gravity):
+    """ω, ω̇ and a − g (3,) each of the sensor frame, sensor axes, at one joint state, by
+    Pinocchio's own kinematics (frame velocity, acceleration and classical acceleration, LOCAL):
+    an evaluation independent of oed's CasADi node function. ``robot``: an oed RobotModel."""
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    pin.forwardKinematics(model, data, q, dq, ddq)
+    pin.updateFramePlacements(model, data)
+    omega = pin.getFrameVelocity(model, data, robot.frame_id, pin.LOCAL).angular
+    domega = pin.getFrameAcceleration(model, data, robot.frame_id, pin.LOCAL).angular
+    linear = pin.getFrameClassicalAcceleration(model, data, robot.frame_id, pin.LOCAL).linear
+    return omega, domega, linear - data.oMf[robot.frame_id].rotation.T @ np.asarray(gravity)
+
+
+def skew(v) -> np.ndarray:
+    """S(v) (3, 3): S(v) u = v × u."""
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
