@@ -141,3 +141,30 @@ def test_the_table_is_well_formed():
     np.testing.assert_allclose(LIMITS["position"].margined(lower, upper, 0.1), ([-1.7], [3.7]))
     np.testing.assert_allclose(LIMITS["velocity"].margined(lower, upper, 0.1), ([-1.8], [3.6]))
     assert LIMITS["table"].margined(lower, upper, 0.1) == (lower, upper)
+
+
+def test_the_nlp_keeps_each_limit_at_its_margined_bound(problem_and_x):
+    """Every block of the NLP's limit rows, against the URDF's limits (Pinocchio's model) and the
+    spec: the joint range shrunk by margin/2 of its width at each end, the rates, torque and torque
+    rate at ±(1 − margin) of theirs, the table height as it is and the proxy at collision.margin."""
+    problem, _ = problem_and_x
+    spec, model, limits = problem.spec, problem.robot.model, problem.robot.limits
+    margin, keep = spec.limits.margin, 1 - spec.limits.margin
+    span = model.upperPositionLimit - model.lowerPositionLimit
+    expected = {
+        "position": (model.lowerPositionLimit + margin / 2 * span, model.upperPositionLimit - margin / 2 * span),
+        "velocity": (-keep * model.velocityLimit, keep * model.velocityLimit),
+        "acceleration": (-keep * limits.acceleration, keep * limits.acceleration),
+        "jerk": (-keep * limits.jerk, keep * limits.jerk),
+        "torque": (-keep * model.effortLimit, keep * model.effortLimit),
+        "torque_rate": (np.full(7, -keep * spec.limits.torque_rate), np.full(7, keep * spec.limits.torque_rate)),
+        "table": (np.array([spec.limits.table_height]), np.array([np.inf])),
+        "collision_proxy": (np.full(len(problem.space.proxy.rows), spec.collision.margin),
+                            np.full(len(problem.space.proxy.rows), np.inf))}
+    blocks = {block.name: block for block in problem.limit_blocks}
+    assert set(blocks) == set(expected)
+    for name, (lower, upper) in expected.items():
+        block = blocks[name]
+        columns = block.lower.size // lower.size
+        np.testing.assert_allclose(block.lower, np.tile(lower, columns), rtol=1e-12, err_msg=name)
+        np.testing.assert_allclose(block.upper, np.tile(upper, columns), rtol=1e-12, err_msg=name)

@@ -265,3 +265,37 @@ def test_full_phase_columns_match_pinocchio_with_one_rotation_for_force_and_torq
     np.testing.assert_allclose(G / scale, expected / scale, rtol=0, atol=1e-9)
     # the gauge leaves the object identifiable: the marginal is not singular
     assert np.linalg.eigvalsh(problem.marginal_gramian(x))[0] > 1e-6 * np.linalg.eigvalsh(problem.gramian(x))[0]
+
+
+def test_the_scale_gauge_keeps_the_force_gains_geometric_mean_at_one():
+    """In the full phase the log gains the design marginalises are every direction with
+    Σ log g_force = 0 (the force gains' geometric mean at 1) and any torque gains: a basis of
+    that 5-dimensional space, so exp(B z) has force gains whose product is 1 for every z. In com
+    and inertia, every one of the three gains."""
+    from oed.design.nuisance import nuisance_size, scale_gauge
+    from oed.spec.enums import Phase
+
+    B = np.asarray(scale_gauge(Phase.FULL))
+    common = np.r_[np.ones(3), np.zeros(3)]  # a gain common to the force axes: a heavier object
+    assert B.shape == (6, 5) and nuisance_size("scale", Phase.FULL) == 5
+    np.testing.assert_allclose(common @ B, 0, atol=1e-15)
+    assert np.linalg.matrix_rank(np.c_[B, common]) == 6
+    gains = np.exp(B @ np.random.default_rng(0).normal(size=(5, 20)))
+    np.testing.assert_allclose(np.prod(gains[:3], axis=0), 1.0, rtol=1e-12)
+    for phase in (Phase.COM, Phase.INERTIA):
+        np.testing.assert_array_equal(np.asarray(scale_gauge(phase)), np.eye(3))
+        assert nuisance_size("scale", phase) == 3
+
+
+def test_full_phase_scale_columns_are_the_wrench_on_the_gauge():
+    """diag(w) B (6, 5): each column a log-gain direction of the gauge applied to the wrench,
+    so the columns' force part, divided by the force, sums to zero."""
+    from oed.design.nuisance import nuisance_columns
+    from oed.spec.enums import Phase
+
+    w = np.array([1.5, -2.0, 9.0, 0.2, -0.1, 0.05])
+    H = np.asarray(nuisance_columns(("scale",), Phase.FULL, ca.DM(w), ca.DM.zeros(6), 0.0))
+    assert H.shape == (6, 5)
+    directions = H / w[:, None]
+    np.testing.assert_allclose(directions[:3].sum(axis=0), 0, atol=1e-12)
+    assert np.linalg.matrix_rank(directions) == 5

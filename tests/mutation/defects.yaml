@@ -245,3 +245,15 @@
   find: "if strategy == \"monotone\":"
   replace: "if solver.barrier == \"monotone\":"
   tests: [tests/design/test_ipopt.py]
+- name: home-proxy-check-without-margin
+  class: margins
+  file: oed/design/joint_space.py
+  find: "below = np.flatnonzero(rows < spec.collision.margin)"
+  replace: "below = np.flatnonzero(rows < 0)"
+  tests: [tests/design/test_joint_space.py]
+- name: joints-figure-dots-the-limit
+  class: margins
+  file: oed/reports/plots.py
+  find: "for bounds, style in ((limits.get(name), \"--\"), (margined.get(name), \":\")):"
+  replace: "for bounds, style in ((limits.get(name), \"--\"), (limits.get(name), \":\")):"
+  tests: [tests/reports/test_plots.py]
