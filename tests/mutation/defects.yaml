@@ -257,3 +257,9 @@
   find: "for bounds, style in ((limits.get(name), \"--\"), (margined.get(name), \":\")):"
   replace: "for bounds, style in ((limits.get(name), \"--\"), (limits.get(name), \":\")):"
   tests: [tests/reports/test_plots.py]
+- name: nlp-rows-unmargined
+  class: margins
+  file: oed/design/joint_space.py
+  find: "lower, upper = (column(b) for b in limit.margined(*limit.bounds(self), margin))"
+  replace: "lower, upper = (column(b) for b in limit.bounds(self))"
+  tests: [tests/design/test_limits.py]
