@@ -189,27 +189,30 @@ def test_a_move_lasts_the_closed_form_minimum_jerk_bound_of_the_limit_that_binds
     assert uses[binding] >= (least / run.approach_s) ** order * (1 - 1e-3)
 
 
-@pytest.mark.parametrize("distance", [1e-4, 3e-4, 1e-3])
-def test_a_short_move_keeps_the_margined_torque_rate(start_of, distance):
-    """Where the torque rate binds (a short, quick move of the shoulder), the move keeps
-    (1 − margin) of the spec's torque-rate limit, from central differences of Pinocchio's rnea,
-    and is not slowed far past it (one lengthening of 10 % cuts the rate by at least 1.1²)."""
+def test_short_moves_keep_the_margined_torque_rate(start_of):
+    """Where the torque rate binds (short, quick moves of the shoulder, 0.1–10 mrad), each move
+    keeps (1 − margin) of the spec's torque-rate limit, from central differences of Pinocchio's
+    rnea, and is not slowed far past it (one lengthening of 10 % cuts the rate by at most about
+    1.1³, a whole sample of rounding aside).
+    Many distances, since each lengthening is a 10 % step: a move checked against the limit
+    itself would land between the margined limit and the limit for some of them."""
     import pinocchio as pin
 
     from oed.execute.approach import APPROACH, executable
 
     problem, trajectory = start_of(JOINT_SPACE)
     keep, limit = 1 - problem.spec.limits.margin, problem.spec.limits.torque_rate
-    delta = np.zeros(problem.robot.nq)
-    delta[1] = distance
-    run = executable(problem, trajectory, trajectory.q[0] + delta, MOVE_RATE)
-    approach = run.segment == APPROACH
-    move = run.trajectory
     model, data = problem.robot.model, problem.robot.model.createData()
-    tau = np.array([pin.rnea(model, data, q, dq, ddq) for q, dq, ddq in
-                    zip(move.q[approach], move.dq[approach], move.ddq[approach], strict=True)])
-    use = np.max(np.abs(np.gradient(tau, move.t[approach], axis=0))) / (keep * limit)
-    assert 1 / 1.1**2 < use <= 1 + 1e-6
+    for distance in np.geomspace(1e-4, 1e-2, 12):
+        delta = np.zeros(problem.robot.nq)
+        delta[1] = distance
+        run = executable(problem, trajectory, trajectory.q[0] + delta, MOVE_RATE)
+        approach = run.segment == APPROACH
+        move = run.trajectory
+        tau = np.array([pin.rnea(model, data, q, dq, ddq) for q, dq, ddq in
+                        zip(move.q[approach], move.dq[approach], move.ddq[approach], strict=True)])
+        use = np.max(np.abs(np.gradient(tau, move.t[approach], axis=0))) / (keep * limit)
+        assert 0.95 / 1.1**3 < use <= 1 + 1e-6, distance
 
 
 def test_the_run_has_one_time_axis_from_zero_whatever_the_trajectorys_clock(start_of):
