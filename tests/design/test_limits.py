@@ -168,3 +168,25 @@ def test_the_nlp_keeps_each_limit_at_its_margined_bound(problem_and_x):
         columns = block.lower.size // lower.size
         np.testing.assert_allclose(block.lower, np.tile(lower, columns), rtol=1e-12, err_msg=name)
         np.testing.assert_allclose(block.upper, np.tile(upper, columns), rtol=1e-12, err_msg=name)
+
+
+@pytest.mark.parametrize("k", [1.0, 1.37, 2.5])
+def test_each_timing_limit_on_a_uniformly_slowed_trajectory_is_that_of_the_slowed_motion(problem_and_x, k):
+    """Limit.slowed(samples, k) against the slowed motion itself, q_k(t) = q(t/k) sampled at k t_i
+    (oed's sampling at rate/k): the rates from its own derivatives, its torques from Pinocchio's
+    rnea on (q, dq/k, ddq/k²), its torque rates their central differences in its own time."""
+    from oed.design.limits import Samples
+
+    problem, x = problem_and_x
+    rate = 200.0
+    designed = sample(problem, x, rate)
+    slowed = sample(problem, x, rate / k, k)
+    np.testing.assert_allclose(slowed.t, k * designed.t, rtol=1e-12, atol=1e-12)
+    model, data = problem.robot.model, problem.robot.model.createData()
+    tau = np.array([pin.rnea(model, data, q, dq, ddq) for q, dq, ddq in
+                    zip(slowed.q, slowed.dq, slowed.ddq, strict=True)])
+    reference = {"velocity": slowed.dq, "acceleration": slowed.ddq, "jerk": slowed.dddq, "torque": tau,
+                 "torque_rate": np.gradient(tau, slowed.t, axis=0)}
+    samples = Samples(problem.space, designed)
+    for name, expected in reference.items():
+        _close(LIMITS[name].slowed(samples, k), expected, 1e-9, name)

@@ -91,14 +91,15 @@
   file: oed/design/limits.py
   find: "return (gravity_rate + (_torque_rate_dense(s) - gravity_rate) / k**2) / k"
   replace: "return gravity_rate + (_torque_rate_dense(s) - gravity_rate) / k**2"
-  tests: [tests/execute/test_retime.py::test_least_slowing_matches_the_closed_forms,
-          tests/execute/test_retime.py::test_auto_stretches_a_design_that_breaks_only_the_torque_rate]
+  tests: [tests/design/test_limits.py::test_each_timing_limit_on_a_uniformly_slowed_trajectory_is_that_of_the_slowed_motion,
+          tests/execute/test_retime.py::test_least_slowing_matches_the_closed_forms]
 - name: slowed-torque-linear-in-k
   class: timing
   file: oed/design/limits.py
   find: "return gravity + (s.tau - gravity) / k**2"
   replace: "return gravity + (s.tau - gravity) / k"
-  tests: [tests/execute/test_retime.py::test_least_slowing_matches_the_closed_forms]
+  tests: [tests/design/test_limits.py::test_each_timing_limit_on_a_uniformly_slowed_trajectory_is_that_of_the_slowed_motion,
+          tests/execute/test_retime.py::test_least_slowing_matches_the_closed_forms]
 - name: stretch-torque-rate-unmargined
   class: timing
   file: oed/execute/retime.py
