@@ -237,3 +237,22 @@ def test_auto_stretches_a_design_that_breaks_only_the_torque_rate():
     assert retimed.forced_by[0].use == pytest.approx(1.2, rel=1e-3)
     assert retimed.duration_s > problem.spec.duration
     assert _reference_use(problem, retimed.trajectory, keep)["torque_rate"] <= 1 + 1e-3
+
+
+def test_toppras_own_timing_keeps_the_margined_torque_where_torque_binds():
+    """A 3 kg object 15 cm out, whose time-optimal timing is torque-bound: TOPPRA's own timing,
+    sampled at 1 kHz, reaches (1 − margin) of the effort limit and stays within 1 % of it
+    (its constraint holds at its grid points), the torques from Pinocchio's rnea."""
+    from oed.execute.retime import time_optimal
+
+    spec = {**SPEC, "limits": {"margin": 0.1, "torque_rate": False},
+            "object": {"mass": 3.0, "com": [0.0, 0.0, 0.15], "inertia": [0.02, 0.02, 0.02]}}
+    problem = DesignProblem(parse_spec(spec, "<test>"))
+    x = problem.random_start(np.random.default_rng(2))
+    trajectory, fastest = time_optimal(problem, x)
+    t = np.linspace(0.0, fastest, int(fastest * 1000) + 1)
+    q, dq, ddq = (np.asarray(trajectory(t, order)) for order in range(3))
+    model, data = problem.robot.model, problem.robot.model.createData()
+    tau = np.array([pin.rnea(model, data, *state) for state in zip(q, dq, ddq, strict=True)])
+    use = np.max(np.abs(tau) / (0.9 * model.effortLimit))
+    assert 0.98 < use <= 1.01
