@@ -283,3 +283,12 @@ def test_a_home_the_proxy_cannot_clear_is_named():
         DesignProblem(tiny_spec(JOINT_SPACE, excitation=fixed, collision=table))
     with pytest.raises(SpecError, match=r"constrain: a task-space problem has no arm"):
         tiny_spec(TASK_SPACE, collision={"constrain": True})
+
+
+@pytest.mark.parametrize(("distance", "violation"), [(0.05, 0.0), (0.03, 0.0), (0.01, 0.02), (-0.004, 0.034)])
+def test_the_violation_is_how_far_inside_the_safety_distance(distance, violation):
+    """At collision.margin 3 cm: none at or beyond it, the shortfall inside it (penetration included)."""
+    from oed.collision.check import ClosestApproach
+
+    closest = ClosestApproach(("panda_link7", "obstacle0"), 1.0, distance, 0.03)
+    assert closest.violation_m == pytest.approx(violation, abs=1e-15)

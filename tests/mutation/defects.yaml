@@ -264,3 +264,34 @@
   find: "lower, upper = (column(b) for b in limit.margined(*limit.bounds(self), margin))"
   replace: "lower, upper = (column(b) for b in limit.bounds(self))"
   tests: [tests/design/test_limits.py]
+- name: violation-from-contact
+  class: margins
+  file: oed/collision/check.py
+  find: "return max(0.0, self.margin_m - self.distance_m)"
+  replace: "return max(0.0, -self.distance_m)"
+  tests: [tests/collision/test_check.py]
+- name: coal-test-without-safety-distance
+  class: margins
+  file: oed/collision/check.py
+  find: "request.security_margin = margin"
+  replace: "request.security_margin = 0.0"
+  tests: [tests/collision/test_check.py]
+- name: run-boundary-sample-twice
+  class: time-origin
+  file: oed/execute/approach.py
+  find: "keep = slice(0 if number == 0 else 1, None)"
+  replace: "keep = slice(0, None)"
+  tests: [tests/execute/test_approach.py]
+- name: timing-holds-within-one-percent
+  class: timing
+  file: oed/execute/retime.py
+  find: "HOLDS = 1.0 + 1e-6"
+  replace: "HOLDS = 1.0 + 1e-2"
+  tests: [tests/execute/test_retime.py]
+- name: tightening-sign-flipped
+  class: margins
+  file: oed/design/refine.py
+  find: "wanted = sign * (bound[channel, node] - node_values[channel, node]) + amount"
+  replace: "wanted = sign * (node_values[channel, node] - bound[channel, node]) + amount"
+  tests: [tests/design/test_problem.py::test_tightening_moves_only_the_two_nodes_around_an_excess,
+          tests/design/test_refine.py]
