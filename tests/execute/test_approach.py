@@ -135,13 +135,18 @@ MOVE_RATE = 2000.0  # Hz: the moves' durations are whole samples, so a fine grid
 
 @pytest.fixture(scope="module")
 def start_of():
-    """(problem, a designed trajectory at MOVE_RATE) of a spec."""
+    """(problem, a designed trajectory at MOVE_RATE) of a spec, each built once."""
     from oed.design.problem import DesignProblem, random_starts
     from oed.design.sampling import sample
 
+    built = {}
+
     def build(data):
-        problem = DesignProblem(tiny_spec(data))
-        return problem, sample(problem, random_starts(problem, 1, 0)[0], MOVE_RATE)
+        key = yaml.safe_dump(data)
+        if key not in built:
+            problem = DesignProblem(tiny_spec(data))
+            built[key] = problem, sample(problem, random_starts(problem, 1, 0)[0], MOVE_RATE)
+        return built[key]
 
     return build
 

@@ -295,3 +295,82 @@
   replace: "wanted = sign * (node_values[channel, node] - bound[channel, node]) + amount"
   tests: [tests/design/test_problem.py::test_tightening_moves_only_the_two_nodes_around_an_excess,
           tests/design/test_refine.py]
+
+# --- written after the tests above, without a test in mind (a check on the classes, not the list)
+- name: slowed-rates-divided-once
+  class: timing
+  file: oed/design/limits.py
+  find: "return values if not self.order else values / k**self.order"
+  replace: "return values if not self.order else values / k"
+  tests: [tests/design/test_limits.py, tests/execute/test_retime.py]
+  note: blind
+- name: return-duration-of-the-approach
+  class: time-origin
+  file: oed/execute/approach.py
+  find: "return_s=float(back.t[-1]), start=start)"
+  replace: "return_s=float(approach.t[-1]), start=start)"
+  tests: [tests/execute/test_approach.py, tests/execute/test_run.py]
+  note: blind
+- name: stretch-factor-inverted
+  class: timing
+  file: oed/execute/retime.py
+  find: "factor = fastest / duration"
+  replace: "factor = duration / fastest"
+  tests: [tests/execute/test_retime.py]
+  note: blind
+- name: one-sided-scale-at-most
+  class: margins
+  file: oed/design/refine.py
+  find: "np.maximum(np.where(np.isfinite(lower), np.abs(lower), np.abs(upper)), ONE_SIDED_SCALE)"
+  replace: "np.minimum(np.where(np.isfinite(lower), np.abs(lower), np.abs(upper)), ONE_SIDED_SCALE)"
+  tests: [tests/design/test_problem.py::test_relative_excess_is_unit_free, tests/design/test_refine.py]
+  note: blind
+- name: report-margined-lines-are-the-limits
+  class: margins
+  file: oed/reports/design_report.py
+  find: "kept[limit.label] = limit.margined(lower, upper, spec.limits.margin)"
+  replace: "kept[limit.label] = (lower, upper)"
+  tests: [tests/reports/test_design_report.py, tests/reports/test_plots.py]
+  note: blind
+- name: closest-approach-skips-the-last-sample
+  class: margins
+  file: oed/collision/check.py
+  find: "grid = set(range(0, len(t), DISTANCE_STRIDE)) | {len(t) - 1}"
+  replace: "grid = set(range(0, len(t), DISTANCE_STRIDE))"
+  tests: [tests/collision/test_check.py]
+  note: blind
+- name: start-at-the-bracket-top
+  class: margins
+  file: oed/design/starts.py
+  find: "return (center + low * direction).reshape(-1, order=\"F\")"
+  replace: "return (center + high * direction).reshape(-1, order=\"F\")"
+  tests: [tests/design/test_starts.py]
+  note: blind
+- name: wrench-rate-along-the-force-not-its-rate
+  class: nuisance
+  file: oed/design/nuisance.py
+  find: "rate = ca.jtimes(nominal, ca.vertcat(w, dw, s), ca.vertcat(dw, ddw, ds))"
+  replace: "rate = ca.jtimes(nominal, ca.vertcat(w, dw, s), ca.vertcat(dw, ddw, s))"
+  tests: [tests/design/test_nuisance.py]
+  note: blind
+- name: auto-best-among-breaking-timings
+  class: timing
+  file: oed/execute/retime.py
+  find: "kept = [c for c in candidates[1:] if c.holds] or candidates[1:] or [first]"
+  replace: "kept = candidates[1:] or [first]"
+  tests: [tests/execute/test_retime.py]
+  note: blind
+- name: limit-use-over-the-whole-range
+  class: margins
+  file: oed/design/sampling.py
+  find: "middle, half = 0.5 * (upper + lower), np.maximum(0.5 * (upper - lower), 1e-300)"
+  replace: "middle, half = 0.5 * (upper + lower), np.maximum(upper - lower, 1e-300)"
+  tests: [tests/reports/test_design_report.py]
+  note: blind
+- name: cover-encloses-the-centroids
+  class: margins
+  file: oed/collision/proxy.py
+  find: "spheres = [_enclosing_sphere(pieces[label == k].reshape(-1, 3))"
+  replace: "spheres = [_enclosing_sphere(pieces[label == k].mean(axis=1))"
+  tests: [tests/collision/test_proxy.py]
+  note: blind
