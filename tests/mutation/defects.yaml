@@ -1,6 +1,8 @@
 # One-line defects for tests/mutation/run.py: {name, class, file, find, replace, tests, note?}.
 # `find` is part of exactly one line of `file`; `replace` is what a person might have written
 # instead. `tests` are the pytest paths that exercise that code (node ids keep the run short).
+# `note: blind`: written after the tests, without a test in mind, as a check that the tests cover
+# the class and not only the list.
 # Not here yet: oed/identify/ and oed/simulate/ (being rewritten; a later pass adds them).
 # Lines in oed/collision/proxy.py and oed/design/ may move when the tighter proxy and the split
 # of problem.py land: refresh `find` then.

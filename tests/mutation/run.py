@@ -9,7 +9,9 @@ honest: defects a person could write (a dropped divisor, a flipped sign, a margi
 ones written to be caught.
 
 A defect counts as caught only when its tests fail (pytest's exit code 1) or the mutant no longer
-imports or collects (2, shown as ``caught*``); a test path that does not exist or selects nothing
+imports or collects (2) or crashes the run (killed by a signal), both shown as ``caught*``; each
+run may take at most ``--memory`` GB of address space (a mutant whose arrays grow without end
+fails there, not on the machine's memory); a test path that does not exist or selects nothing
 (4, 5) is an error of the list, not a catch. Before the defects, each distinct set of tests runs
 once on the unchanged tree (``--no-baseline`` skips it): a set that already fails would "catch"
 every defect, so the run stops there.
@@ -25,6 +27,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -66,20 +69,34 @@ def load_defects(path: Path) -> list[dict]:
     return defects
 
 
+#: GB of address space each pytest run may take (``--memory``): a mutant that makes a loop grow
+#: its arrays without end fails with a MemoryError instead of taking the machine's memory.
+MEMORY_GB = 4.0
+
+
 def _pytest(tree: Path, tests: list[str], timeout: float) -> int | None:
-    """pytest's exit code for ``tests`` in ``tree`` (one process, stop at the first failure), or
-    None on timeout."""
+    """pytest's exit code for ``tests`` in ``tree`` (one process, stop at the first failure, at
+    most MEMORY_GB of address space), or None on timeout."""
     env = {**os.environ, "PYTHONPATH": str(tree), "OED_COMPILE": "0"}
     command = [sys.executable, "-m", "pytest", "-q", "-x", "-n", "0", "-p", "no:cacheprovider", *tests]
+    limit = int(MEMORY_GB * 2**30)
+
+    def cap() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
     try:
         return subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True,
-                              timeout=timeout).returncode
+                              timeout=timeout, preexec_fn=cap).returncode
     except subprocess.TimeoutExpired:
         return None
 
 
-#: pytest's exit codes → the outcome of a defect
+#: pytest's exit codes → the outcome of a defect (killed by a signal, < 0: ``caught*`` too)
 OUTCOMES = {0: "survived", 1: "caught", 2: "caught*", 3: "error", 4: "error", 5: "error", None: "timeout"}
+
+
+def _outcome(code: int | None) -> str:
+    return "caught*" if code is not None and code < 0 else OUTCOMES.get(code, "error")
 
 
 def run_one(defect: dict, timeout: float) -> tuple[dict, str, float]:
@@ -94,7 +111,7 @@ def run_one(defect: dict, timeout: float) -> tuple[dict, str, float]:
         mutated = source.replace(defect["find"], defect["replace"])
         assert mutated != source, defect["name"]
         target.write_text(mutated, encoding="utf-8")
-        outcome = OUTCOMES.get(_pytest(tree, defect["tests"], timeout), "error")
+        outcome = _outcome(_pytest(tree, defect["tests"], timeout))
     return defect, outcome, time.perf_counter() - started
 
 
@@ -107,15 +124,19 @@ def baseline(defects: list[dict], timeout: float, jobs: int) -> list[str]:
 
 
 def main() -> int:
+    global MEMORY_GB
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("names", nargs="*", help="only these defects (by name)")
     parser.add_argument("--only", metavar="CLASS", help="only the defects of this class")
     parser.add_argument("--jobs", type=int, default=2, help="defects checked at once (default 2)")
     parser.add_argument("--timeout", type=float, default=600.0, help="s per defect (default 600)")
     parser.add_argument("--defects", type=Path, default=Path(__file__).with_name("defects.yaml"))
+    parser.add_argument("--memory", type=float, default=MEMORY_GB,
+                        help=f"GB of address space per pytest run (default {MEMORY_GB:g})")
     parser.add_argument("--no-baseline", action="store_true",
                         help="skip running each test set on the unchanged tree first")
     args = parser.parse_args()
+    MEMORY_GB = args.memory
     defects = [d for d in load_defects(args.defects)
                if (not args.names or d["name"] in args.names) and (not args.only or d["class"] == args.only)]
     unknown = set(args.names) - {d["name"] for d in defects}
