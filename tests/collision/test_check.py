@@ -292,3 +292,22 @@ def test_the_violation_is_how_far_inside_the_safety_distance(distance, violation
 
     closest = ClosestApproach(("panda_link7", "obstacle0"), 1.0, distance, 0.03)
     assert closest.violation_m == pytest.approx(violation, abs=1e-15)
+
+
+def test_a_closest_approach_on_the_last_sample_is_found():
+    """A sweep that ends closest (the held rod nearing the base), clear of the safety distance (so
+    the margin test never flags it), on a sample off the distance grid: the last sample, as brute
+    force says."""
+    from oed.collision.check import DISTANCE_STRIDE
+
+    rod = Shape("cylinder", (0.02, 0.3), (0.0, 0.0, 0.15))
+    model = CollisionModel("panda", LOCKED, "panda_hand_tcp", rod, (Shape.plane(-0.3),), 0.001)
+    t = np.linspace(0, 1, 2 * DISTANCE_STRIDE + 7)
+    q = np.tile(PANDA_HOME, (t.size, 1))
+    q[:, 1] += 0.6 * t  # the shoulder leans forward: the held rod nears the base link
+    every = np.array([model.distances(qk) for qk in q])
+    k, pair = np.unravel_index(np.argmin(every), every.shape)
+    assert k == t.size - 1 and every.min() > model.margin and (t.size - 1) % DISTANCE_STRIDE
+    closest = model.closest(t, q)
+    assert (closest.time_s, closest.pair) == (t[-1], model.names[pair])
+    assert closest.distance_m == pytest.approx(every[k, pair], abs=1e-9)

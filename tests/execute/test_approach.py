@@ -236,3 +236,31 @@ def test_the_run_has_one_time_axis_from_zero_whatever_the_trajectorys_clock(star
     np.testing.assert_allclose(np.diff(t), 1 / MOVE_RATE, rtol=1e-6)
     np.testing.assert_allclose(t[run.segment == EXCITATION], trajectory.t[1:] + run.approach_s, atol=1e-9)
     np.testing.assert_allclose(t, reference.trajectory.t, atol=1e-9)
+
+
+def test_the_approach_and_the_return_each_last_their_own_closed_form(start_of):
+    """An excitation that ends elsewhere than it starts (a quintic from q_a to q_b): the approach
+    from ``start`` and the return to it cover different distances, and each lasts its own closed
+    form, on the run's clock and as reported."""
+    from oed.execute.approach import APPROACH, EXCITATION, RETURN, executable, minimum_jerk
+    from oed.model.trajectory import SampledTrajectory
+
+    problem, trajectory = start_of(NO_TORQUE_RATE)
+    keep = 1 - problem.spec.limits.margin
+    q_a = trajectory.q[0]
+    q_b = q_a.copy()
+    q_b[0] += 0.6 if q_a[0] < 0 else -0.6
+    t = np.arange(int(2.0 * MOVE_RATE) + 1) / MOVE_RATE
+    excitation = SampledTrajectory(t, *minimum_jerk(q_a, q_b, 2.0, t))
+    start = q_a.copy()
+    start[0] -= 0.3 if q_a[0] < 0 else -0.3  # 0.3 rad before q_a, 0.9 rad from q_b
+    run = executable(problem, excitation, start, MOVE_RATE)
+    clock, segment = run.trajectory.t, run.segment
+    approach, back = clock[segment == APPROACH], clock[segment == RETURN]
+    spans = {APPROACH: approach[-1] - approach[0],  # the shared boundary sample is the approach's
+             RETURN: back[-1] - clock[segment == EXCITATION][-1]}
+    for duration, distance, code in ((run.approach_s, q_a - start, APPROACH), (run.return_s, start - q_b, RETURN)):
+        bounds = _closed_form_durations(problem.robot.model, keep, np.abs(distance))
+        assert duration == pytest.approx(np.ceil(max(bounds.values()) * MOVE_RATE - 1e-9) / MOVE_RATE, abs=1e-12)
+        assert spans[code] == pytest.approx(duration, abs=1e-9)
+    assert run.return_s > run.approach_s

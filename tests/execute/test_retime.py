@@ -256,3 +256,25 @@ def test_toppras_own_timing_keeps_the_margined_torque_where_torque_binds():
     tau = np.array([pin.rnea(model, data, *state) for state in zip(q, dq, ddq, strict=True)])
     use = np.max(np.abs(tau) / (0.9 * model.effortLimit))
     assert 0.98 < use <= 1.01
+
+
+def test_auto_never_writes_a_timing_that_breaks_a_limit_when_another_keeps_them(designed, monkeypatch):
+    """Should TOPPRA's stretched timing come back still over a limit (its slowing gives up after
+    30 rounds), auto writes the uniformly slowed timing that keeps them, even though the breaking
+    one, being quicker, carries more information."""
+    import oed.execute.retime as retime_module
+    from oed.execute.retime import Retimed
+
+    problem, x = designed
+    over = _scaled(problem, x, 1.3 / _largest_use(problem, x))
+    quick = sample(problem, over, 250.0)  # breaks the margined limits by 30 %
+
+    def toppra_gave_up(problem, x, mode, rate):
+        return Retimed(quick, RetimeMode.STRETCH, problem.spec.duration, 0.5 * problem.spec.duration)
+
+    monkeypatch.setattr(retime_module, "_toppra", toppra_gave_up)
+    retimed = retime(problem, over, RetimeMode.AUTO, 250.0)
+    by_name = {c.name: c for c in retimed.candidates}
+    assert not by_name["stretched"].holds and by_name["slowed"].holds
+    assert by_name["stretched"].criterion > by_name["slowed"].criterion
+    assert retimed.mode is RetimeMode.SLOW

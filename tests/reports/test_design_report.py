@@ -66,3 +66,30 @@ def test_a_proxy_under_its_margin_is_named_with_its_pair_and_time(report):
                             "proxy_holds": False}
     summary = type(made)(made.trajectory, made.trajectory_initial, made.gramian, payload).summary()
     assert "6.5 mm (panda_link5–panda_leftfinger at 9.25 s) — UNDER the 10 mm margin" in summary
+
+
+def test_joints_png_draws_the_limits_and_the_margined_limits_the_design_keeps(report, monkeypatch):
+    """What joints.png is given: per row, the URDF's limit (Pinocchio's model) dashed, and, but for
+    the table height, the margined limit dotted (the joint range shrunk by margin/2 at each end,
+    the rates and torques at 1 − margin)."""
+    import oed.reports.plots as figures
+    from oed.reports.design_report import _trajectory_figure
+
+    problem, rep = report
+    drawn = {}
+
+    def capture(path, t, series, limits, margined=None, channels=None):
+        drawn.update(series=series, limits=limits, margined=margined)
+
+    monkeypatch.setattr(figures, "joint_trajectories", capture)
+    _trajectory_figure(None, problem, rep.trajectory)
+    model, margin = problem.robot.model, problem.spec.limits.margin
+    span = model.upperPositionLimit - model.lowerPositionLimit
+    q_label, dq_label, tau_label = "q [rad]", "dq [rad/s]", "τ [N·m]"
+    np.testing.assert_array_equal(drawn["limits"][q_label][0], model.lowerPositionLimit)
+    np.testing.assert_allclose(drawn["margined"][q_label][0], model.lowerPositionLimit + margin / 2 * span)
+    np.testing.assert_allclose(drawn["margined"][q_label][1], model.upperPositionLimit - margin / 2 * span)
+    np.testing.assert_allclose(drawn["margined"][dq_label][1], (1 - margin) * model.velocityLimit)
+    np.testing.assert_allclose(drawn["margined"][tau_label][0], -(1 - margin) * model.effortLimit)
+    np.testing.assert_array_equal(drawn["limits"][tau_label][1], model.effortLimit)
+    assert "sensor z [m]" in drawn["limits"] and "sensor z [m]" not in drawn["margined"]
