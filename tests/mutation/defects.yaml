@@ -376,3 +376,61 @@
   replace: "spheres = [_enclosing_sphere(pieces[label == k].mean(axis=1))"
   tests: [tests/collision/test_proxy.py]
   note: blind
+# (a second blind round, after the tests for the first round's survivors)
+- name: regularised-norm-above-the-norm
+  class: margins
+  file: oed/collision/rows.py
+  find: "return ca.sqrt(ca.sumsqr(vector) + CENTRE_EPSILON**2) - CENTRE_EPSILON"
+  replace: "return ca.sqrt(ca.sumsqr(vector) + CENTRE_EPSILON**2) + CENTRE_EPSILON"
+  tests: [tests/collision/test_proxy.py, tests/design/test_limits.py]
+  note: blind
+- name: sphere-obstacle-radius-added
+  class: margins
+  file: oed/collision/rows.py
+  find: "return _norm(local) - half[0]"
+  replace: "return _norm(local) + half[0]"
+  tests: [tests/collision/test_proxy.py]
+  note: blind
+- name: tightening-lowers-the-lower-bound
+  class: margins
+  file: oed/design/limits.py
+  find: "lower, upper = self.lower + shifts[0], self.upper - shifts[1]"
+  replace: "lower, upper = self.lower - shifts[0], self.upper - shifts[1]"
+  tests: [tests/design/test_problem.py::test_tightening_moves_only_the_two_nodes_around_an_excess,
+          tests/design/test_problem.py::test_tightened_bounds_never_cross, tests/design/test_refine.py]
+  note: blind
+- name: stretch-torque-against-the-limit-itself
+  class: timing
+  file: oed/execute/retime.py
+  find: "elif spec_limits.torque and _torque_ratio(problem, trajectory) > keep:"
+  replace: "elif spec_limits.torque and _torque_ratio(problem, trajectory) > 1.0:"
+  tests: [tests/execute/test_retime.py]
+  note: blind
+- name: limit-use-of-the-margined-limits
+  class: margins
+  file: oed/execute/run.py
+  find: "limit_use(real))"
+  replace: "limit_use(targets))"
+  tests: [tests/reports/test_design_report.py, tests/execute/test_run.py]
+  note: blind
+- name: e-slack-start-above-the-least-eigenvalue
+  class: criterion
+  file: oed/design/objective.py
+  find: "t0 = 0.9 * eigen_min if eigen_min > 0 else eigen_min - 1e-3"
+  replace: "t0 = 1.1 * eigen_min if eigen_min > 0 else eigen_min - 1e-3"
+  tests: [tests/design/test_objective.py, tests/design/test_nuisance.py]
+  note: blind
+- name: box-obstacle-full-sides-as-half
+  class: margins
+  file: oed/collision/proxy.py
+  find: "excess = np.abs(local) - np.asarray(half)"
+  replace: "excess = np.abs(local) - 2 * np.asarray(half)"
+  tests: [tests/collision/test_proxy.py]
+  note: blind
+- name: torque-rate-per-sample-not-per-second
+  class: timing
+  file: oed/design/limits.py
+  find: "return np.gradient(s.tau, s.trajectory.t, axis=0)"
+  replace: "return np.gradient(s.tau, axis=0)"
+  tests: [tests/design/test_limits.py]
+  note: blind
