@@ -239,23 +239,41 @@ def test_auto_stretches_a_design_that_breaks_only_the_torque_rate():
     assert _reference_use(problem, retimed.trajectory, keep)["torque_rate"] <= 1 + 1e-3
 
 
-def test_toppras_own_timing_keeps_the_margined_torque_where_torque_binds():
-    """A 3 kg object 15 cm out, whose time-optimal timing is torque-bound: TOPPRA's own timing,
-    sampled at 1 kHz, reaches (1 − margin) of the effort limit and stays within 1 % of it
-    (its constraint holds at its grid points), the torques from Pinocchio's rnea."""
-    from oed.execute.retime import time_optimal
+#: A 3 kg object 15 cm out: the time-optimal timing of this spec's start 2 is torque-bound.
+HEAVY = {**SPEC, "limits": {"margin": 0.1, "torque_rate": False},
+         "object": {"mass": 3.0, "com": [0.0, 0.0, 0.15], "inertia": [0.02, 0.02, 0.02]}}
 
-    spec = {**SPEC, "limits": {"margin": 0.1, "torque_rate": False},
-            "object": {"mass": 3.0, "com": [0.0, 0.0, 0.15], "inertia": [0.02, 0.02, 0.02]}}
-    problem = DesignProblem(parse_spec(spec, "<test>"))
-    x = problem.random_start(np.random.default_rng(2))
-    trajectory, fastest = time_optimal(problem, x)
-    t = np.linspace(0.0, fastest, int(fastest * 1000) + 1)
-    q, dq, ddq = (np.asarray(trajectory(t, order)) for order in range(3))
+
+@pytest.fixture(scope="module")
+def heavy():
+    problem = DesignProblem(parse_spec(HEAVY, "<test>"))
+    return problem, problem.random_start(np.random.default_rng(2))
+
+
+def _torque_use(problem, q, dq, ddq) -> float:
+    """The largest |τ| / ((1 − margin) effort), τ from Pinocchio's rnea."""
     model, data = problem.robot.model, problem.robot.model.createData()
     tau = np.array([pin.rnea(model, data, *state) for state in zip(q, dq, ddq, strict=True)])
-    use = np.max(np.abs(tau) / (0.9 * model.effortLimit))
-    assert 0.98 < use <= 1.01
+    return float(np.max(np.abs(tau) / ((1 - problem.spec.limits.margin) * model.effortLimit)))
+
+
+def test_toppras_own_timing_keeps_the_margined_torque_where_torque_binds(heavy):
+    """TOPPRA's own timing, sampled at 1 kHz, reaches (1 − margin) of the effort limit and stays
+    within 1 % of it (its constraint holds at its grid points), the torques from Pinocchio's rnea."""
+    from oed.execute.retime import time_optimal
+
+    problem, x = heavy
+    trajectory, fastest = time_optimal(problem, x)
+    t = np.linspace(0.0, fastest, int(fastest * 1000) + 1)
+    assert 0.98 < _torque_use(problem, *(np.asarray(trajectory(t, order)) for order in range(3))) <= 1.01
+
+
+def test_the_time_optimal_timing_written_keeps_the_margined_torque_on_every_sample(heavy):
+    """What is written (TOPPRA's timing slowed where its spline leaves the limits between grid
+    points) keeps (1 − margin) of the effort limit on every sample, and is torque-bound."""
+    problem, x = heavy
+    written = retime(problem, x, RetimeMode.TIME_OPTIMAL, 250.0).trajectory
+    assert 0.97 < _torque_use(problem, written.q, written.dq, written.ddq) <= 1 + 1e-6
 
 
 def test_auto_never_writes_a_timing_that_breaks_a_limit_when_another_keeps_them(designed, monkeypatch):
