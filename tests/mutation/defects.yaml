@@ -405,7 +405,11 @@
   find: "elif spec_limits.torque and _torque_ratio(problem, trajectory) > keep:"
   replace: "elif spec_limits.torque and _torque_ratio(problem, trajectory) > 1.0:"
   tests: [tests/execute/test_retime.py]
-  note: blind
+  note: >-
+    blind; survives. Not equivalent, but the branch is reached only when the torque alone leaves
+    its margined limit between TOPPRA's grid points: on every Panda path tried TOPPRA's spline
+    also overshoots the margined acceleration (by 0.2-10 %), and the slowing that mends it brings
+    the torque inside too. A test needs a torque-bound path whose accelerations stay inside.
 - name: limit-use-of-the-margined-limits
   class: margins
   file: oed/execute/run.py
