@@ -141,3 +141,52 @@ def test_the_table_is_well_formed():
     np.testing.assert_allclose(LIMITS["position"].margined(lower, upper, 0.1), ([-1.7], [3.7]))
     np.testing.assert_allclose(LIMITS["velocity"].margined(lower, upper, 0.1), ([-1.8], [3.6]))
     assert LIMITS["table"].margined(lower, upper, 0.1) == (lower, upper)
+
+
+def test_the_nlp_keeps_each_limit_at_its_margined_bound(problem_and_x):
+    """Every block of the NLP's limit rows, against the URDF's limits (Pinocchio's model) and the
+    spec: the joint range shrunk by margin/2 of its width at each end, the rates, torque and torque
+    rate at ±(1 − margin) of theirs, the table height as it is and the proxy at collision.margin."""
+    problem, _ = problem_and_x
+    spec, model, limits = problem.spec, problem.robot.model, problem.robot.limits
+    margin, keep = spec.limits.margin, 1 - spec.limits.margin
+    span = model.upperPositionLimit - model.lowerPositionLimit
+    expected = {
+        "position": (model.lowerPositionLimit + margin / 2 * span, model.upperPositionLimit - margin / 2 * span),
+        "velocity": (-keep * model.velocityLimit, keep * model.velocityLimit),
+        "acceleration": (-keep * limits.acceleration, keep * limits.acceleration),
+        "jerk": (-keep * limits.jerk, keep * limits.jerk),
+        "torque": (-keep * model.effortLimit, keep * model.effortLimit),
+        "torque_rate": (np.full(7, -keep * spec.limits.torque_rate), np.full(7, keep * spec.limits.torque_rate)),
+        "table": (np.array([spec.limits.table_height]), np.array([np.inf])),
+        "collision_proxy": (np.full(len(problem.space.proxy.rows), spec.collision.margin),
+                            np.full(len(problem.space.proxy.rows), np.inf))}
+    blocks = {block.name: block for block in problem.limit_blocks}
+    assert set(blocks) == set(expected)
+    for name, (lower, upper) in expected.items():
+        block = blocks[name]
+        columns = block.lower.size // lower.size
+        np.testing.assert_allclose(block.lower, np.tile(lower, columns), rtol=1e-12, err_msg=name)
+        np.testing.assert_allclose(block.upper, np.tile(upper, columns), rtol=1e-12, err_msg=name)
+
+
+@pytest.mark.parametrize("k", [1.0, 1.37, 2.5])
+def test_each_timing_limit_on_a_uniformly_slowed_trajectory_is_that_of_the_slowed_motion(problem_and_x, k):
+    """Limit.slowed(samples, k) against the slowed motion itself, q_k(t) = q(t/k) sampled at k t_i
+    (oed's sampling at rate/k): the rates from its own derivatives, its torques from Pinocchio's
+    rnea on (q, dq/k, ddq/k²), its torque rates their central differences in its own time."""
+    from oed.design.limits import Samples
+
+    problem, x = problem_and_x
+    rate = 200.0
+    designed = sample(problem, x, rate)
+    slowed = sample(problem, x, rate / k, k)
+    np.testing.assert_allclose(slowed.t, k * designed.t, rtol=1e-12, atol=1e-12)
+    model, data = problem.robot.model, problem.robot.model.createData()
+    tau = np.array([pin.rnea(model, data, q, dq, ddq) for q, dq, ddq in
+                    zip(slowed.q, slowed.dq, slowed.ddq, strict=True)])
+    reference = {"velocity": slowed.dq, "acceleration": slowed.ddq, "jerk": slowed.dddq, "torque": tau,
+                 "torque_rate": np.gradient(tau, slowed.t, axis=0)}
+    samples = Samples(problem.space, designed)
+    for name, expected in reference.items():
+        _close(LIMITS[name].slowed(samples, k), expected, 1e-9, name)

@@ -237,3 +237,62 @@ def test_auto_stretches_a_design_that_breaks_only_the_torque_rate():
     assert retimed.forced_by[0].use == pytest.approx(1.2, rel=1e-3)
     assert retimed.duration_s > problem.spec.duration
     assert _reference_use(problem, retimed.trajectory, keep)["torque_rate"] <= 1 + 1e-3
+
+
+#: A 3 kg object 15 cm out: the time-optimal timing of this spec's start 2 is torque-bound.
+HEAVY = {**SPEC, "limits": {"margin": 0.1, "torque_rate": False},
+         "object": {"mass": 3.0, "com": [0.0, 0.0, 0.15], "inertia": [0.02, 0.02, 0.02]}}
+
+
+@pytest.fixture(scope="module")
+def heavy():
+    problem = DesignProblem(parse_spec(HEAVY, "<test>"))
+    return problem, problem.random_start(np.random.default_rng(2))
+
+
+def _torque_use(problem, q, dq, ddq) -> float:
+    """The largest |τ| / ((1 − margin) effort), τ from Pinocchio's rnea."""
+    model, data = problem.robot.model, problem.robot.model.createData()
+    tau = np.array([pin.rnea(model, data, *state) for state in zip(q, dq, ddq, strict=True)])
+    return float(np.max(np.abs(tau) / ((1 - problem.spec.limits.margin) * model.effortLimit)))
+
+
+def test_toppras_own_timing_keeps_the_margined_torque_where_torque_binds(heavy):
+    """TOPPRA's own timing, sampled at 1 kHz, reaches (1 − margin) of the effort limit and stays
+    within 1 % of it (its constraint holds at its grid points), the torques from Pinocchio's rnea."""
+    from oed.execute.retime import time_optimal
+
+    problem, x = heavy
+    trajectory, fastest = time_optimal(problem, x)
+    t = np.linspace(0.0, fastest, int(fastest * 1000) + 1)
+    assert 0.98 < _torque_use(problem, *(np.asarray(trajectory(t, order)) for order in range(3))) <= 1.01
+
+
+def test_the_time_optimal_timing_written_keeps_the_margined_torque_on_every_sample(heavy):
+    """What is written (TOPPRA's timing slowed where its spline leaves the limits between grid
+    points) keeps (1 − margin) of the effort limit on every sample, and is torque-bound."""
+    problem, x = heavy
+    written = retime(problem, x, RetimeMode.TIME_OPTIMAL, 250.0).trajectory
+    assert 0.97 < _torque_use(problem, written.q, written.dq, written.ddq) <= 1 + 1e-6
+
+
+def test_auto_never_writes_a_timing_that_breaks_a_limit_when_another_keeps_them(designed, monkeypatch):
+    """Should TOPPRA's stretched timing come back still over a limit (its slowing gives up after
+    30 rounds), auto writes the uniformly slowed timing that keeps them, even though the breaking
+    one, being quicker, carries more information."""
+    import oed.execute.retime as retime_module
+    from oed.execute.retime import Retimed
+
+    problem, x = designed
+    over = _scaled(problem, x, 1.3 / _largest_use(problem, x))
+    quick = sample(problem, over, 250.0)  # breaks the margined limits by 30 %
+
+    def toppra_gave_up(problem, x, mode, rate):
+        return Retimed(quick, RetimeMode.STRETCH, problem.spec.duration, 0.5 * problem.spec.duration)
+
+    monkeypatch.setattr(retime_module, "_toppra", toppra_gave_up)
+    retimed = retime(problem, over, RetimeMode.AUTO, 250.0)
+    by_name = {c.name: c for c in retimed.candidates}
+    assert not by_name["stretched"].holds and by_name["slowed"].holds
+    assert by_name["stretched"].criterion > by_name["slowed"].criterion
+    assert retimed.mode is RetimeMode.SLOW
