@@ -31,6 +31,12 @@ the object to the logged number in this order:
                        sensor and object, H(s) = (2ζω s + ω²)/(s² + 2ζω s + ω²),
                        ω = 2π F (Hz), damping ratio ZETA; DC gain 1, it shows when the
                        motion has energy near F
+  flexible=F,ZETA,GFX,GFY,GFZ,GTX,GTY,GTZ[,F,ZETA,G...]
+                       several modes, each with its gain per axis:
+                       logged = w + Σ_k g_k (H_k ∗ w − w)
+  hinges=F1,Z1,F2,Z2,F3,Z3
+                       a grasp compliant about three hinges (sensor x, y, z): three
+                       modes, the torque about each hinge's axis through its own mode
   delay=D              the wrench stream lags the kinematics by D s (latency of the
                        sensor's filter and bus): the row at t holds the wrench of t − D
   misalignment=RX,RY,RZ
@@ -92,7 +98,7 @@ def add_parser(commands) -> None:
                           help="true inertia about the COM, kg·m², sensor axes (3 or 6 values)")
     simulate.add_argument("--effect", action="append", metavar="NAME=V1,V2,...",
                           help="inject an effect (repeatable): bias=6 values, drift=6, delay=1, "
-                               "misalignment=3, scale=6, flexible=F,ZETA; see above")
+                               "misalignment=3, scale=6, flexible=F,ZETA (or 8 per mode), hinges=6; see above")
     simulate.add_argument("--noise-force", type=number(0.0), metavar="STD",
                           help="force noise per axis, N (default: the spec's, else 0.05)")
     simulate.add_argument("--noise-torque", type=number(0.0), metavar="STD",

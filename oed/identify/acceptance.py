@@ -65,6 +65,8 @@ def flexible_or_delay(problem: Problem, current: Fit, folds: int) -> tuple[Fit, 
     comparison for the report), or (current, None) when the mode is not at its bound.
     """
     parameters = EFFECTS["flexible"].parameters(current.transforms["flexible"])
+    if len(parameters["frequency_hz"]) > 1:  # several modes: each lightly damped where it was needed
+        return current, None
     frequency, damping = parameters["frequency_hz"][0], parameters["damping_ratio"][0]
     if damping < DAMPING_BOUND:
         return current, None
@@ -125,9 +127,12 @@ def undetermined(result: Fit, name: str, problem: Problem | None = None) -> str 
     if not (np.all(np.isfinite(covariance)) and np.all(np.isfinite(theta))):
         return "a standard deviation of its parameters is infinite or undefined"
     if name == "flexible":
-        std_log_f = float(np.sqrt(max(covariance[0, 0], 0.0)))
-        if not std_log_f < 1.0:
-            return f"its frequency is not determined (σ of ln f = {std_log_f:.3g} ≥ 1: σ_f > f)"
+        step = 2 if len(theta) == 2 else 8  # θ = [ln f, logit ζ] or, per mode, [ln f, logit ζ, gains]
+        for k in range(0, len(theta), step):
+            std_log_f = float(np.sqrt(max(covariance[k, k], 0.0)))
+            if not std_log_f < 1.0:
+                which = "its frequency" if len(theta) == 2 else f"mode {k // step + 1}'s frequency"
+                return f"{which} is not determined (σ of ln f = {std_log_f:.3g} ≥ 1: σ_f > f)"
         excess = 0.0 if problem is None else free_response_excess(problem, result)
         if excess > 1.0:  # a transient larger than everything measured is not a fit of the data
             return (f"its free response from the fitted initial state is {excess:.3g}× the measured "

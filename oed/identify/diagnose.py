@@ -70,6 +70,7 @@ from oed.identify.evidence import (  # noqa: F401 (re-exported)
 )
 from oed.identify.kinematics import LogMotion, log_motion, robot_for_log
 from oed.identify.logs import MeasuredLog
+from oed.identify.modes import choose_modes
 from oed.identify.payload import (  # noqa: F401 (re-exported)
     _analysis,
     effect_parameters,
@@ -144,6 +145,7 @@ class Diagnosis:
     rows_in_log: int = 0
     flexible_vs_delay: dict | None = None
     static_labels: np.ndarray | None = None  # a static-pose log: the pose of each row
+    modes: dict | None = None  # how many modes the flexible fit has, and the evidence (modes.py)
 
     @property
     def static(self) -> bool:
@@ -174,8 +176,16 @@ def split_rows(motion: LogMotion, boundary: float) -> tuple[np.ndarray, np.ndarr
     return fit_rows, motion.valid & ~fit_rows
 
 
-def _refit(problem: Problem, current: Fit, candidate: Candidate) -> Fit:
-    """Everything refitted jointly with the candidate added, from the best of its starts."""
+def _refit(problem: Problem, current: Fit, candidate: Candidate, folds=None,
+           selections: dict | None = None) -> Fit:
+    """Everything refitted jointly with the candidate added, from the best of its starts; a mode
+    with its number of modes chosen by blocked cross-validation (:mod:`oed.identify.modes`), the
+    choice recorded in ``selections``."""
+    if candidate.name == "flexible" and folds is not None:
+        result, selection = choose_modes(problem, current, candidate, folds)
+        if selections is not None:
+            selections["flexible"] = selection
+        return result
     effects = ordered(current.effects + (candidate.name,))
     sigma = noise_sigma(current, problem)
     effect = EFFECTS[candidate.name]
@@ -290,6 +300,7 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
     report("rigid-body fit")
     before = _rigid_fit(problem, _initial_sigma(log))
     current, added, rounds, removed, rejected = before, [], [], [], []
+    selections: dict = {}
     remaining = list(candidates)
     while remaining:
         report(f"testing {', '.join(remaining)}")
@@ -298,7 +309,7 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
         supported = sorted((c for c in results if c.supported), key=lambda c: -c.loss_reduction)
         for best in supported:  # the best supported candidate whose joint fit does lower the loss
             report(f"adding {best.name}")
-            refitted = _refit(problem, current, best)
+            refitted = _refit(problem, current, best, folds, selections)
             reason = undetermined(refitted, best.name, problem)
             if reason:
                 report(f"not adding {best.name}: {reason}")
@@ -347,7 +358,8 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
                           before_final=before_final,
                           before_final_pi=_consistent(before_final, options.mass),
                           rows_in_log=len(log.t), flexible_vs_delay=comparison,
-                          static_labels=static_labels)
+                          static_labels=static_labels,
+                          modes=selections.get("flexible") if "flexible" in after.effects else None)
     if static_labels is None:
         diagnosis.analysis.update(_analysis(diagnosis))
     else:

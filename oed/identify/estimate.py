@@ -195,11 +195,14 @@ def pack_transforms(effects, transforms) -> tuple[list[str], np.ndarray]:
     return names, (np.concatenate([transforms[n] for n in names]) if names else np.zeros(0))
 
 
-def unpack_transforms(names, z) -> dict:
+def unpack_transforms(names, z, like: dict | None = None) -> dict:
+    """z (packed θ) → name → θ; ``like``: transforms whose θ lengths to follow (an effect whose θ
+    length varies, such as several modes), else each effect's ``size``."""
     out, i = {}, 0
     for n in names:
-        out[n] = z[i:i + EFFECTS[n].size]
-        i += EFFECTS[n].size
+        size = len(like[n]) if like is not None else EFFECTS[n].size
+        out[n] = z[i:i + size]
+        i += size
     return out
 
 
@@ -223,11 +226,11 @@ def prior_loss(transforms: dict) -> float:
     return total
 
 
-def _prior_rows(names, z: np.ndarray, n_linear: int) -> tuple[np.ndarray, np.ndarray]:
+def _prior_rows(names, z: np.ndarray, n_linear: int, like: dict) -> tuple[np.ndarray, np.ndarray]:
     """Rows (k, n_linear + len z) and targets (k,) that add the priors to a Gauss–Newton step."""
     rows, targets, offset = [], [], n_linear
     for name in names:
-        size, std = EFFECTS[name].size, EFFECTS[name].prior_std()
+        size, std = len(like[name]), EFFECTS[name].prior_std()
         if std is not None:
             for k in range(size):
                 row = np.zeros(n_linear + len(z))
@@ -262,19 +265,19 @@ def _additive_prediction(problem: Problem, effects, beta, transforms: dict) -> n
     return out
 
 
-def sensitivities(problem: Problem, names, z, rigid: np.ndarray) -> np.ndarray:
+def sensitivities(problem: Problem, names, z, rigid: np.ndarray, like: dict | None = None) -> np.ndarray:
     """∂(logged prediction)/∂z (M, 6, len z) by central differences of the transform chain.
 
     The chain's output before each effect is computed once; a perturbed effect then runs
     only itself and the effects after it (the flexible mode, the costly one, comes first).
     """
     columns = np.empty(rigid.shape + (len(z),))
-    transforms = unpack_transforms(names, z)
+    transforms = unpack_transforms(names, z, like)
     prefix, j = rigid, 0
     for position, name in enumerate(names):
         effect = EFFECTS[name]
         suffix = {n: transforms[n] for n in names[position + 1:]}
-        for k, h in enumerate(effect.perturbation(problem.ctx)):
+        for k, h in enumerate(effect.perturbation_for(transforms[name], problem.ctx)):
             up, down = transforms[name].copy(), transforms[name].copy()
             up[k] += h
             down[k] -= h
@@ -286,7 +289,7 @@ def sensitivities(problem: Problem, names, z, rigid: np.ndarray) -> np.ndarray:
     return columns
 
 
-def _fix_gauge(problem: Problem, names: list[str], z: np.ndarray) -> np.ndarray:
+def _fix_gauge(problem: Problem, names: list[str], z: np.ndarray, like: dict | None = None) -> np.ndarray:
     """Without a known mass, a gain common to all six axes is the object's scale: keep the force
     gains' geometric mean at 1 (their θ = ln s sums to 0), so the mass takes a common force gain.
 
@@ -298,7 +301,7 @@ def _fix_gauge(problem: Problem, names: list[str], z: np.ndarray) -> np.ndarray:
     """
     if problem.mass is not None or "scale" not in names:
         return z
-    transforms = unpack_transforms(names, z.copy())
+    transforms = unpack_transforms(names, z.copy(), like)
     theta = transforms["scale"].copy()
     theta -= theta[:3].mean()
     transforms["scale"] = theta
@@ -334,22 +337,23 @@ def fit(problem: Problem, effects: tuple[str, ...], sigma: np.ndarray,
     """
     transforms = {n: np.asarray(v, dtype=float) for n, v in (transforms or {}).items() if n in effects}
     names, z = pack_transforms(effects, transforms)
-    z = _fix_gauge(problem, names, z)
-    X, y, beta, loss = _evaluate(problem, effects, unpack_transforms(names, z), sigma)
+    like = dict(transforms)
+    z = _fix_gauge(problem, names, z, like)
+    X, y, beta, loss = _evaluate(problem, effects, unpack_transforms(names, z, like), sigma)
     iterations, damping = 0, INITIAL_DAMPING
     for iterations in range(1, MAX_ITERATIONS + 1):  # noqa: B007 (the count is reported)
         if not names:
             break
         rigid = rigid_prediction(problem, _full_pi(problem, beta))
-        S = sensitivities(problem, names, z, rigid)
+        S = sensitivities(problem, names, z, rigid, like)
         A, b = _weighted(problem, np.concatenate([X, S], axis=2), y, sigma)
-        prior_rows, prior_targets = _prior_rows(names, z, X.shape[2])
+        prior_rows, prior_targets = _prior_rows(names, z, X.shape[2], like)
         normal = _NormalEquations(np.vstack([A, prior_rows]), np.r_[b, prior_targets],
                                   first_damped=X.shape[2])
         improved = False
         for _ in range(DAMPING_TRIES):
-            trial = _fix_gauge(problem, names, z + normal.step(damping))
-            X_t, y_t, beta_t, loss_t = _evaluate(problem, effects, unpack_transforms(names, trial), sigma)
+            trial = _fix_gauge(problem, names, z + normal.step(damping), like)
+            X_t, y_t, beta_t, loss_t = _evaluate(problem, effects, unpack_transforms(names, trial, like), sigma)
             if loss_t < loss:
                 improved = True
                 damping = max(damping / 3.0, MIN_DAMPING)
@@ -361,7 +365,7 @@ def fit(problem: Problem, effects: tuple[str, ...], sigma: np.ndarray,
         z, X, y, beta, loss = trial, X_t, y_t, beta_t, loss_t
         if decrease < LOSS_TOLERANCE:
             break
-    transforms = unpack_transforms(names, z)
+    transforms = unpack_transforms(names, z, like)
     return _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, iterations)
 
 
@@ -370,7 +374,7 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
     rigid = rigid_prediction(problem, pi)
     prediction = (apply_transforms(rigid, transforms, problem.ctx)
                   + _additive_prediction(problem, effects, beta, transforms))
-    S = sensitivities(problem, names, z, rigid) if names else np.zeros(X.shape[:2] + (0,))
+    S = sensitivities(problem, names, z, rigid, transforms) if names else np.zeros(X.shape[:2] + (0,))
     A, _ = _weighted(problem, np.concatenate([X, S], axis=2), y, sigma)
     whitened = ((problem.wrench - prediction)[problem.rows] / sigma)
     kappa = integrated_autocorrelation_time(whitened)
@@ -385,10 +389,11 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
     pi_null[index] = unseen
     linear, layout, i = {}, {"pi": slice(0, n_pi)}, n_pi
     for n in [n for n in ADDITIVE_ORDER if n in effects] + names:
-        layout[n] = slice(i, i + EFFECTS[n].size)
+        size = EFFECTS[n].size if n in ADDITIVE_ORDER else len(transforms[n])
+        layout[n] = slice(i, i + size)
         if n in ADDITIVE_ORDER:
             linear[n] = beta[layout[n]]
-        i += EFFECTS[n].size
+        i += size
     return Fit(effects=tuple(effects), pi=pi, linear=linear, transforms=transforms, prediction=prediction,
                sigma=np.asarray(sigma, dtype=float), covariance=covariance, pi_covariance=pi_cov,
                pi_null=pi_null, kappa=kappa, loss=loss, iterations=iterations, layout=layout)

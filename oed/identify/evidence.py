@@ -67,7 +67,7 @@ def base_columns(problem: Problem, current: Fit) -> tuple[np.ndarray, np.ndarray
     names, z = pack_transforms(current.effects, current.transforms)
     if names:
         rigid = rigid_prediction(problem, current.pi)
-        X = np.concatenate([X, sensitivities(problem, names, z, rigid)], axis=2)
+        X = np.concatenate([X, sensitivities(problem, names, z, rigid, current.transforms)], axis=2)
     return X, y
 
 

@@ -138,10 +138,15 @@ def effect_parameters(result: Fit, name: str) -> tuple[dict, dict]:
     theta = result.linear[name] if effect.linear else result.transforms[name]
     std_theta = result.parameter_std(name)
     parameters = effect.parameters(theta)
-    if name == "flexible":  # θ = [ln f, logit ζ]: σ_f = f σ_ln f, σ_ζ = ζ (1 − ζ) σ_logit ζ
-        f, z = parameters["frequency_hz"][0], parameters["damping_ratio"][0]
-        return parameters, {"frequency_hz": [float(f * std_theta[0])],
-                            "damping_ratio": [float(z * (1 - z) * std_theta[1])]}
+    if name == "flexible":  # per mode θ = [ln f, logit ζ (, gains)]: σ_f = f σ_ln f, σ_ζ = ζ (1 − ζ) σ_logit ζ
+        step = 2 if len(theta) == 2 else 8
+        std = {"frequency_hz": [], "damping_ratio": []}
+        for k, (f, z) in enumerate(zip(parameters["frequency_hz"], parameters["damping_ratio"], strict=True)):
+            std["frequency_hz"].append(float(f * std_theta[step * k]))
+            std["damping_ratio"].append(float(z * (1 - z) * std_theta[step * k + 1]))
+        if step == 8:
+            std["axis_gains"] = [std_theta[8 * k + 2:8 * k + 8].tolist() for k in range(len(theta) // 8)]
+        return parameters, std
     spread = effect.parameters(theta + std_theta)
     return parameters, {k: np.abs(np.asarray(spread[k]) - np.asarray(v)).tolist()
                         for k, v in parameters.items()}
@@ -153,7 +158,7 @@ def report_payload(d: Diagnosis) -> dict:
     for name, candidate in d.added:
         parameters, stds = effect_parameters(d.final or d.after, name)
         entry = {"name": name, "parameters": parameters, "std": stds, "evidence": candidate.evidence()}
-        if name == "flexible" and parameters["damping_ratio"][0] > 0.99:
+        if name == "flexible" and len(parameters["damping_ratio"]) == 1 and parameters["damping_ratio"][0] > 0.99:
             entry["note"] = ("damping ratio at its bound: the data ask for an overdamped, filter-like "
                              "dynamic rather than a lightly damped mode")
         if name == "delay" and (d.flexible_vs_delay or {}).get("kept") == "delay":
@@ -192,6 +197,7 @@ def report_payload(d: Diagnosis) -> dict:
         "candidates": list(d.options.candidates),
         "rejected": d.rejected,
         "flexible_vs_delay": d.flexible_vs_delay,
+        "flexible_modes": d.modes,
     })
 
 

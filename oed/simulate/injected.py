@@ -126,18 +126,48 @@ class InjectedFlexible:
 
     frequency_hz: float
     damping_ratio: float
+    #: the mode's gain on each axis (fx fy fz tx ty tz): logged_a = w_a + g_a (H ∗ w_a − w_a);
+    #: None: every axis goes through the mode whole (g = 1)
+    gains: tuple[float, float, float, float, float, float] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "frequency_hz",
                            _finite_number("flexible.frequency_hz", self.frequency_hz, 0.0, strict=True))
         object.__setattr__(self, "damping_ratio",
                            _finite_number("flexible.damping_ratio", self.damping_ratio, 0.0))
+        if self.gains is not None:
+            object.__setattr__(self, "gains", _finite_vector("flexible.gains", self.gains, 6))
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C, D) of one channel (controllable canonical form of H)."""
         w, z = 2 * np.pi * self.frequency_hz, self.damping_ratio
         A = np.array([[0.0, 1.0], [-w * w, -2 * z * w]])
         return A, np.array([[0.0], [1.0]]), np.array([[w * w, 2 * z * w]]), np.zeros((1, 1))
+
+
+@dataclass(frozen=True)
+class InjectedModes:
+    """Several compliant modes, each with its gain per axis: logged_a = w_a + Σ_k g_ka (H_k ∗ w_a − w_a).
+
+    A grasp compliant about three hinges (:meth:`hinges`) is three lightly damped modes, one per
+    axis, each at its own frequency: the torque about a hinge's axis is passed on through the
+    hinge's spring and damper, the forces and the other torques rigidly (a hinge stiff in
+    translation). ``modes``: :class:`InjectedFlexible` with ``gains``.
+    """
+
+    modes: tuple[InjectedFlexible, ...]
+
+    def __post_init__(self) -> None:
+        if not self.modes or any(m.gains is None for m in self.modes):
+            raise SimulationError("flexible: several modes need their gains, 8 numbers per mode "
+                                  "(F, ZETA, six axis gains)")
+
+    @classmethod
+    def hinges(cls, values) -> InjectedModes:
+        """Three hinges about the sensor's x, y, z axes: ``values`` = F1, ZETA1, F2, ZETA2, F3, ZETA3."""
+        values = _finite_vector("hinges", values, 6)
+        return cls(tuple(InjectedFlexible(values[2 * i], values[2 * i + 1],
+                                          tuple(float(3 + i == a) for a in range(6))) for i in range(3)))
 
 
 #: Effect name → (type, number of values on the command line), in the order they act.
@@ -157,7 +187,7 @@ INJECTED: dict[str, tuple[type, int]] = {
 class Effects:
     """The injected effects, each None when absent (names and parameters: the cli contract's)."""
 
-    flexible: InjectedFlexible | None = None
+    flexible: InjectedFlexible | InjectedModes | None = None
     delay: InjectedDelay | None = None
     misalignment: InjectedMisalignment | None = None
     scale: InjectedScale | None = None
@@ -174,8 +204,17 @@ def effect_from_values(name: str, values) -> InjectedEffect:
     """An effect from its name and a flat list of values (``bias``: fx fy fz tx ty tz, SI units).
 
     ``bias``, ``drift``, ``scale``: 6 values (force axes, then torque axes); ``delay``: 1 (s);
-    ``misalignment``: 3 (rad); ``flexible``: 2 (Hz, damping ratio).
+    ``misalignment``: 3 (rad); ``flexible``: 2 (Hz, damping ratio), or 8 per mode (Hz, damping
+    ratio, six axis gains); ``hinges``: 6 (Hz and damping ratio of the hinges about x, y, z).
     """
+    if name == "hinges":
+        return InjectedModes.hinges(values)
+    if name == "flexible" and np.size(values) != 2:
+        values = np.asarray(values, dtype=float).reshape(-1)
+        if values.size % 8 or not values.size:
+            raise SimulationError(f"flexible: expected 2 numbers (F, ZETA) or 8 per mode (F, ZETA, six "
+                                  f"axis gains), got {values.size}")
+        return InjectedModes(tuple(InjectedFlexible(m[0], m[1], tuple(m[2:])) for m in values.reshape(-1, 8)))
     if name not in INJECTED:
         raise SimulationError(f"unknown effect {name!r}; expected one of {', '.join(INJECTED)}")
     kind, count = INJECTED[name]
@@ -193,6 +232,11 @@ def parse_effect(text: str) -> tuple[str, InjectedEffect]:
     name = name.strip()
     if not sep or not values.strip():
         raise SimulationError(f"{text!r}: expected NAME=V1,V2,... with NAME one of {', '.join(INJECTED)}")
+    if name == "hinges":  # three modes: the flexible effect
+        try:
+            return "flexible", effect_from_values(name, [float(v) for v in values.split(",")])
+        except ValueError:
+            raise SimulationError(f"hinges: expected 6 comma-separated numbers, got {values!r}") from None
     if name not in INJECTED:
         raise SimulationError(f"unknown effect {name!r}; expected one of {', '.join(INJECTED)}")
     try:
@@ -215,8 +259,9 @@ def parse_effects(texts) -> Effects:
 
 
 
-def flexible_response(wrench: np.ndarray, t: np.ndarray, mode: InjectedFlexible) -> np.ndarray:
-    """The wrench (N, 6) after the mode ``H(s)`` of :class:`InjectedFlexible`, per channel.
+def flexible_response(wrench: np.ndarray, t: np.ndarray, mode: InjectedFlexible | InjectedModes) -> np.ndarray:
+    """The wrench (N, 6) after the mode ``H(s)`` of :class:`InjectedFlexible`, per channel (with its
+    gains: w + g (H ∗ w − w)), or after each mode of :class:`InjectedModes` (w + Σ_k g_k (H_k ∗ w − w)).
 
     Continuous-time simulation (``scipy.signal.lsim``, input linear between samples) from
     the steady state of the first sample, at the times ``t`` (N,) s, increasing. lsim needs
@@ -227,6 +272,11 @@ def flexible_response(wrench: np.ndarray, t: np.ndarray, mode: InjectedFlexible)
 
     t = np.asarray(t, dtype=float)
     wrench = np.asarray(wrench, dtype=float)
+    if isinstance(mode, InjectedModes):
+        return wrench + sum(flexible_response(wrench, t, m) - wrench for m in mode.modes)
+    if mode.gains is not None:
+        whole = flexible_response(wrench, t, InjectedFlexible(mode.frequency_hz, mode.damping_ratio))
+        return wrench + np.asarray(mode.gains) * (whole - wrench)
     A1, B1, C1, D1 = mode.state_space()
     eye = np.eye(wrench.shape[1])
     A, B, C, D = (np.kron(eye, M) for M in (A1, B1, C1, D1))

@@ -40,6 +40,7 @@ from oed.simulate.injected import (  # noqa: F401 (re-exported: the simulator's 
     InjectedDrift,
     InjectedFlexible,
     InjectedMisalignment,
+    InjectedModes,
     InjectedScale,
     _finite_number,
     _finite_vector,

@@ -96,6 +96,11 @@ class Effect:
         """Transforms: step (size,) of the central differences that give the sensitivities."""
         raise NotImplementedError
 
+    def perturbation_for(self, theta: np.ndarray, ctx: Context) -> np.ndarray:
+        """Steps (len θ,) of the central differences at θ (an effect whose θ length varies, such
+        as several modes, overrides it)."""
+        return self.perturbation(ctx)
+
     def free_columns(self, theta: np.ndarray, ctx: Context) -> np.ndarray | None:
         """Transforms with a state: columns (M, 6, k) of their free response from unknown initial
         states, fitted as linear parameters; None for a transform without a state."""
