@@ -312,50 +312,80 @@ def stop_and_go(seeds: int = 3) -> None:
 
     robot = RobotModel(load_model("panda"))
     print("\n## Stop-and-go (Nadeau, Giamou and Kelly, ICRA 2023, form): 10 s at 100 Hz, pose form, "
-          f"{len(BOXES)} boxes × {seeds} motions, no shape prior")
+          f"{len(BOXES)} boxes × {seeds} motions, without and with the box prior (the true box, sensor frame)")
     print("\nPublished means at moderate noise (their objects): least squares far above 100 %, GEO 51.6 %, "
           "HPS 11.4 % (inertia). Sources: the loop's choice.\n")
+    import dataclasses
+
+    from oed.identify.diagnose import DiagnoseOptions, _consistent
+    from oed.spec.shapes import Shape
+
     rows = []
     for level, (sa, sw, sf, st) in NOISE_LEVELS.items():
-        mass_e, com_e, inertia_e, covered, total, identified, count, chosen = [], [], [], 0, 0, 0, 0, {}
+        stats = {"none": _Stats(), "box": _Stats()}
+        chosen = {}
         for mass, size, com in BOXES.values():
             a = np.asarray(size)
             inertia_c = mass / 12 * np.diag([a[1]**2 + a[2]**2, a[0]**2 + a[2]**2, a[0]**2 + a[1]**2])
             truth = GroundTruth(mass, com, inertia_c)
+            shape = Shape("box", tuple(size), tuple(com))  # a uniform box: its centre is the COM
             for seed in range(seeds):
                 log = simulate_measurements(stop_and_go_motion(robot, seed=seed), truth,
                                             np.random.default_rng(100 + seed), Effects(),
                                             Acquisition(form="pose", force_std=sf, torque_std=st,
                                                         accelerometer_std=sa, angular_acceleration_std=sw))
-                payload = report_payload(diagnose(log))
-                after, std = payload["after"], payload["after"]["std"]
-                count += 1
-                key = payload["kinematics_selection"]["chosen"]
+                d = diagnose(log, DiagnoseOptions(shape=shape))
+                boxed = report_payload(d)
+                free = report_payload(dataclasses.replace(
+                    d, options=dataclasses.replace(d.options, shape=None),
+                    after_pi=_consistent(d.after, None), final_pi=_consistent(d.final, None)))
+                key = free["kinematics_selection"]["chosen"]
                 chosen[key] = chosen.get(key, 0) + 1
-                mass_e.append(100 * abs(after["mass"] - mass) / mass)
-                com_e.append(np.mean(100 * np.abs(np.subtract(after["com"], com)) / a))
-                if payload["identifiable"]["inertia"]:
-                    identified += 1
-                    J, J_true = _origin_inertia(after["mass"], after["com"], after["inertia"]), \
-                        _origin_inertia(mass, com, inertia_c)
-                    reference = np.abs(mass / 12 * (np.eye(3) * (a @ a) - np.outer(a, a)))
-                    upper = np.triu_indices(3)
-                    inertia_e.append(np.mean(100 * np.abs(J - J_true)[upper] / reference[upper]))
-                values = np.r_[after["mass"] - mass, np.subtract(after["com"], com),
-                               (np.asarray(after["inertia"]) - inertia_c)[np.triu_indices(3)]]
-                sigmas = np.r_[std["mass"] if std["mass"] is not None else np.nan,
-                               [np.nan if v is None else v for v in std["com"]],
-                               [np.nan if v is None else v for v in np.asarray(std["inertia"],
-                                                                               dtype=object)[np.triu_indices(3)]]]
-                known = np.isfinite(sigmas.astype(float))
-                covered += int(np.sum(np.abs(values[known]) <= 3 * sigmas[known].astype(float)))
-                total += int(known.sum())
-        rows.append([level, f"{np.mean(mass_e):.3g}", f"{np.mean(com_e):.3g}",
-                     f"{np.mean(inertia_e):.3g}" if inertia_e else "—", f"{identified}/{count}",
-                     f"{covered / max(total, 1):.1%}",
+                stats["none"].add(free, truth, a, always=False)
+                stats["box"].add(boxed, truth, a, always=True)
+        n, b = stats["none"], stats["box"]
+        rows.append([level, f"{np.mean(n.mass):.3g}", f"{np.mean(n.com):.3g}",
+                     f"{np.mean(n.inertia):.3g}" if n.inertia else "—", f"{n.identified}/{n.count}",
+                     f"{n.coverage():.1%}", f"{np.mean(b.mass):.3g}", f"{np.mean(b.com):.3g}",
+                     f"{np.mean(b.inertia):.3g}", f"{b.coverage():.1%}",
                      "; ".join(f"{k} ×{v}" for k, v in sorted(chosen.items(), key=lambda kv: -kv[1]))])
     table(["noise", "mass %", "COM %", "inertia % (identifiable)", "inertia identifiable",
-           "|error| ≤ 3σ", "sources chosen"], rows)
+           "|error| ≤ 3σ", "box prior: mass %", "COM %", "inertia % (every object)", "|error| ≤ 3σ",
+           "sources chosen"], rows)
+
+
+class _Stats:
+    """The paper's metrics over logs: mass %, COM %, inertia % (about the sensor origin), 3σ coverage."""
+
+    def __init__(self) -> None:
+        self.mass, self.com, self.inertia = [], [], []
+        self.covered = self.total = self.identified = self.count = 0
+
+    def add(self, payload: dict, truth, a: np.ndarray, always: bool) -> None:
+        after, std = payload["after"], payload["after"]["std"]
+        mass, com, inertia_c = truth.mass, np.asarray(truth.com), np.asarray(truth.inertia)
+        self.count += 1
+        self.mass.append(100 * abs(after["mass"] - mass) / mass)
+        self.com.append(np.mean(100 * np.abs(np.subtract(after["com"], com)) / a))
+        if always or payload["identifiable"]["inertia"]:
+            self.identified += 1
+            J, J_true = _origin_inertia(after["mass"], after["com"], after["inertia"]), \
+                _origin_inertia(mass, com, inertia_c)
+            reference = np.abs(mass / 12 * (np.eye(3) * (a @ a) - np.outer(a, a)))
+            upper = np.triu_indices(3)
+            self.inertia.append(np.mean(100 * np.abs(J - J_true)[upper] / reference[upper]))
+        values = np.r_[after["mass"] - mass, np.subtract(after["com"], com),
+                       (np.asarray(after["inertia"]) - inertia_c)[np.triu_indices(3)]]
+        sigmas = np.r_[std["mass"] if std["mass"] is not None else np.nan,
+                       [np.nan if v is None else v for v in std["com"]],
+                       [np.nan if v is None else v for v in np.asarray(std["inertia"],
+                                                                       dtype=object)[np.triu_indices(3)]]]
+        known = np.isfinite(sigmas.astype(float))
+        self.covered += int(np.sum(np.abs(values[known]) <= 3 * sigmas[known].astype(float) + 1e-12))
+        self.total += int(known.sum())
+
+    def coverage(self) -> float:
+        return self.covered / max(self.total, 1)
 
 
 def real(directory: Path) -> None:

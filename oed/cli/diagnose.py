@@ -93,6 +93,13 @@ def add_parser(commands) -> None:
                         "leave-one-pose-out evidence); default: told from the rows")
     static.add_argument("--motion", dest="static", action="store_false",
                         help="read the log as a motion even if its rows look like static holds")
+    prior = diagnose.add_mutually_exclusive_group()
+    prior.add_argument("--shape", metavar="SHAPE",
+                       help="a shape prior, the spec's object.shape in flow syntax (sensor frame), e.g. "
+                            "\"{kind: box, size: [0.32, 0.09, 0.04], position: [0.07, 0, 0], rpy: [0, 0, 0]}\": "
+                            "the estimate is kept to bodies whose mass lies inside it")
+    prior.add_argument("--prior", metavar="RESULT.json",
+                       help="a shape prior from a design's result.json (its object.shape)")
     diagnose.add_argument("--no-plots", action="store_true", help="write no figures")
     diagnose.add_argument("-q", "--quiet", action="store_true", help="no progress messages")
     diagnose.set_defaults(run=run)
@@ -110,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     replacing = check_out(args, "diagnose")
     log = read_log(args.log)
     options = DiagnoseOptions(holdout=args.holdout, candidates=args.effects, mass=args.mass,
-                              static=args.static)
+                              static=args.static, shape=shape_prior(args.shape, args.prior))
 
     def progress(message: str) -> None:
         if not args.quiet:
@@ -131,6 +138,36 @@ def run(args: argparse.Namespace) -> int:
           f"{after['residual_rms_holdout']['torque']:.3g} N·m")
     wrote(args, replacing)
     return 0
+
+
+def shape_prior(text: str | None, result_path: str | None):
+    """The shape prior of ``--shape`` (flow YAML) or ``--prior`` (a result.json's object.shape), or None.
+
+    Parsed by the spec's own shape parser, so its errors name the key path.
+    """
+    import json
+
+    import yaml
+
+    from oed.errors import SpecError
+    from oed.spec.parse import parse_shape
+
+    if text is not None:
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as error:
+            raise SpecError("--shape", "shape", f"not YAML flow syntax: {error}") from None
+        return parse_shape(data, "--shape")
+    if result_path is not None:
+        with open(result_path, encoding="utf-8") as f:
+            result = json.load(f)
+        for holder in (result, result.get("spec") or {}):
+            shape = (holder.get("object") or {}).get("shape")
+            if shape is not None:
+                return parse_shape(shape, result_path, "object.shape")
+        raise SpecError(result_path, "object.shape", "missing: the design's result.json names no object shape; "
+                        "give the solid with --shape")
+    return None
 
 
 def holdout_fraction(text: str) -> float:

@@ -70,6 +70,8 @@ from oed.identify.evidence import (  # noqa: F401 (re-exported)
 )
 from oed.identify.kinematics import LogMotion, log_motion, robot_for_log
 from oed.identify.logs import MeasuredLog
+from oed.identify.shape_prior import constraint_rows
+from oed.spec.shapes import Shape
 from oed.identify.modes import choose_modes
 from oed.identify.payload import (  # noqa: F401 (re-exported)
     _analysis,
@@ -103,6 +105,7 @@ class DiagnoseOptions:
     mass: float | None = None
     folds: int = FOLDS
     static: bool | None = None  # a log of static poses: True, False, or None to tell from the rows
+    shape: Shape | None = None  # a shape prior: the object's mass inside this solid (sensor frame)
 
     def __post_init__(self) -> None:
         if not 0.0 < self.holdout < MAX_HOLDOUT:
@@ -351,10 +354,10 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
     diagnosis = Diagnosis(motion=motion, problem=problem, fit_rows=fit_rows, holdout_rows=holdout_rows,
                           before=before, after=after, added=added, rounds=rounds,
                           whiteness_before=white_before, whiteness_after=white_after,
-                          after_pi=_consistent(after, options.mass),
+                          after_pi=_consistent(after, options.mass, options.shape),
                           before_pi=_consistent(before, options.mass),
                           options=options, removed=removed, sources=sources, rejected=rejected,
-                          final=final, final_pi=_consistent(final, options.mass),
+                          final=final, final_pi=_consistent(final, options.mass, options.shape),
                           before_final=before_final,
                           before_final_pi=_consistent(before_final, options.mass),
                           rows_in_log=len(log.t), flexible_vs_delay=comparison,
@@ -384,12 +387,15 @@ def _static_test(d: Diagnosis, log: MeasuredLog) -> dict:
                             "passed": bool(p_value >= ALPHA)}}
 
 
-def _consistent(result: Fit, mass: float | None) -> np.ndarray:
-    if is_physical(result.pi):
+def _consistent(result: Fit, mass: float | None, shape: Shape | None = None) -> np.ndarray:
+    """The consistent π closest to the fit's in its information metric; with a shape prior, also
+    with its mass inside the shape (:mod:`oed.identify.shape_prior`)."""
+    rows = None if shape is None else constraint_rows(shape)
+    if is_physical(result.pi) and (rows is None or np.all(rows @ result.pi >= 0)):
         return result.pi
     information = np.linalg.pinv(result.pi_covariance)
     if mass is not None:
         information[0, 0] = 1.0
-    return physically_consistent(result.pi, information, mass)
+    return physically_consistent(result.pi, information, mass, rows)
 
 

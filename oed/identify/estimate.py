@@ -457,16 +457,26 @@ def _cholesky_start(pi: np.ndarray, mass_floor: float) -> np.ndarray:
     return np.r_[np.log(np.diag(U)), U[0, 1], U[0, 2], U[0, 3], U[1, 2], U[1, 3], U[2, 3]]
 
 
+#: Shape-prior constraints the projection NLP has room for (a box's three slabs); unused rows are 0 ≥ 0.
+SHAPE_ROWS = 3
+
+
 @cache
 def _consistent_solver(mass_fixed: bool) -> tuple[ca.Function, ca.Function]:
-    """The projection NLP, built once: (Ipopt solver of u given π̂, scale, F, π(u))."""
+    """The projection NLP, built once: (Ipopt solver of u given π̂, scale, F, shape rows G, π(u)).
+
+    Constraints: the mass (when fixed), then ``G π ≥ 0`` for a shape prior (rows tr(Q_i J(π)),
+    :mod:`oed.identify.shape_prior`; zero rows without one).
+    """
     u = ca.SX.sym("u", 10)
     pi_hat, scale = ca.SX.sym("pi_hat", 10), ca.SX.sym("scale", 10)
     F = ca.SX.sym("F", 10, 10)
+    G = ca.SX.sym("G", SHAPE_ROWS, 10)
     pi = _pi_from_cholesky(u)
     d = (pi - pi_hat) * scale
-    constraints = ca.vertcat(pi[0] - pi_hat[0]) if mass_fixed else ca.vertcat()
-    nlp = {"x": u, "p": ca.vertcat(pi_hat, scale, ca.vec(F)), "f": 0.5 * ca.dot(d, F @ d), "g": constraints}
+    constraints = ca.vertcat(*([pi[0] - pi_hat[0]] if mass_fixed else []), G @ pi)
+    nlp = {"x": u, "p": ca.vertcat(pi_hat, scale, ca.vec(F), ca.vec(G)), "f": 0.5 * ca.dot(d, F @ d),
+           "g": constraints}
     solver = ca.nlpsol("consistent", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
                                                    "ipopt.sb": "yes", "ipopt.max_iter": 500,
                                                    "ipopt.tol": 1e-12})
@@ -474,11 +484,12 @@ def _consistent_solver(mass_fixed: bool) -> tuple[ca.Function, ca.Function]:
 
 
 def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
-                          mass: float | None = None) -> np.ndarray:
+                          mass: float | None = None, shape_rows: np.ndarray | None = None) -> np.ndarray:
     """The consistent π closest to π̂ in the metric of ``information`` (10, 10).
 
     Minimises ``(π − π̂)ᵀ F (π − π̂)`` over π = π(J), J = U Uᵀ ⪰ 0 (log-Cholesky), with Ipopt.
-    A known ``mass`` is held fixed. Every u is a body, so the result is physical whatever
+    A known ``mass`` is held fixed. ``shape_rows`` (k ≤ 3, 10): a shape prior, ``G π ≥ 0``
+    (:func:`oed.identify.shape_prior.constraint_rows`: the mass inside the solid). Every u is a body, so the result is physical whatever
     Ipopt's status; when it stops short of converging (a projection onto the boundary drives
     a log-diagonal to −∞), the closest point is approximate and a warning is logged.
     """
@@ -490,8 +501,14 @@ def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
     Fn = F / np.outer(scale, scale)
     solver, to_pi = _consistent_solver(mass is not None)
     mass_floor = 1e-6 * max(abs(pi_hat[0]), 1e-3)
-    bounds = {"lbg": 0.0, "ubg": 0.0} if mass is not None else {}
-    parameters = np.r_[pi_hat, scale, Fn.reshape(-1, order="F")]
+    G = np.zeros((SHAPE_ROWS, 10))
+    if shape_rows is not None:
+        rows = np.asarray(shape_rows, dtype=float)
+        # each row scaled to the mass: its value is then ∫ (1 − distance²) dm / m, about 1 (kg·m² rows)
+        G[:len(rows)] = rows / np.maximum(np.abs(rows).max(axis=1, keepdims=True), 1e-300)
+    bounds = {"lbg": np.r_[[0.0] if mass is not None else [], np.zeros(SHAPE_ROWS)],
+              "ubg": np.r_[[0.0] if mass is not None else [], np.full(SHAPE_ROWS, np.inf)]}
+    parameters = np.r_[pi_hat, scale, Fn.reshape(-1, order="F"), G.reshape(-1, order="F")]
     solution = solver(x0=_cholesky_start(pi_hat, mass_floor), p=parameters,
                       lbx=np.r_[np.full(4, -30.0), np.full(6, -np.inf)],
                       ubx=np.r_[np.full(4, 30.0), np.full(6, np.inf)], **bounds)

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from oed.identify import static
+from oed.identify.shape_prior import constrained_covariance, constraint_rows, shape_dict
 from oed.identify.estimate import (
     Fit,
     physical_covariance,
@@ -107,7 +108,11 @@ def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray, reported: Fit | None = 
     hold-out figures are predictions), the object and its standard errors from ``reported`` (the
     same model refitted on every usable sample) when given."""
     source, source_pi = (result, pi) if reported is None else (reported, reported_pi)
-    values, covariance, unseen = physical_covariance(source_pi, source.pi_covariance, source.pi_null)
+    pi_covariance = source.pi_covariance
+    shape = d.options.shape if result is d.after else None
+    if shape is not None:  # the uncertainty under the prior: its active constraints hold to first order
+        pi_covariance, _ = constrained_covariance(pi_covariance, source_pi, shape)
+    values, covariance, unseen = physical_covariance(source_pi, pi_covariance, source.pi_null)
     std = [None if hidden else float(s) for s, hidden in
            zip(np.sqrt(np.maximum(np.diag(covariance), 0.0)), unseen, strict=True)]
     residual = d.problem.wrench - prediction_with(d, result, pi)
@@ -122,6 +127,26 @@ def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray, reported: Fit | None = 
         "residual_rms_holdout": _rms(residual, d.holdout_rows),
         "noise_sigma": result.sigma.tolist(),
     }
+
+
+def _prior(d: Diagnosis) -> dict | None:
+    """``prior``: the shape the estimate was constrained to (contract), with which of its
+    conditions tr(Q J) ≥ 0 bind the reported object; None without one."""
+    shape = d.options.shape
+    if shape is None:
+        return None
+    pi = d.final_pi if d.final_pi is not None else d.after_pi
+    source = d.final or d.after
+    _, active = constrained_covariance(source.pi_covariance, pi, shape)
+    values = constraint_rows(shape) @ pi
+    unconstrained = constraint_rows(shape) @ source.pi
+    return {"shape": shape_dict(shape),
+            "method": "Wensing, Kim & Slotine (RA-L 2017): tr(Q_i J) ≥ 0 on the pseudo-inertia J for each "
+                      "bounding (degenerate) ellipsoid of the shape, in the consistent projection",
+            "constraints": [{"value": float(v), "value_unconstrained": float(u), "active": a}
+                            for v, u, a in zip(values, unconstrained, active, strict=True)],
+            "std_note": "after.std is the uncertainty under the prior: the active constraints held to "
+                        "first order (their directions carry no variance)"}
 
 
 def prediction_with(d: Diagnosis, result: Fit, pi: np.ndarray) -> np.ndarray:
@@ -180,7 +205,7 @@ def report_payload(d: Diagnosis) -> dict:
         "static_poses": d.static,
         "not_determinable": dict(static.NOT_DETERMINABLE) if d.static else {},
         "orientations": None if not d.static else int(len(np.unique(d.static_labels))),
-        "prior": None,
+        "prior": _prior(d),
         "removed": [{"name": name, **c.evidence()} for name, c in d.removed],
         "whiteness": None if d.static else {"before": d.whiteness_before.as_dict(),
                                             "after": d.whiteness_after.as_dict()},

@@ -325,3 +325,9 @@ def load_spec(path: str | Path) -> Spec:
     if data is None:
         raise SpecError(source, "", "the file is empty; expected a mapping of spec keys")
     return parse_spec(data, source)
+
+
+def parse_shape(data: Any, source: str, path: str = "shape") -> Shape:
+    """A solid (not a plane) from a mapping in the spec's ``object.shape`` form, checked with its
+    key path: ``{kind: box, size: [x, y, z], position: [...], rpy: [...]}`` (``oed diagnose --shape``)."""
+    return _shape(Section(data, source, path))
