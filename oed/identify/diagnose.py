@@ -149,6 +149,7 @@ class Diagnosis:
     flexible_vs_delay: dict | None = None
     static_labels: np.ndarray | None = None  # a static-pose log: the pose of each row
     modes: dict | None = None  # how many modes the flexible fit has, and the evidence (modes.py)
+    mode_fits: list = field(default_factory=list)  # the fit of each number of modes tried
 
     @property
     def static(self) -> bool:
@@ -185,9 +186,10 @@ def _refit(problem: Problem, current: Fit, candidate: Candidate, folds=None,
     with its number of modes chosen by blocked cross-validation (:mod:`oed.identify.modes`), the
     choice recorded in ``selections``."""
     if candidate.name == "flexible" and folds is not None:
-        result, selection = choose_modes(problem, current, candidate, folds)
+        result, selection, fits = choose_modes(problem, current, candidate, folds)
         if selections is not None:
             selections["flexible"] = selection
+            selections["flexible_fits"] = fits
         return result
     effects = ordered(current.effects + (candidate.name,))
     sigma = noise_sigma(current, problem)
@@ -362,7 +364,8 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
                           before_final_pi=_consistent(before_final, options.mass),
                           rows_in_log=len(log.t), flexible_vs_delay=comparison,
                           static_labels=static_labels,
-                          modes=selections.get("flexible") if "flexible" in after.effects else None)
+                          modes=selections.get("flexible") if "flexible" in after.effects else None,
+                          mode_fits=selections.get("flexible_fits", []) if "flexible" in after.effects else [])
     if static_labels is None:
         diagnosis.analysis.update(_analysis(diagnosis))
     else:

@@ -122,10 +122,11 @@ def _pursuit_start(problem: Problem, base: Fit, frequencies: list[float], count:
     return theta_of(picked)
 
 
-def choose_modes(problem: Problem, current: Fit, candidate: Candidate, folds) -> tuple[Fit, dict]:
+def choose_modes(problem: Problem, current: Fit, candidate: Candidate, folds) -> tuple[Fit, dict, list[Fit]]:
     """``current`` with ``flexible`` added: one shared mode, or more modes while a further one
     predicts held-out blocks significantly better (module doc). Returns (the fit, the selection
-    for the report: per number of modes its loss and evidence)."""
+    for the report: per number of modes its loss and evidence, the fit of each number of modes
+    tried)."""
     effects = ordered(current.effects + ("flexible",))
     sigma = noise_sigma(current, problem)
     effect = EFFECTS["flexible"]
@@ -134,6 +135,7 @@ def choose_modes(problem: Problem, current: Fit, candidate: Candidate, folds) ->
               for theta in starts]
     chosen = fit(problem, effects, sigma, dict(current.transforms, flexible=starts[int(np.argmin(losses))]))
     chosen_losses = cv_losses(problem, chosen, sigma, folds)
+    fits = [chosen]
     tried = [{"modes": 1, "loss": chosen.loss, "frequency_hz": effect.parameters(chosen.transforms["flexible"])
               ["frequency_hz"], "kept": True}]
     for count in range(2, MAX_MODES + 1):
@@ -150,6 +152,7 @@ def choose_modes(problem: Problem, current: Fit, candidate: Candidate, folds) ->
                   for theta in starts]
         more = fit(problem, effects, sigma, dict(chosen.transforms, flexible=starts[int(np.argmin(losses))]))
         more_losses = cv_losses(problem, more, sigma, folds)
+        fits.append(more)
         evidence = candidate_from_losses("flexible", chosen_losses, more_losses, ALPHA, np.zeros(0))
         kept = bool(evidence.supported and more.loss < chosen.loss)
         tried.append({"modes": count, "loss": more.loss,
@@ -161,4 +164,4 @@ def choose_modes(problem: Problem, current: Fit, candidate: Candidate, folds) ->
     selection = {"test": "blocked cross-validation of k + 1 modes against k, one-sided t-test on per-block "
                          "log held-out loss ratios (both models linearised in all their parameters)",
                  "modes": len(modes_of(chosen.transforms["flexible"])), "tried": tried}
-    return chosen, selection
+    return chosen, selection, fits

@@ -129,6 +129,17 @@ def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray, reported: Fit | None = 
     }
 
 
+def _modes(d: Diagnosis) -> dict | None:
+    """``flexible_modes``: how many modes were tried and kept, each with its hold-out prediction
+    (a score for people: the hold-out never chose the number)."""
+    if d.modes is None:
+        return None
+    tried = [dict(entry) for entry in d.modes["tried"]]
+    for entry, result in zip(tried, d.mode_fits, strict=False):
+        entry["residual_rms_holdout"] = _rms(d.problem.wrench - result.prediction, d.holdout_rows)
+    return {**d.modes, "tried": tried}
+
+
 def _prior(d: Diagnosis) -> dict | None:
     """``prior``: the shape the estimate was constrained to (contract), with which of its
     conditions tr(Q J) ≥ 0 bind the reported object; None without one."""
@@ -222,7 +233,7 @@ def report_payload(d: Diagnosis) -> dict:
         "candidates": list(d.options.candidates),
         "rejected": d.rejected,
         "flexible_vs_delay": d.flexible_vs_delay,
-        "flexible_modes": d.modes,
+        "flexible_modes": _modes(d),
     })
 
 
