@@ -312,7 +312,8 @@ def stop_and_go(seeds: int = 3) -> None:
 
     robot = RobotModel(load_model("panda"))
     print("\n## Stop-and-go (Nadeau, Giamou and Kelly, ICRA 2023, form): 10 s at 100 Hz, pose form, "
-          f"{len(BOXES)} boxes × {seeds} motions, without and with the box prior (the true box, sensor frame)")
+          f"{len(BOXES)} boxes × {seeds} motions, without and with the box prior (the true box, "
+          "sensor frame)")
     print("\nPublished means at moderate noise (their objects): least squares far above 100 %, GEO 51.6 %, "
           "HPS 11.4 % (inertia). Sources: the loop's choice.\n")
     import dataclasses

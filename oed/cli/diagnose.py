@@ -96,7 +96,8 @@ def add_parser(commands) -> None:
     prior = diagnose.add_mutually_exclusive_group()
     prior.add_argument("--shape", metavar="SHAPE",
                        help="a shape prior, the spec's object.shape in flow syntax (sensor frame), e.g. "
-                            "\"{kind: box, size: [0.32, 0.09, 0.04], position: [0.07, 0, 0], rpy: [0, 0, 0]}\": "
+                            "\"{kind: box, size: [0.32, 0.09, 0.04], position: [0.07, 0, 0], "
+                            "rpy: [0, 0, 0]}\": "
                             "the estimate is kept to bodies whose mass lies inside it")
     prior.add_argument("--prior", metavar="RESULT.json",
                        help="a shape prior from a design's result.json (its object.shape)")
@@ -165,8 +166,8 @@ def shape_prior(text: str | None, result_path: str | None):
             shape = (holder.get("object") or {}).get("shape")
             if shape is not None:
                 return parse_shape(shape, result_path, "object.shape")
-        raise SpecError(result_path, "object.shape", "missing: the design's result.json names no object shape; "
-                        "give the solid with --shape")
+        raise SpecError(result_path, "object.shape", "missing: the design's result.json names no object "
+                        "shape; give the solid with --shape")
     return None
 
 

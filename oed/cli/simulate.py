@@ -98,7 +98,8 @@ def add_parser(commands) -> None:
                           help="true inertia about the COM, kg·m², sensor axes (3 or 6 values)")
     simulate.add_argument("--effect", action="append", metavar="NAME=V1,V2,...",
                           help="inject an effect (repeatable): bias=6 values, drift=6, delay=1, "
-                               "misalignment=3, scale=6, flexible=F,ZETA (or 8 per mode), hinges=6; see above")
+                               "misalignment=3, scale=6, flexible=F,ZETA (or 8 per mode), hinges=6; "
+                               "see above")
     simulate.add_argument("--noise-force", type=number(0.0), metavar="STD",
                           help="force noise per axis, N (default: the spec's, else 0.05)")
     simulate.add_argument("--noise-torque", type=number(0.0), metavar="STD",

@@ -70,8 +70,6 @@ from oed.identify.evidence import (  # noqa: F401 (re-exported)
 )
 from oed.identify.kinematics import LogMotion, log_motion, robot_for_log
 from oed.identify.logs import MeasuredLog
-from oed.identify.shape_prior import constraint_rows
-from oed.spec.shapes import Shape
 from oed.identify.modes import choose_modes
 from oed.identify.payload import (  # noqa: F401 (re-exported)
     _analysis,
@@ -88,8 +86,10 @@ from oed.identify.residuals import (
     motion_band,
     whiteness,
 )
+from oed.identify.shape_prior import constraint_rows
 from oed.identify.sources import SourceChoice, choose_sources, gravity_only, motion_for
 from oed.model.effects import EFFECTS, Context
+from oed.spec.shapes import Shape
 
 #: The largest fraction of a log that may be held out (the rest must still fit the model).
 MAX_HOLDOUT = 0.9
@@ -365,7 +365,8 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
                           rows_in_log=len(log.t), flexible_vs_delay=comparison,
                           static_labels=static_labels,
                           modes=selections.get("flexible") if "flexible" in after.effects else None,
-                          mode_fits=selections.get("flexible_fits", []) if "flexible" in after.effects else [])
+                          mode_fits=(selections.get("flexible_fits", []) if "flexible" in after.effects
+                                     else []))
     if static_labels is None:
         diagnosis.analysis.update(_analysis(diagnosis))
     else:

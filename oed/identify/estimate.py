@@ -353,7 +353,8 @@ def fit(problem: Problem, effects: tuple[str, ...], sigma: np.ndarray,
         improved = False
         for _ in range(DAMPING_TRIES):
             trial = _fix_gauge(problem, names, z + normal.step(damping), like)
-            X_t, y_t, beta_t, loss_t = _evaluate(problem, effects, unpack_transforms(names, trial, like), sigma)
+            X_t, y_t, beta_t, loss_t = _evaluate(problem, effects, unpack_transforms(names, trial, like),
+                                                 sigma)
             if loss_t < loss:
                 improved = True
                 damping = max(damping / 3.0, MIN_DAMPING)
@@ -489,7 +490,8 @@ def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
 
     Minimises ``(π − π̂)ᵀ F (π − π̂)`` over π = π(J), J = U Uᵀ ⪰ 0 (log-Cholesky), with Ipopt.
     A known ``mass`` is held fixed. ``shape_rows`` (k ≤ 3, 10): a shape prior, ``G π ≥ 0``
-    (:func:`oed.identify.shape_prior.constraint_rows`: the mass inside the solid). Every u is a body, so the result is physical whatever
+    (:func:`oed.identify.shape_prior.constraint_rows`: the mass inside the solid). Every u is a
+    body, so the result is physical whatever
     Ipopt's status; when it stops short of converging (a projection onto the boundary drives
     a log-diagonal to −∞), the closest point is approximate and a warning is logged.
     """

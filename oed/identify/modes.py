@@ -31,7 +31,14 @@ from oed.identify.estimate import (
     solve_normal_matrix,
     whitened,
 )
-from oed.identify.evidence import Candidate, base_columns, block_statistics, candidate_from_losses, heldout_losses, ordered
+from oed.identify.evidence import (
+    Candidate,
+    base_columns,
+    block_statistics,
+    candidate_from_losses,
+    heldout_losses,
+    ordered,
+)
 from oed.identify.residuals import ALPHA, spectral_peaks
 from oed.model.effects import EFFECTS
 from oed.model.effects.flexible import MAX_MODES, modes_of, theta_of
@@ -75,7 +82,8 @@ def seeds(problem: Problem, current: Fit, coefficients: np.ndarray, known: list[
     return [f for f in peaks + axes + known + grid if 0.05 < f < top]
 
 
-def _new_mode_starts(problem: Problem, current: Fit, previous: list, frequencies: list[float], sigma) -> list[np.ndarray]:
+def _new_mode_starts(problem: Problem, current: Fit, previous: list, frequencies: list[float],
+                     sigma) -> list[np.ndarray]:
     """θ of the previous modes plus one new mode at each seed, its gains by least squares on the
     current residual; the EXACT_STARTS best by that linear gain."""
     rows = problem.rows
@@ -136,8 +144,8 @@ def choose_modes(problem: Problem, current: Fit, candidate: Candidate, folds) ->
     chosen = fit(problem, effects, sigma, dict(current.transforms, flexible=starts[int(np.argmin(losses))]))
     chosen_losses = cv_losses(problem, chosen, sigma, folds)
     fits = [chosen]
-    tried = [{"modes": 1, "loss": chosen.loss, "frequency_hz": effect.parameters(chosen.transforms["flexible"])
-              ["frequency_hz"], "kept": True}]
+    tried = [{"modes": 1, "loss": chosen.loss,
+              "frequency_hz": effect.parameters(chosen.transforms["flexible"])["frequency_hz"], "kept": True}]
     for count in range(2, MAX_MODES + 1):
         previous = [(f, z, g) for f, z, g in modes_of(chosen.transforms["flexible"])]
         known = [f for f, _, _ in previous]

@@ -9,7 +9,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from oed.identify import static
-from oed.identify.shape_prior import constrained_covariance, constraint_rows, shape_dict
 from oed.identify.estimate import (
     Fit,
     physical_covariance,
@@ -22,6 +21,7 @@ from oed.identify.residuals import (
     cross_correlation,
     spectral_peaks,
 )
+from oed.identify.shape_prior import constrained_covariance, constraint_rows, shape_dict
 from oed.model.effects import EFFECTS, apply_transforms
 from oed.model.wrench import inertia_matrix
 
@@ -174,7 +174,7 @@ def effect_parameters(result: Fit, name: str) -> tuple[dict, dict]:
     theta = result.linear[name] if effect.linear else result.transforms[name]
     std_theta = result.parameter_std(name)
     parameters = effect.parameters(theta)
-    if name == "flexible":  # per mode θ = [ln f, logit ζ (, gains)]: σ_f = f σ_ln f, σ_ζ = ζ (1 − ζ) σ_logit ζ
+    if name == "flexible":  # per mode θ = [ln f, logit ζ (, gains)]: σ_f = f σ_ln f, σ_ζ = ζ(1 − ζ) σ_logit
         step = 2 if len(theta) == 2 else 8
         std = {"frequency_hz": [], "damping_ratio": []}
         for k, (f, z) in enumerate(zip(parameters["frequency_hz"], parameters["damping_ratio"], strict=True)):
@@ -194,7 +194,8 @@ def report_payload(d: Diagnosis) -> dict:
     for name, candidate in d.added:
         parameters, stds = effect_parameters(d.final or d.after, name)
         entry = {"name": name, "parameters": parameters, "std": stds, "evidence": candidate.evidence()}
-        if name == "flexible" and len(parameters["damping_ratio"]) == 1 and parameters["damping_ratio"][0] > 0.99:
+        damping = parameters.get("damping_ratio", [0.0])
+        if name == "flexible" and len(damping) == 1 and damping[0] > 0.99:
             entry["note"] = ("damping ratio at its bound: the data ask for an overdamped, filter-like "
                              "dynamic rather than a lightly damped mode")
         if name == "delay" and (d.flexible_vs_delay or {}).get("kept") == "delay":

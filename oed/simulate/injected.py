@@ -259,7 +259,8 @@ def parse_effects(texts) -> Effects:
 
 
 
-def flexible_response(wrench: np.ndarray, t: np.ndarray, mode: InjectedFlexible | InjectedModes) -> np.ndarray:
+def flexible_response(wrench: np.ndarray, t: np.ndarray,
+                      mode: InjectedFlexible | InjectedModes) -> np.ndarray:
     """The wrench (N, 6) after the mode ``H(s)`` of :class:`InjectedFlexible`, per channel (with its
     gains: w + g (H ∗ w − w)), or after each mode of :class:`InjectedModes` (w + Σ_k g_k (H_k ∗ w − w)).
 

@@ -20,7 +20,7 @@ def point_mass(m, x) -> np.ndarray:
     return np.r_[m, m * x, I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2]]
 
 
-def test_a_point_mass_is_inside_an_ellipsoid_exactly_when_tr_QJ_is_nonnegative():
+def test_a_point_mass_is_inside_an_ellipsoid_exactly_when_tr_qj_is_nonnegative():
     A, c = np.diag([1 / 0.2**2, 1 / 0.1**2, 1 / 0.05**2]), np.array([0.1, -0.02, 0.03])
     Q = ellipsoid_q(A, c)
     rng = np.random.default_rng(0)
@@ -71,3 +71,30 @@ def test_the_projection_puts_a_body_outside_the_box_inside_it():
     covariance, active = constrained_covariance(np.linalg.inv(information), boxed, shape, tolerance=1e-4)
     assert active[0]
     assert rows[0] @ covariance @ rows[0] == pytest.approx(0.0, abs=1e-12 * np.abs(rows[0]).max() ** 2)
+
+
+def test_diagnose_takes_the_shape_from_the_command_line_or_a_designs_result(tmp_path):
+    """``--shape`` in the spec's flow syntax and ``--prior RESULT.json`` (its spec.object.shape) give the
+    same prior; report.json names it, and a bad shape is one error naming its key path."""
+    import json
+
+    from oed.cli import main
+
+    log = tmp_path / "sg"
+    assert main(["simulate", "stop-and-go", "--out", str(log), "--form", "pose", "--mass", "1.0",
+                 "--com", "0.07,0,0.05", "--inertia", "0.00081,0.0087,0.0092", "--seed", "1"]) == 0
+    text = "{kind: box, size: [0.32, 0.09, 0.04], position: [0.07, 0, 0.05], rpy: [0, 0, 0]}"
+    assert main(["diagnose", f"{log}.csv", "--out", str(tmp_path / "a"), "--no-plots", "-q",
+                 "--effects", "bias", "--shape", text]) == 0
+    result = tmp_path / "result.json"
+    result.write_text(json.dumps({"spec": {"object": {"shape": {"kind": "box", "size": [0.32, 0.09, 0.04],
+                                                                 "position": [0.07, 0, 0.05]}}}}))
+    assert main(["diagnose", f"{log}.csv", "--out", str(tmp_path / "b"), "--no-plots", "-q",
+                 "--effects", "bias", "--prior", str(result)]) == 0
+    a, b = (json.loads((tmp_path / d / "report.json").read_text()) for d in "ab")
+    expected = {"kind": "box", "size": [0.32, 0.09, 0.04], "position": [0.07, 0.0, 0.05], "rpy": [0.0, 0.0, 0.0]}
+    assert a["prior"]["shape"] == b["prior"]["shape"] == expected
+    assert a["after"]["inertia"] == b["after"]["inertia"]
+    assert all(c["value"] >= -1e-9 for c in a["prior"]["constraints"])
+    assert main(["diagnose", f"{log}.csv", "--out", str(tmp_path / "c"), "--no-plots", "-q",
+                 "--shape", "{kind: box, size: [0.32, -1, 0.04]}"]) != 0
