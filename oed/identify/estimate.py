@@ -458,21 +458,18 @@ def _cholesky_start(pi: np.ndarray, mass_floor: float) -> np.ndarray:
     return np.r_[np.log(np.diag(U)), U[0, 1], U[0, 2], U[0, 3], U[1, 2], U[1, 3], U[2, 3]]
 
 
-#: Shape-prior constraints the projection NLP has room for (a box's three slabs); unused rows are 0 ≥ 0.
-SHAPE_ROWS = 3
-
-
 @cache
-def _consistent_solver(mass_fixed: bool) -> tuple[ca.Function, ca.Function]:
-    """The projection NLP, built once: (Ipopt solver of u given π̂, scale, F, shape rows G, π(u)).
+def _consistent_solver(mass_fixed: bool, shape_rows: int = 0) -> tuple[ca.Function, ca.Function]:
+    """The projection NLP, built once per structure: (Ipopt solver of u given π̂, scale, F, shape
+    rows G, π(u)).
 
-    Constraints: the mass (when fixed), then ``G π ≥ 0`` for a shape prior (rows tr(Q_i J(π)),
-    :mod:`oed.identify.shape_prior`; zero rows without one).
+    Constraints: the mass (when fixed), then ``G π ≥ 0`` for a shape prior of ``shape_rows`` rows
+    (tr(Q_i J(π)), :mod:`oed.identify.shape_prior`).
     """
     u = ca.SX.sym("u", 10)
     pi_hat, scale = ca.SX.sym("pi_hat", 10), ca.SX.sym("scale", 10)
     F = ca.SX.sym("F", 10, 10)
-    G = ca.SX.sym("G", SHAPE_ROWS, 10)
+    G = ca.SX.sym("G", shape_rows, 10)
     pi = _pi_from_cholesky(u)
     d = (pi - pi_hat) * scale
     constraints = ca.vertcat(*([pi[0] - pi_hat[0]] if mass_fixed else []), G @ pi)
@@ -501,15 +498,13 @@ def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
     F = 0.5 * (information + information.T)
     scale = np.sqrt(np.maximum(np.diag(F), 1e-300))
     Fn = F / np.outer(scale, scale)
-    solver, to_pi = _consistent_solver(mass is not None)
+    G = np.zeros((0, 10)) if shape_rows is None else np.asarray(shape_rows, dtype=float).reshape(-1, 10)
+    # each row scaled by its largest entry (the mass's, 1 − cᵀAc, or an inertia's): values of order m
+    G = G / np.maximum(np.abs(G).max(axis=1, keepdims=True), 1e-300)
+    solver, to_pi = _consistent_solver(mass is not None, len(G))
     mass_floor = 1e-6 * max(abs(pi_hat[0]), 1e-3)
-    G = np.zeros((SHAPE_ROWS, 10))
-    if shape_rows is not None:
-        rows = np.asarray(shape_rows, dtype=float)
-        # each row scaled to the mass: its value is then ∫ (1 − distance²) dm / m, about 1 (kg·m² rows)
-        G[:len(rows)] = rows / np.maximum(np.abs(rows).max(axis=1, keepdims=True), 1e-300)
-    bounds = {"lbg": np.r_[[0.0] if mass is not None else [], np.zeros(SHAPE_ROWS)],
-              "ubg": np.r_[[0.0] if mass is not None else [], np.full(SHAPE_ROWS, np.inf)]}
+    bounds = {"lbg": np.r_[[0.0] if mass is not None else [], np.zeros(len(G))],
+              "ubg": np.r_[[0.0] if mass is not None else [], np.full(len(G), np.inf)]}
     parameters = np.r_[pi_hat, scale, Fn.reshape(-1, order="F"), G.reshape(-1, order="F")]
     solution = solver(x0=_cholesky_start(pi_hat, mass_floor), p=parameters,
                       lbx=np.r_[np.full(4, -30.0), np.full(6, -np.inf)],

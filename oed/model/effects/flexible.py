@@ -15,7 +15,9 @@ MODE_SIZE = 8
 
 
 def _logistic(x):
-    return 1.0 / (1.0 + np.exp(-np.asarray(x, dtype=float)))
+    from scipy.special import expit  # no overflow at either end
+
+    return expit(np.asarray(x, dtype=float))
 
 
 def mode_count(theta) -> int:
