@@ -86,3 +86,34 @@ def test_one_order_for_the_chain_the_estimator_and_the_simulator():
         n for n in EFFECTS if n != "flexible") == MARGINALISABLE
     for effect in CHAIN:
         assert effect.cause and effect.units and effect.help_line().startswith(f"  {effect.name}")
+
+
+def test_flexible_per_axis_screening_is_the_gain_derivative_of_a_fast_mode():
+    """Several modes: ∂ logged_a / ∂ g_a at g = 0 is H ∗ p_a − p_a, which for a mode far above the
+    motion is −p̈_a/ω² + 2ζ p⃛_a/ω³: the per-axis screening columns (2a, 2a + 1) with those
+    coefficients, on axis a alone."""
+    from oed.model.effects.flexible import theta_of
+
+    effect, ctx, p = EFFECTS["flexible"], Context(T, RATE, T[0]), _prediction()
+    columns = effect.screening_columns(p, ctx)
+    f, zeta = 10.0, 0.1  # 7× the motion's fastest sine; the bilinear prewarping shifts 1/ω² by 1.7 %
+    omega = 2 * np.pi * f
+    for axis in (0, 4):
+        gains = np.zeros(6)
+        gains[axis] = 1.0
+        difference = (effect.transform(theta_of([(f, zeta, gains)]), p, ctx)
+                      - effect.transform(theta_of([(f, zeta, np.zeros(6))]), p, ctx))
+        expected = columns[:, :, 2 * axis] / omega**2 + columns[:, :, 2 * axis + 1] * 2 * zeta / omega**3
+        inside = slice(400, -10)  # past the mode's start-up ringing (12 time constants) and the ends
+        np.testing.assert_allclose(difference[inside], expected[inside], atol=5e-2 * np.abs(expected).max())
+        assert np.abs(np.delete(difference, axis, axis=1)).max() == 0.0
+
+
+def test_flexible_one_mode_of_unit_gains_is_the_shared_mode():
+    from oed.model.effects.flexible import theta_of, with_gains
+
+    effect, ctx, p = EFFECTS["flexible"], Context(T, RATE, T[0]), _prediction()
+    shared = np.array([np.log(3.0), np.log(0.05 / 0.95)])
+    np.testing.assert_allclose(effect.transform(with_gains(shared), p, ctx), effect.transform(shared, p, ctx),
+                               atol=1e-12)
+    np.testing.assert_allclose(with_gains(shared), theta_of([(3.0, 0.05, np.ones(6))]))
