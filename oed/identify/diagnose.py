@@ -86,7 +86,7 @@ from oed.identify.residuals import (
     motion_band,
     whiteness,
 )
-from oed.identify.shape_prior import constraint_rows
+from oed.identify.shape_prior import constraint_rows, uniform_solid
 from oed.identify.sources import SourceChoice, choose_sources, gravity_only, motion_for
 from oed.model.effects import EFFECTS, Context
 from oed.spec.shapes import Shape
@@ -400,6 +400,7 @@ def _consistent(result: Fit, mass: float | None, shape: Shape | None = None) -> 
     information = np.linalg.pinv(result.pi_covariance)
     if mass is not None:
         information[0, 0] = 1.0
-    return physically_consistent(result.pi, information, mass, rows)
+    interior = None if shape is None else uniform_solid(shape, mass or max(float(result.pi[0]), 1e-6))
+    return physically_consistent(result.pi, information, mass, rows, interior)
 
 

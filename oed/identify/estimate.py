@@ -481,16 +481,22 @@ def _consistent_solver(mass_fixed: bool, shape_rows: int = 0) -> tuple[ca.Functi
     return solver, ca.Function("pi", [u], [pi])
 
 
+#: Ipopt's statuses of a projection that converged (the boundary's flat direction ends with the last).
+CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
+
+
 def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
-                          mass: float | None = None, shape_rows: np.ndarray | None = None) -> np.ndarray:
+                          mass: float | None = None, shape_rows: np.ndarray | None = None,
+                          interior: np.ndarray | None = None) -> np.ndarray:
     """The consistent π closest to π̂ in the metric of ``information`` (10, 10).
 
     Minimises ``(π − π̂)ᵀ F (π − π̂)`` over π = π(J), J = U Uᵀ ⪰ 0 (log-Cholesky), with Ipopt.
     A known ``mass`` is held fixed. ``shape_rows`` (k ≤ 3, 10): a shape prior, ``G π ≥ 0``
-    (:func:`oed.identify.shape_prior.constraint_rows`: the mass inside the solid). Every u is a
-    body, so the result is physical whatever
-    Ipopt's status; when it stops short of converging (a projection onto the boundary drives
-    a log-diagonal to −∞), the closest point is approximate and a warning is logged.
+    (:func:`oed.identify.shape_prior.constraint_rows`: the mass inside the solid); ``interior``: a
+    π strictly inside it (the uniform solid), a second start when the first does not converge.
+    Every u is a body, so the result is physical whatever Ipopt's status; when it stops short of
+    converging (a projection onto the boundary drives a log-diagonal to −∞), the closest point
+    found that satisfies the prior is approximate and a warning is logged.
     """
     pi_hat = np.asarray(pi_hat, dtype=float)
     if mass is not None:
@@ -506,15 +512,24 @@ def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
     bounds = {"lbg": np.r_[[0.0] if mass is not None else [], np.zeros(len(G))],
               "ubg": np.r_[[0.0] if mass is not None else [], np.full(len(G), np.inf)]}
     parameters = np.r_[pi_hat, scale, Fn.reshape(-1, order="F"), G.reshape(-1, order="F")]
-    solution = solver(x0=_cholesky_start(pi_hat, mass_floor), p=parameters,
-                      lbx=np.r_[np.full(4, -30.0), np.full(6, -np.inf)],
-                      ubx=np.r_[np.full(4, 30.0), np.full(6, np.inf)], **bounds)
-    interrupt.check()  # Ipopt ends its run on Ctrl-C and returns: stop here
-    status = solver.stats()["return_status"]
-    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small"):
+    starts = [pi_hat] + ([np.asarray(interior, dtype=float)] if interior is not None and len(G) else [])
+    found = []  # (violation of the prior, objective, π, status) per start
+    for start in starts:
+        solution = solver(x0=_cholesky_start(start, mass_floor), p=parameters,
+                          lbx=np.r_[np.full(4, -30.0), np.full(6, -np.inf)],
+                          ubx=np.r_[np.full(4, 30.0), np.full(6, np.inf)], **bounds)
+        interrupt.check()  # Ipopt ends its run on Ctrl-C and returns: stop here
+        status = solver.stats()["return_status"]
+        pi = np.asarray(to_pi(solution["x"])).reshape(-1)
+        violation = float(max(0.0, -(G @ pi).min())) if len(G) else 0.0
+        found.append((violation > 1e-6 * max(abs(pi[0]), 1e-12), float(solution["f"]), pi, status))
+        if status in CONVERGED and not found[-1][0]:
+            break
+    _, _, pi, status = min(found, key=lambda item: (item[0], item[1]))
+    if status not in CONVERGED:
         logging.getLogger("oed").warning("consistent projection stopped with %s: the body is physical, "
                                          "its distance to the estimate approximately least", status)
-    return np.asarray(to_pi(solution["x"])).reshape(-1)
+    return pi
 
 
 # --- physical quantities with their uncertainty ---------------------------------------------

@@ -75,6 +75,15 @@ def constrained_covariance(covariance: np.ndarray, pi: np.ndarray, shape: Shape,
     return 0.5 * (reduced + reduced.T), active
 
 
+def uniform_solid(shape: Shape, mass: float) -> np.ndarray:
+    """π (10,) of ``shape`` filled uniformly with ``mass`` kg (inertia about the sensor origin): a
+    body strictly inside the prior (each slab's value 2m/3)."""
+    c = np.asarray(shape.position, dtype=float)
+    inertia = shape.inertia_about_centre(mass) + mass * (c @ c * np.eye(3) - np.outer(c, c))
+    return np.r_[mass, mass * c, inertia[0, 0], inertia[0, 1], inertia[1, 1], inertia[0, 2], inertia[1, 2],
+                 inertia[2, 2]]
+
+
 def shape_dict(shape: Shape) -> dict:
     """The shape in the spec's ``object.shape`` form."""
     return {"kind": shape.kind, "size": list(shape.size), "position": list(shape.position),

@@ -98,3 +98,12 @@ def test_diagnose_takes_the_shape_from_the_command_line_or_a_designs_result(tmp_
     assert all(c["value"] >= -1e-9 for c in a["prior"]["constraints"])
     assert main(["diagnose", f"{log}.csv", "--out", str(tmp_path / "c"), "--no-plots", "-q",
                  "--shape", "{kind: box, size: [0.32, -1, 0.04]}"]) != 0
+
+
+def test_the_uniform_solid_is_strictly_inside_its_shape():
+    from oed.identify.shape_prior import uniform_solid
+
+    for shape in (BOX, Shape("cylinder", (0.03, 0.2), (0.0, 0.01, 0.1), (0.2, 0.0, 0.0)), Shape("sphere", (0.05,))):
+        pi = uniform_solid(shape, 0.8)
+        assert np.all(constraint_rows(shape) @ pi > 0.1 * 0.8)
+        assert np.linalg.eigvalsh(pseudo_inertia(pi)).min() > 0
