@@ -70,6 +70,7 @@ from oed.identify.evidence import (  # noqa: F401 (re-exported)
 )
 from oed.identify.kinematics import LogMotion, log_motion, robot_for_log
 from oed.identify.logs import MeasuredLog
+from oed.identify.modes import choose_modes
 from oed.identify.payload import (  # noqa: F401 (re-exported)
     _analysis,
     effect_parameters,
@@ -85,8 +86,10 @@ from oed.identify.residuals import (
     motion_band,
     whiteness,
 )
+from oed.identify.shape_prior import constraint_rows, uniform_solid
 from oed.identify.sources import SourceChoice, choose_sources, gravity_only, motion_for
 from oed.model.effects import EFFECTS, Context
+from oed.spec.shapes import Shape
 
 #: The largest fraction of a log that may be held out (the rest must still fit the model).
 MAX_HOLDOUT = 0.9
@@ -102,6 +105,7 @@ class DiagnoseOptions:
     mass: float | None = None
     folds: int = FOLDS
     static: bool | None = None  # a log of static poses: True, False, or None to tell from the rows
+    shape: Shape | None = None  # a shape prior: the object's mass inside this solid (sensor frame)
 
     def __post_init__(self) -> None:
         if not 0.0 < self.holdout < MAX_HOLDOUT:
@@ -144,6 +148,8 @@ class Diagnosis:
     rows_in_log: int = 0
     flexible_vs_delay: dict | None = None
     static_labels: np.ndarray | None = None  # a static-pose log: the pose of each row
+    modes: dict | None = None  # how many modes the flexible fit has, and the evidence (modes.py)
+    mode_fits: list = field(default_factory=list)  # the fit of each number of modes tried
 
     @property
     def static(self) -> bool:
@@ -174,8 +180,17 @@ def split_rows(motion: LogMotion, boundary: float) -> tuple[np.ndarray, np.ndarr
     return fit_rows, motion.valid & ~fit_rows
 
 
-def _refit(problem: Problem, current: Fit, candidate: Candidate) -> Fit:
-    """Everything refitted jointly with the candidate added, from the best of its starts."""
+def _refit(problem: Problem, current: Fit, candidate: Candidate, folds=None,
+           selections: dict | None = None) -> Fit:
+    """Everything refitted jointly with the candidate added, from the best of its starts; a mode
+    with its number of modes chosen by blocked cross-validation (:mod:`oed.identify.modes`), the
+    choice recorded in ``selections``."""
+    if candidate.name == "flexible" and folds is not None:
+        result, selection, fits = choose_modes(problem, current, candidate, folds)
+        if selections is not None:
+            selections["flexible"] = selection
+            selections["flexible_fits"] = fits
+        return result
     effects = ordered(current.effects + (candidate.name,))
     sigma = noise_sigma(current, problem)
     effect = EFFECTS[candidate.name]
@@ -290,6 +305,7 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
     report("rigid-body fit")
     before = _rigid_fit(problem, _initial_sigma(log))
     current, added, rounds, removed, rejected = before, [], [], [], []
+    selections: dict = {}
     remaining = list(candidates)
     while remaining:
         report(f"testing {', '.join(remaining)}")
@@ -298,7 +314,7 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
         supported = sorted((c for c in results if c.supported), key=lambda c: -c.loss_reduction)
         for best in supported:  # the best supported candidate whose joint fit does lower the loss
             report(f"adding {best.name}")
-            refitted = _refit(problem, current, best)
+            refitted = _refit(problem, current, best, folds, selections)
             reason = undetermined(refitted, best.name, problem)
             if reason:
                 report(f"not adding {best.name}: {reason}")
@@ -340,14 +356,17 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
     diagnosis = Diagnosis(motion=motion, problem=problem, fit_rows=fit_rows, holdout_rows=holdout_rows,
                           before=before, after=after, added=added, rounds=rounds,
                           whiteness_before=white_before, whiteness_after=white_after,
-                          after_pi=_consistent(after, options.mass),
+                          after_pi=_consistent(after, options.mass, options.shape),
                           before_pi=_consistent(before, options.mass),
                           options=options, removed=removed, sources=sources, rejected=rejected,
-                          final=final, final_pi=_consistent(final, options.mass),
+                          final=final, final_pi=_consistent(final, options.mass, options.shape),
                           before_final=before_final,
                           before_final_pi=_consistent(before_final, options.mass),
                           rows_in_log=len(log.t), flexible_vs_delay=comparison,
-                          static_labels=static_labels)
+                          static_labels=static_labels,
+                          modes=selections.get("flexible") if "flexible" in after.effects else None,
+                          mode_fits=(selections.get("flexible_fits", []) if "flexible" in after.effects
+                                     else []))
     if static_labels is None:
         diagnosis.analysis.update(_analysis(diagnosis))
     else:
@@ -372,12 +391,16 @@ def _static_test(d: Diagnosis, log: MeasuredLog) -> dict:
                             "passed": bool(p_value >= ALPHA)}}
 
 
-def _consistent(result: Fit, mass: float | None) -> np.ndarray:
-    if is_physical(result.pi):
+def _consistent(result: Fit, mass: float | None, shape: Shape | None = None) -> np.ndarray:
+    """The consistent π closest to the fit's in its information metric; with a shape prior, also
+    with its mass inside the shape (:mod:`oed.identify.shape_prior`)."""
+    rows = None if shape is None else constraint_rows(shape)
+    if is_physical(result.pi) and (rows is None or np.all(rows @ result.pi >= 0)):
         return result.pi
     information = np.linalg.pinv(result.pi_covariance)
     if mass is not None:
         information[0, 0] = 1.0
-    return physically_consistent(result.pi, information, mass)
+    interior = None if shape is None else uniform_solid(shape, mass or max(float(result.pi[0]), 1e-6))
+    return physically_consistent(result.pi, information, mass, rows, interior)
 
 

@@ -195,11 +195,14 @@ def pack_transforms(effects, transforms) -> tuple[list[str], np.ndarray]:
     return names, (np.concatenate([transforms[n] for n in names]) if names else np.zeros(0))
 
 
-def unpack_transforms(names, z) -> dict:
+def unpack_transforms(names, z, like: dict | None = None) -> dict:
+    """z (packed θ) → name → θ; ``like``: transforms whose θ lengths to follow (an effect whose θ
+    length varies, such as several modes), else each effect's ``size``."""
     out, i = {}, 0
     for n in names:
-        out[n] = z[i:i + EFFECTS[n].size]
-        i += EFFECTS[n].size
+        size = len(like[n]) if like is not None else EFFECTS[n].size
+        out[n] = z[i:i + size]
+        i += size
     return out
 
 
@@ -223,11 +226,11 @@ def prior_loss(transforms: dict) -> float:
     return total
 
 
-def _prior_rows(names, z: np.ndarray, n_linear: int) -> tuple[np.ndarray, np.ndarray]:
+def _prior_rows(names, z: np.ndarray, n_linear: int, like: dict) -> tuple[np.ndarray, np.ndarray]:
     """Rows (k, n_linear + len z) and targets (k,) that add the priors to a Gauss–Newton step."""
     rows, targets, offset = [], [], n_linear
     for name in names:
-        size, std = EFFECTS[name].size, EFFECTS[name].prior_std()
+        size, std = len(like[name]), EFFECTS[name].prior_std()
         if std is not None:
             for k in range(size):
                 row = np.zeros(n_linear + len(z))
@@ -262,19 +265,19 @@ def _additive_prediction(problem: Problem, effects, beta, transforms: dict) -> n
     return out
 
 
-def sensitivities(problem: Problem, names, z, rigid: np.ndarray) -> np.ndarray:
+def sensitivities(problem: Problem, names, z, rigid: np.ndarray, like: dict | None = None) -> np.ndarray:
     """∂(logged prediction)/∂z (M, 6, len z) by central differences of the transform chain.
 
     The chain's output before each effect is computed once; a perturbed effect then runs
     only itself and the effects after it (the flexible mode, the costly one, comes first).
     """
     columns = np.empty(rigid.shape + (len(z),))
-    transforms = unpack_transforms(names, z)
+    transforms = unpack_transforms(names, z, like)
     prefix, j = rigid, 0
     for position, name in enumerate(names):
         effect = EFFECTS[name]
         suffix = {n: transforms[n] for n in names[position + 1:]}
-        for k, h in enumerate(effect.perturbation(problem.ctx)):
+        for k, h in enumerate(effect.perturbation_for(transforms[name], problem.ctx)):
             up, down = transforms[name].copy(), transforms[name].copy()
             up[k] += h
             down[k] -= h
@@ -286,7 +289,7 @@ def sensitivities(problem: Problem, names, z, rigid: np.ndarray) -> np.ndarray:
     return columns
 
 
-def _fix_gauge(problem: Problem, names: list[str], z: np.ndarray) -> np.ndarray:
+def _fix_gauge(problem: Problem, names: list[str], z: np.ndarray, like: dict | None = None) -> np.ndarray:
     """Without a known mass, a gain common to all six axes is the object's scale: keep the force
     gains' geometric mean at 1 (their θ = ln s sums to 0), so the mass takes a common force gain.
 
@@ -298,7 +301,7 @@ def _fix_gauge(problem: Problem, names: list[str], z: np.ndarray) -> np.ndarray:
     """
     if problem.mass is not None or "scale" not in names:
         return z
-    transforms = unpack_transforms(names, z.copy())
+    transforms = unpack_transforms(names, z.copy(), like)
     theta = transforms["scale"].copy()
     theta -= theta[:3].mean()
     transforms["scale"] = theta
@@ -334,22 +337,24 @@ def fit(problem: Problem, effects: tuple[str, ...], sigma: np.ndarray,
     """
     transforms = {n: np.asarray(v, dtype=float) for n, v in (transforms or {}).items() if n in effects}
     names, z = pack_transforms(effects, transforms)
-    z = _fix_gauge(problem, names, z)
-    X, y, beta, loss = _evaluate(problem, effects, unpack_transforms(names, z), sigma)
+    like = dict(transforms)
+    z = _fix_gauge(problem, names, z, like)
+    X, y, beta, loss = _evaluate(problem, effects, unpack_transforms(names, z, like), sigma)
     iterations, damping = 0, INITIAL_DAMPING
     for iterations in range(1, MAX_ITERATIONS + 1):  # noqa: B007 (the count is reported)
         if not names:
             break
         rigid = rigid_prediction(problem, _full_pi(problem, beta))
-        S = sensitivities(problem, names, z, rigid)
+        S = sensitivities(problem, names, z, rigid, like)
         A, b = _weighted(problem, np.concatenate([X, S], axis=2), y, sigma)
-        prior_rows, prior_targets = _prior_rows(names, z, X.shape[2])
+        prior_rows, prior_targets = _prior_rows(names, z, X.shape[2], like)
         normal = _NormalEquations(np.vstack([A, prior_rows]), np.r_[b, prior_targets],
                                   first_damped=X.shape[2])
         improved = False
         for _ in range(DAMPING_TRIES):
-            trial = _fix_gauge(problem, names, z + normal.step(damping))
-            X_t, y_t, beta_t, loss_t = _evaluate(problem, effects, unpack_transforms(names, trial), sigma)
+            trial = _fix_gauge(problem, names, z + normal.step(damping), like)
+            X_t, y_t, beta_t, loss_t = _evaluate(problem, effects, unpack_transforms(names, trial, like),
+                                                 sigma)
             if loss_t < loss:
                 improved = True
                 damping = max(damping / 3.0, MIN_DAMPING)
@@ -361,7 +366,7 @@ def fit(problem: Problem, effects: tuple[str, ...], sigma: np.ndarray,
         z, X, y, beta, loss = trial, X_t, y_t, beta_t, loss_t
         if decrease < LOSS_TOLERANCE:
             break
-    transforms = unpack_transforms(names, z)
+    transforms = unpack_transforms(names, z, like)
     return _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, iterations)
 
 
@@ -370,7 +375,7 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
     rigid = rigid_prediction(problem, pi)
     prediction = (apply_transforms(rigid, transforms, problem.ctx)
                   + _additive_prediction(problem, effects, beta, transforms))
-    S = sensitivities(problem, names, z, rigid) if names else np.zeros(X.shape[:2] + (0,))
+    S = sensitivities(problem, names, z, rigid, transforms) if names else np.zeros(X.shape[:2] + (0,))
     A, _ = _weighted(problem, np.concatenate([X, S], axis=2), y, sigma)
     whitened = ((problem.wrench - prediction)[problem.rows] / sigma)
     kappa = integrated_autocorrelation_time(whitened)
@@ -385,10 +390,11 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
     pi_null[index] = unseen
     linear, layout, i = {}, {"pi": slice(0, n_pi)}, n_pi
     for n in [n for n in ADDITIVE_ORDER if n in effects] + names:
-        layout[n] = slice(i, i + EFFECTS[n].size)
+        size = EFFECTS[n].size if n in ADDITIVE_ORDER else len(transforms[n])
+        layout[n] = slice(i, i + size)
         if n in ADDITIVE_ORDER:
             linear[n] = beta[layout[n]]
-        i += EFFECTS[n].size
+        i += size
     return Fit(effects=tuple(effects), pi=pi, linear=linear, transforms=transforms, prediction=prediction,
                sigma=np.asarray(sigma, dtype=float), covariance=covariance, pi_covariance=pi_cov,
                pi_null=pi_null, kappa=kappa, loss=loss, iterations=iterations, layout=layout)
@@ -453,29 +459,44 @@ def _cholesky_start(pi: np.ndarray, mass_floor: float) -> np.ndarray:
 
 
 @cache
-def _consistent_solver(mass_fixed: bool) -> tuple[ca.Function, ca.Function]:
-    """The projection NLP, built once: (Ipopt solver of u given π̂, scale, F, π(u))."""
+def _consistent_solver(mass_fixed: bool, shape_rows: int = 0) -> tuple[ca.Function, ca.Function]:
+    """The projection NLP, built once per structure: (Ipopt solver of u given π̂, scale, F, shape
+    rows G, π(u)).
+
+    Constraints: the mass (when fixed), then ``G π ≥ 0`` for a shape prior of ``shape_rows`` rows
+    (tr(Q_i J(π)), :mod:`oed.identify.shape_prior`).
+    """
     u = ca.SX.sym("u", 10)
     pi_hat, scale = ca.SX.sym("pi_hat", 10), ca.SX.sym("scale", 10)
     F = ca.SX.sym("F", 10, 10)
+    G = ca.SX.sym("G", shape_rows, 10)
     pi = _pi_from_cholesky(u)
     d = (pi - pi_hat) * scale
-    constraints = ca.vertcat(pi[0] - pi_hat[0]) if mass_fixed else ca.vertcat()
-    nlp = {"x": u, "p": ca.vertcat(pi_hat, scale, ca.vec(F)), "f": 0.5 * ca.dot(d, F @ d), "g": constraints}
+    constraints = ca.vertcat(*([pi[0] - pi_hat[0]] if mass_fixed else []), G @ pi)
+    nlp = {"x": u, "p": ca.vertcat(pi_hat, scale, ca.vec(F), ca.vec(G)), "f": 0.5 * ca.dot(d, F @ d),
+           "g": constraints}
     solver = ca.nlpsol("consistent", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
                                                    "ipopt.sb": "yes", "ipopt.max_iter": 500,
                                                    "ipopt.tol": 1e-12})
     return solver, ca.Function("pi", [u], [pi])
 
 
+#: Ipopt's statuses of a projection that converged (the boundary's flat direction ends with the last).
+CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
+
+
 def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
-                          mass: float | None = None) -> np.ndarray:
+                          mass: float | None = None, shape_rows: np.ndarray | None = None,
+                          interior: np.ndarray | None = None) -> np.ndarray:
     """The consistent π closest to π̂ in the metric of ``information`` (10, 10).
 
     Minimises ``(π − π̂)ᵀ F (π − π̂)`` over π = π(J), J = U Uᵀ ⪰ 0 (log-Cholesky), with Ipopt.
-    A known ``mass`` is held fixed. Every u is a body, so the result is physical whatever
-    Ipopt's status; when it stops short of converging (a projection onto the boundary drives
-    a log-diagonal to −∞), the closest point is approximate and a warning is logged.
+    A known ``mass`` is held fixed. ``shape_rows`` (k ≤ 3, 10): a shape prior, ``G π ≥ 0``
+    (:func:`oed.identify.shape_prior.constraint_rows`: the mass inside the solid); ``interior``: a
+    π strictly inside it (the uniform solid), a second start when the first does not converge.
+    Every u is a body, so the result is physical whatever Ipopt's status; when it stops short of
+    converging (a projection onto the boundary drives a log-diagonal to −∞), the closest point
+    found that satisfies the prior is approximate and a warning is logged.
     """
     pi_hat = np.asarray(pi_hat, dtype=float)
     if mass is not None:
@@ -483,19 +504,32 @@ def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
     F = 0.5 * (information + information.T)
     scale = np.sqrt(np.maximum(np.diag(F), 1e-300))
     Fn = F / np.outer(scale, scale)
-    solver, to_pi = _consistent_solver(mass is not None)
+    G = np.zeros((0, 10)) if shape_rows is None else np.asarray(shape_rows, dtype=float).reshape(-1, 10)
+    # each row scaled by its largest entry (the mass's, 1 − cᵀAc, or an inertia's): values of order m
+    G = G / np.maximum(np.abs(G).max(axis=1, keepdims=True), 1e-300)
+    solver, to_pi = _consistent_solver(mass is not None, len(G))
     mass_floor = 1e-6 * max(abs(pi_hat[0]), 1e-3)
-    bounds = {"lbg": 0.0, "ubg": 0.0} if mass is not None else {}
-    parameters = np.r_[pi_hat, scale, Fn.reshape(-1, order="F")]
-    solution = solver(x0=_cholesky_start(pi_hat, mass_floor), p=parameters,
-                      lbx=np.r_[np.full(4, -30.0), np.full(6, -np.inf)],
-                      ubx=np.r_[np.full(4, 30.0), np.full(6, np.inf)], **bounds)
-    interrupt.check()  # Ipopt ends its run on Ctrl-C and returns: stop here
-    status = solver.stats()["return_status"]
-    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small"):
+    bounds = {"lbg": np.r_[[0.0] if mass is not None else [], np.zeros(len(G))],
+              "ubg": np.r_[[0.0] if mass is not None else [], np.full(len(G), np.inf)]}
+    parameters = np.r_[pi_hat, scale, Fn.reshape(-1, order="F"), G.reshape(-1, order="F")]
+    starts = [pi_hat] + ([np.asarray(interior, dtype=float)] if interior is not None and len(G) else [])
+    found = []  # (violation of the prior, objective, π, status) per start
+    for start in starts:
+        solution = solver(x0=_cholesky_start(start, mass_floor), p=parameters,
+                          lbx=np.r_[np.full(4, -30.0), np.full(6, -np.inf)],
+                          ubx=np.r_[np.full(4, 30.0), np.full(6, np.inf)], **bounds)
+        interrupt.check()  # Ipopt ends its run on Ctrl-C and returns: stop here
+        status = solver.stats()["return_status"]
+        pi = np.asarray(to_pi(solution["x"])).reshape(-1)
+        violation = float(max(0.0, -(G @ pi).min())) if len(G) else 0.0
+        found.append((violation > 1e-6 * max(abs(pi[0]), 1e-12), float(solution["f"]), pi, status))
+        if status in CONVERGED and not found[-1][0]:
+            break
+    _, _, pi, status = min(found, key=lambda item: (item[0], item[1]))
+    if status not in CONVERGED:
         logging.getLogger("oed").warning("consistent projection stopped with %s: the body is physical, "
                                          "its distance to the estimate approximately least", status)
-    return np.asarray(to_pi(solution["x"])).reshape(-1)
+    return pi
 
 
 # --- physical quantities with their uncertainty ---------------------------------------------

@@ -21,6 +21,7 @@ from oed.identify.residuals import (
     cross_correlation,
     spectral_peaks,
 )
+from oed.identify.shape_prior import constrained_covariance, constraint_rows, shape_dict
 from oed.model.effects import EFFECTS, apply_transforms
 from oed.model.wrench import inertia_matrix
 
@@ -107,7 +108,11 @@ def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray, reported: Fit | None = 
     hold-out figures are predictions), the object and its standard errors from ``reported`` (the
     same model refitted on every usable sample) when given."""
     source, source_pi = (result, pi) if reported is None else (reported, reported_pi)
-    values, covariance, unseen = physical_covariance(source_pi, source.pi_covariance, source.pi_null)
+    pi_covariance = source.pi_covariance
+    shape = d.options.shape if result is d.after else None
+    if shape is not None:  # the uncertainty under the prior: its active constraints hold to first order
+        pi_covariance, _ = constrained_covariance(pi_covariance, source_pi, shape)
+    values, covariance, unseen = physical_covariance(source_pi, pi_covariance, source.pi_null)
     std = [None if hidden else float(s) for s, hidden in
            zip(np.sqrt(np.maximum(np.diag(covariance), 0.0)), unseen, strict=True)]
     residual = d.problem.wrench - prediction_with(d, result, pi)
@@ -124,6 +129,37 @@ def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray, reported: Fit | None = 
     }
 
 
+def _modes(d: Diagnosis) -> dict | None:
+    """``flexible_modes``: how many modes were tried and kept, each with its hold-out prediction
+    (a score for people: the hold-out never chose the number)."""
+    if d.modes is None:
+        return None
+    tried = [dict(entry) for entry in d.modes["tried"]]
+    for entry, result in zip(tried, d.mode_fits, strict=False):
+        entry["residual_rms_holdout"] = _rms(d.problem.wrench - result.prediction, d.holdout_rows)
+    return {**d.modes, "tried": tried}
+
+
+def _prior(d: Diagnosis) -> dict | None:
+    """``prior``: the shape the estimate was constrained to (contract), with which of its
+    conditions tr(Q J) ≥ 0 bind the reported object; None without one."""
+    shape = d.options.shape
+    if shape is None:
+        return None
+    pi = d.final_pi if d.final_pi is not None else d.after_pi
+    source = d.final or d.after
+    _, active = constrained_covariance(source.pi_covariance, pi, shape)
+    values = constraint_rows(shape) @ pi
+    unconstrained = constraint_rows(shape) @ source.pi
+    return {"shape": shape_dict(shape),
+            "method": "Wensing, Kim & Slotine (RA-L 2017): tr(Q_i J) ≥ 0 on the pseudo-inertia J for each "
+                      "bounding (degenerate) ellipsoid of the shape, in the consistent projection",
+            "constraints": [{"value": float(v), "value_unconstrained": float(u), "active": a}
+                            for v, u, a in zip(values, unconstrained, active, strict=True)],
+            "std_note": "after.std is the uncertainty under the prior: the active constraints held to "
+                        "first order (their directions carry no variance)"}
+
+
 def prediction_with(d: Diagnosis, result: Fit, pi: np.ndarray) -> np.ndarray:
     """Prediction of a fit with π replaced (the consistent projection keeps the effects' values)."""
     if np.allclose(pi, result.pi):
@@ -138,10 +174,15 @@ def effect_parameters(result: Fit, name: str) -> tuple[dict, dict]:
     theta = result.linear[name] if effect.linear else result.transforms[name]
     std_theta = result.parameter_std(name)
     parameters = effect.parameters(theta)
-    if name == "flexible":  # θ = [ln f, logit ζ]: σ_f = f σ_ln f, σ_ζ = ζ (1 − ζ) σ_logit ζ
-        f, z = parameters["frequency_hz"][0], parameters["damping_ratio"][0]
-        return parameters, {"frequency_hz": [float(f * std_theta[0])],
-                            "damping_ratio": [float(z * (1 - z) * std_theta[1])]}
+    if name == "flexible":  # per mode θ = [ln f, logit ζ (, gains)]: σ_f = f σ_ln f, σ_ζ = ζ(1 − ζ) σ_logit
+        step = 2 if len(theta) == 2 else 8
+        std = {"frequency_hz": [], "damping_ratio": []}
+        for k, (f, z) in enumerate(zip(parameters["frequency_hz"], parameters["damping_ratio"], strict=True)):
+            std["frequency_hz"].append(float(f * std_theta[step * k]))
+            std["damping_ratio"].append(float(z * (1 - z) * std_theta[step * k + 1]))
+        if step == 8:
+            std["axis_gains"] = [std_theta[8 * k + 2:8 * k + 8].tolist() for k in range(len(theta) // 8)]
+        return parameters, std
     spread = effect.parameters(theta + std_theta)
     return parameters, {k: np.abs(np.asarray(spread[k]) - np.asarray(v)).tolist()
                         for k, v in parameters.items()}
@@ -153,7 +194,8 @@ def report_payload(d: Diagnosis) -> dict:
     for name, candidate in d.added:
         parameters, stds = effect_parameters(d.final or d.after, name)
         entry = {"name": name, "parameters": parameters, "std": stds, "evidence": candidate.evidence()}
-        if name == "flexible" and parameters["damping_ratio"][0] > 0.99:
+        damping = parameters.get("damping_ratio", [0.0])
+        if name == "flexible" and len(damping) == 1 and damping[0] > 0.99:
             entry["note"] = ("damping ratio at its bound: the data ask for an overdamped, filter-like "
                              "dynamic rather than a lightly damped mode")
         if name == "delay" and (d.flexible_vs_delay or {}).get("kept") == "delay":
@@ -175,7 +217,7 @@ def report_payload(d: Diagnosis) -> dict:
         "static_poses": d.static,
         "not_determinable": dict(static.NOT_DETERMINABLE) if d.static else {},
         "orientations": None if not d.static else int(len(np.unique(d.static_labels))),
-        "prior": None,
+        "prior": _prior(d),
         "removed": [{"name": name, **c.evidence()} for name, c in d.removed],
         "whiteness": None if d.static else {"before": d.whiteness_before.as_dict(),
                                             "after": d.whiteness_after.as_dict()},
@@ -192,6 +234,7 @@ def report_payload(d: Diagnosis) -> dict:
         "candidates": list(d.options.candidates),
         "rejected": d.rejected,
         "flexible_vs_delay": d.flexible_vs_delay,
+        "flexible_modes": _modes(d),
     })
 
 
