@@ -14,7 +14,7 @@ import numpy as np
 
 from oed.identify.estimate import (
     Fit,
-    Problem,
+    Regression,
     design_columns,
     evaluate_loss,
     fit,
@@ -39,7 +39,7 @@ from oed.model.effects import EFFECTS
 DAMPING_BOUND = 0.99
 
 
-def _fold_losses(problem: Problem, result: Fit, folds: int) -> np.ndarray:
+def _fold_losses(problem: Regression, result: Fit, folds: int) -> np.ndarray:
     """Per-block held-out losses (K,) of a model, its transforms held at their fitted θ."""
     X, y = design_columns(problem, result.effects, result.transforms)
     N, v, s = block_statistics(problem, X, y, result.sigma, folds)
@@ -54,7 +54,7 @@ def equivalent_lag(frequency_hz: float, damping_ratio: float, band_hz: float) ->
     return float(-np.angle(response) / (2 * np.pi * band_hz))
 
 
-def flexible_or_delay(problem: Problem, current: Fit, folds: int) -> tuple[Fit, dict | None]:
+def flexible_or_delay(problem: Regression, current: Fit, folds: int) -> tuple[Fit, dict | None]:
     """A flexible mode at its damping bound against a delay: the simpler one that predicts as well.
 
     At ζ → 1 the mode is a low-pass, and in the motion's band a low-pass acts as a lag. The
@@ -92,7 +92,7 @@ def flexible_or_delay(problem: Problem, current: Fit, folds: int) -> tuple[Fit, 
     return (current if kept == "flexible" else delayed), comparison
 
 
-def free_response_excess(problem: Problem, result: Fit) -> float:
+def free_response_excess(problem: Regression, result: Fit) -> float:
     """The largest ratio, over the six axes, of a mode's free response from its fitted initial
     state (on the rows used) to the measured wrench's own range there; 0 without a mode."""
     if "flexible" not in result.transforms:
@@ -106,7 +106,7 @@ def free_response_excess(problem: Problem, result: Fit) -> float:
     return float(np.max(np.abs(response).max(axis=0) / np.maximum(span, 1e-300)))
 
 
-def undetermined(result: Fit, name: str, problem: Problem | None = None) -> str | None:
+def undetermined(result: Fit, name: str, problem: Regression | None = None) -> str | None:
     """Why the fit does not determine effect ``name`` (None when it does).
 
     An effect is kept only when every standard deviation of its parameters is finite and its size

@@ -48,16 +48,8 @@ from oed.identify.acceptance import (  # noqa: F401 (re-exported)
     free_response_excess,
     undetermined,
 )
-from oed.identify.estimate import (
-    Fit,
-    Problem,
-    evaluate_loss,
-    fit,
-    is_physical,
-    noise_sigma,
-    physically_consistent,
-    regressor_of,
-)
+from oed.identify.consistent import is_physical, physically_consistent
+from oed.identify.estimate import Fit, Regression, evaluate_loss, fit, noise_sigma, regressor_of
 from oed.identify.evidence import (  # noqa: F401 (re-exported)
     FOLDS,
     MIN_BLOCK_SAMPLES,
@@ -125,7 +117,7 @@ class Diagnosis:
     """What the loop found: the fits before and after, the rounds, the residual statistics."""
 
     motion: LogMotion
-    problem: Problem
+    problem: Regression
     fit_rows: np.ndarray
     holdout_rows: np.ndarray
     before: Fit
@@ -180,7 +172,7 @@ def split_rows(motion: LogMotion, boundary: float) -> tuple[np.ndarray, np.ndarr
     return fit_rows, motion.valid & ~fit_rows
 
 
-def _refit(problem: Problem, current: Fit, candidate: Candidate, folds=None,
+def _refit(problem: Regression, current: Fit, candidate: Candidate, folds=None,
            selections: dict | None = None) -> Fit:
     """Everything refitted jointly with the candidate added, from the best of its starts; a mode
     with its number of modes chosen by blocked cross-validation (:mod:`oed.identify.modes`), the
@@ -203,7 +195,7 @@ def _refit(problem: Problem, current: Fit, candidate: Candidate, folds=None,
     return fit(problem, effects, sigma, dict(current.transforms, **{candidate.name: best}))
 
 
-def _prune(problem: Problem, current: Fit, added: list, folds: int, removed: list,
+def _prune(problem: Regression, current: Fit, added: list, folds: int, removed: list,
            report: Callable[[str], None]) -> tuple[Fit, list]:
     """The backward step: an effect added earlier that no longer counts, now that others are in, goes.
 
@@ -224,7 +216,7 @@ def _prune(problem: Problem, current: Fit, added: list, folds: int, removed: lis
     return current, added
 
 
-def _rigid_fit(problem: Problem, sigma: np.ndarray) -> Fit:
+def _rigid_fit(problem: Regression, sigma: np.ndarray) -> Fit:
     first = fit(problem, (), sigma)
     return fit(problem, (), noise_sigma(first, problem))
 
@@ -262,9 +254,9 @@ def diagnose(log: MeasuredLog, options: DiagnoseOptions = DiagnoseOptions(), rob
     candidate_rows = usable & (motion.t < boundary)
     baseline = motion_for(motion, gravity_only(motion))
     Y0 = regressor_of(baseline.omega, baseline.domega, baseline.specific_force)
-    gravity = fit(Problem(Y=Y0, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass),
+    gravity = fit(Regression(Y=Y0, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass),
                   ("bias",), _initial_sigma(log))
-    weights = noise_sigma(gravity, Problem(Y=Y0, wrench=motion.wrench, rows=fit_rows, ctx=ctx))
+    weights = noise_sigma(gravity, Regression(Y=Y0, wrench=motion.wrench, rows=fit_rows, ctx=ctx))
     sources = choose_sources(motion, candidate_rows, weights, folds, ctx)
     motion = motion_for(motion, sources.chosen)
     fit_rows, holdout_rows = split_rows(motion, boundary)  # the chosen sources' own valid times
@@ -301,7 +293,7 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
     """Steps 2–6 of the module doc on a motion whose sources are chosen. ``folds``: a number of
     contiguous blocks, or the blocks themselves (row indices; the poses of a static-pose log)."""
     Y = regressor_of(motion.omega, motion.domega, motion.specific_force)
-    problem = Problem(Y=Y, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass)
+    problem = Regression(Y=Y, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass)
     report("rigid-body fit")
     before = _rigid_fit(problem, _initial_sigma(log))
     current, added, rounds, removed, rejected = before, [], [], [], []

@@ -13,25 +13,17 @@ residual's integrated autocorrelation time κ (samples): real sensors low-pass f
 their output, so N correlated samples carry the information of about N/κ independent
 ones.
 
-:func:`physically_consistent` projects an estimate whose pseudo-inertia is not positive
-semidefinite (negative mass, violated triangle inequalities) onto the consistent set,
-in the metric of the information matrix, through a log-Cholesky parameterisation of
-the pseudo-inertia (Rucker & Wensing 2022) solved with CasADi and Ipopt.
 """
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass, field
-from functools import cache
 
-import casadi as ca
 import numpy as np
 
-from oed import interrupt
 from oed.identify.residuals import integrated_autocorrelation_time
 from oed.model.effects import ADDITIVE_ORDER, EFFECTS, TRANSFORM_ORDER, Context, apply_transforms
-from oed.model.wrench import N_PARAMETERS, inertia_matrix, physical_from_parameters, regressor_samples
+from oed.model.wrench import N_PARAMETERS, regressor_samples
 
 #: Gauss–Newton stops when the relative decrease of the weighted loss falls below this.
 LOSS_TOLERANCE = 1e-8
@@ -60,7 +52,7 @@ def regressor_of(omega: np.ndarray, domega: np.ndarray, specific_force: np.ndarr
 
 
 @dataclass(frozen=True)
-class Problem:
+class Regression:
     """The data of one estimation: regressor Y (M, 6, 10), wrench (M, 6), rows used (M,) bool.
 
     ``mass``: a known mass (kg) held fixed, or None to estimate it.
@@ -103,12 +95,12 @@ class Fit:
         """Standard deviations of the parameters θ of an effect (or of π without a known mass)."""
         return np.sqrt(np.maximum(np.diag(self.covariance)[self.layout[name]], 0.0))
 
-    def residual(self, problem: Problem) -> np.ndarray:
+    def residual(self, problem: Regression) -> np.ndarray:
         """Measured minus predicted wrench (M, 6) on every grid time."""
         return problem.wrench - self.prediction
 
 
-def design_columns(problem: Problem, effects: tuple[str, ...], transforms: dict):
+def design_columns(problem: Regression, effects: tuple[str, ...], transforms: dict):
     """Columns (M, 6, p) of the linear parameters at θ, the target (M, 6) and the fixed part."""
     Yt = apply_transforms(problem.Y, transforms, problem.ctx)
     target = problem.wrench
@@ -120,7 +112,7 @@ def design_columns(problem: Problem, effects: tuple[str, ...], transforms: dict)
     return np.concatenate(blocks, axis=2), target
 
 
-def _free_columns(problem: Problem, transforms: dict) -> list[np.ndarray]:
+def _free_columns(problem: Regression, transforms: dict) -> list[np.ndarray]:
     """Columns of the transforms' own initial states (a mode already ringing when the log starts)."""
     blocks = []
     for name in TRANSFORM_ORDER:
@@ -140,7 +132,7 @@ def whitened(X: np.ndarray, y: np.ndarray, rows, sigma: np.ndarray) -> tuple[np.
     return A, b
 
 
-def _weighted(problem: Problem, X: np.ndarray, y: np.ndarray, sigma: np.ndarray):
+def _weighted(problem: Regression, X: np.ndarray, y: np.ndarray, sigma: np.ndarray):
     """The problem's rows used, whitened (:func:`whitened`)."""
     return whitened(X, y, problem.rows, sigma)
 
@@ -182,11 +174,11 @@ def null_space(N: np.ndarray, first: int, count: int) -> np.ndarray:
     return unseen[:, involved] / d[first:first + count, None]
 
 
-def _full_pi(problem: Problem, beta: np.ndarray) -> np.ndarray:
+def _full_pi(problem: Regression, beta: np.ndarray) -> np.ndarray:
     return beta[:N_PARAMETERS] if problem.mass is None else np.r_[problem.mass, beta[:N_PARAMETERS - 1]]
 
 
-def _n_pi(problem: Problem) -> int:
+def _n_pi(problem: Regression) -> int:
     return N_PARAMETERS if problem.mass is None else N_PARAMETERS - 1
 
 
@@ -241,16 +233,17 @@ def _prior_rows(names, z: np.ndarray, n_linear: int, like: dict) -> tuple[np.nda
     return np.array(rows).reshape(-1, n_linear + len(z)), np.array(targets)
 
 
-def evaluate_loss(problem: Problem, effects: tuple[str, ...], transforms: dict, sigma: np.ndarray) -> float:
+def evaluate_loss(problem: Regression, effects: tuple[str, ...], transforms: dict,
+                  sigma: np.ndarray) -> float:
     """Weighted loss Σ r²/σ² (plus the priors) at fixed transforms θ, the linear parameters solved."""
     return _evaluate(problem, effects, transforms, sigma)[3]
 
 
-def rigid_prediction(problem: Problem, pi: np.ndarray) -> np.ndarray:
+def rigid_prediction(problem: Regression, pi: np.ndarray) -> np.ndarray:
     return problem.Y @ pi
 
 
-def _additive_prediction(problem: Problem, effects, beta, transforms: dict) -> np.ndarray:
+def _additive_prediction(problem: Regression, effects, beta, transforms: dict) -> np.ndarray:
     """The part of the prediction (M, 6) that the additive effects and the initial states add."""
     out = np.zeros_like(problem.wrench)
     i = _n_pi(problem)
@@ -265,7 +258,7 @@ def _additive_prediction(problem: Problem, effects, beta, transforms: dict) -> n
     return out
 
 
-def sensitivities(problem: Problem, names, z, rigid: np.ndarray, like: dict | None = None) -> np.ndarray:
+def sensitivities(problem: Regression, names, z, rigid: np.ndarray, like: dict | None = None) -> np.ndarray:
     """∂(logged prediction)/∂z (M, 6, len z) by central differences of the transform chain.
 
     The chain's output before each effect is computed once; a perturbed effect then runs
@@ -289,7 +282,7 @@ def sensitivities(problem: Problem, names, z, rigid: np.ndarray, like: dict | No
     return columns
 
 
-def _fix_gauge(problem: Problem, names: list[str], z: np.ndarray, like: dict | None = None) -> np.ndarray:
+def _fix_gauge(problem: Regression, names: list[str], z: np.ndarray, like: dict | None = None) -> np.ndarray:
     """Without a known mass, a gain common to all six axes is the object's scale: keep the force
     gains' geometric mean at 1 (their θ = ln s sums to 0), so the mass takes a common force gain.
 
@@ -328,7 +321,7 @@ class _NormalEquations:
         return solve_normal_matrix(N, self.v)[0][self.first:]
 
 
-def fit(problem: Problem, effects: tuple[str, ...], sigma: np.ndarray,
+def fit(problem: Regression, effects: tuple[str, ...], sigma: np.ndarray,
         transforms: dict | None = None) -> Fit:
     """Fit π and the ``effects`` jointly (Gauss–Newton on the transforms); see the module doc.
 
@@ -405,160 +398,8 @@ def channel_rms(residual: np.ndarray, rows: np.ndarray) -> np.ndarray:
     return np.sqrt(np.mean(residual[rows] ** 2, axis=0))
 
 
-def noise_sigma(fit_: Fit, problem: Problem) -> np.ndarray:
+def noise_sigma(fit_: Fit, problem: Regression) -> np.ndarray:
     """Channel σ (6,) for the next weights: the residual RMS, floored at 1e-9 of the wrench's scale."""
     rms = channel_rms(fit_.residual(problem), problem.rows)
     scale = np.sqrt(np.mean(problem.wrench[problem.rows] ** 2, axis=0))
     return np.maximum(rms, 1e-9 * np.maximum(scale, 1e-12))
-
-
-# --- physical consistency --------------------------------------------------------------------
-
-def pseudo_inertia(pi) -> np.ndarray:
-    """4×4 pseudo-inertia J = [[½ tr(I_o) 1 − I_o, m c], [m cᵀ, m]] of π; J ⪰ 0 ⟺ physically consistent."""
-    pi = np.asarray(pi, dtype=float)
-    inertia_o = inertia_matrix(pi[4:10])
-    J = np.zeros((4, 4))
-    J[:3, :3] = 0.5 * np.trace(inertia_o) * np.eye(3) - inertia_o
-    J[:3, 3] = J[3, :3] = pi[1:4]
-    J[3, 3] = pi[0]
-    return J
-
-
-def is_physical(pi) -> bool:
-    """Mass > 0 and the pseudo-inertia positive semidefinite (the triangle inequalities included)."""
-    J = pseudo_inertia(pi)
-    return bool(pi[0] > 0 and np.linalg.eigvalsh(J / max(abs(pi[0]), 1e-12)).min() >= -1e-12)
-
-
-def _pi_from_cholesky(u):
-    """π (10,) CasADi from the 10 log-Cholesky numbers of J = U Uᵀ (U upper triangular, exp diagonal)."""
-    U = ca.SX.zeros(4, 4) if isinstance(u, ca.SX) else ca.MX.zeros(4, 4)
-    for i in range(4):
-        U[i, i] = ca.exp(u[i])
-    for k, (i, j) in enumerate([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]):
-        U[i, j] = u[4 + k]
-    J = U @ U.T
-    sigma = J[:3, :3]
-    inertia_o = ca.trace(sigma) * ca.DM.eye(3) - sigma
-    return ca.vertcat(J[3, 3], J[0, 3], J[1, 3], J[2, 3], inertia_o[0, 0], inertia_o[0, 1],
-                      inertia_o[1, 1], inertia_o[0, 2], inertia_o[1, 2], inertia_o[2, 2])
-
-
-def _cholesky_start(pi: np.ndarray, mass_floor: float) -> np.ndarray:
-    J = pseudo_inertia(pi)
-    values, vectors = np.linalg.eigh(J)
-    scale = max(values.max(), mass_floor)
-    J = (vectors * np.maximum(values, 1e-6 * scale)) @ vectors.T
-    if J[3, 3] < mass_floor:
-        J[3, 3] = mass_floor + J[3, :3] @ np.linalg.solve(J[:3, :3], J[:3, 3])
-    flip = np.eye(4)[::-1]
-    L = np.linalg.cholesky(flip @ J @ flip)
-    U = flip @ L @ flip
-    return np.r_[np.log(np.diag(U)), U[0, 1], U[0, 2], U[0, 3], U[1, 2], U[1, 3], U[2, 3]]
-
-
-@cache
-def _consistent_solver(mass_fixed: bool, shape_rows: int = 0) -> tuple[ca.Function, ca.Function]:
-    """The projection NLP, built once per structure: (Ipopt solver of u given π̂, scale, F, shape
-    rows G, π(u)).
-
-    Constraints: the mass (when fixed), then ``G π ≥ 0`` for a shape prior of ``shape_rows`` rows
-    (tr(Q_i J(π)), :mod:`oed.identify.shape_prior`).
-    """
-    u = ca.SX.sym("u", 10)
-    pi_hat, scale = ca.SX.sym("pi_hat", 10), ca.SX.sym("scale", 10)
-    F = ca.SX.sym("F", 10, 10)
-    G = ca.SX.sym("G", shape_rows, 10)
-    pi = _pi_from_cholesky(u)
-    d = (pi - pi_hat) * scale
-    constraints = ca.vertcat(*([pi[0] - pi_hat[0]] if mass_fixed else []), G @ pi)
-    nlp = {"x": u, "p": ca.vertcat(pi_hat, scale, ca.vec(F), ca.vec(G)), "f": 0.5 * ca.dot(d, F @ d),
-           "g": constraints}
-    solver = ca.nlpsol("consistent", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
-                                                   "ipopt.sb": "yes", "ipopt.max_iter": 500,
-                                                   "ipopt.tol": 1e-12})
-    return solver, ca.Function("pi", [u], [pi])
-
-
-#: Ipopt's statuses of a projection that converged (the boundary's flat direction ends with the last).
-CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
-
-
-def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
-                          mass: float | None = None, shape_rows: np.ndarray | None = None,
-                          interior: np.ndarray | None = None) -> np.ndarray:
-    """The consistent π closest to π̂ in the metric of ``information`` (10, 10).
-
-    Minimises ``(π − π̂)ᵀ F (π − π̂)`` over π = π(J), J = U Uᵀ ⪰ 0 (log-Cholesky), with Ipopt.
-    A known ``mass`` is held fixed. ``shape_rows`` (k ≤ 3, 10): a shape prior, ``G π ≥ 0``
-    (:func:`oed.identify.shape_prior.constraint_rows`: the mass inside the solid); ``interior``: a
-    π strictly inside it (the uniform solid), a second start when the first does not converge.
-    Every u is a body, so the result is physical whatever Ipopt's status; when it stops short of
-    converging (a projection onto the boundary drives a log-diagonal to −∞), the closest point
-    found that satisfies the prior is approximate and a warning is logged.
-    """
-    pi_hat = np.asarray(pi_hat, dtype=float)
-    if mass is not None:
-        pi_hat = np.r_[mass, pi_hat[1:]]
-    F = 0.5 * (information + information.T)
-    scale = np.sqrt(np.maximum(np.diag(F), 1e-300))
-    Fn = F / np.outer(scale, scale)
-    G = np.zeros((0, 10)) if shape_rows is None else np.asarray(shape_rows, dtype=float).reshape(-1, 10)
-    # each row scaled by its largest entry (the mass's, 1 − cᵀAc, or an inertia's): values of order m
-    G = G / np.maximum(np.abs(G).max(axis=1, keepdims=True), 1e-300)
-    solver, to_pi = _consistent_solver(mass is not None, len(G))
-    mass_floor = 1e-6 * max(abs(pi_hat[0]), 1e-3)
-    bounds = {"lbg": np.r_[[0.0] if mass is not None else [], np.zeros(len(G))],
-              "ubg": np.r_[[0.0] if mass is not None else [], np.full(len(G), np.inf)]}
-    parameters = np.r_[pi_hat, scale, Fn.reshape(-1, order="F"), G.reshape(-1, order="F")]
-    starts = [pi_hat] + ([np.asarray(interior, dtype=float)] if interior is not None and len(G) else [])
-    found = []  # (violation of the prior, objective, π, status) per start
-    for start in starts:
-        solution = solver(x0=_cholesky_start(start, mass_floor), p=parameters,
-                          lbx=np.r_[np.full(4, -30.0), np.full(6, -np.inf)],
-                          ubx=np.r_[np.full(4, 30.0), np.full(6, np.inf)], **bounds)
-        interrupt.check()  # Ipopt ends its run on Ctrl-C and returns: stop here
-        status = solver.stats()["return_status"]
-        pi = np.asarray(to_pi(solution["x"])).reshape(-1)
-        violation = float(max(0.0, -(G @ pi).min())) if len(G) else 0.0
-        found.append((violation > 1e-6 * max(abs(pi[0]), 1e-12), float(solution["f"]), pi, status))
-        if status in CONVERGED and not found[-1][0]:
-            break
-    _, _, pi, status = min(found, key=lambda item: (item[0], item[1]))
-    if status not in CONVERGED:
-        logging.getLogger("oed").warning("consistent projection stopped with %s: the body is physical, "
-                                         "its distance to the estimate approximately least", status)
-    return pi
-
-
-# --- physical quantities with their uncertainty ---------------------------------------------
-
-def physical_covariance(pi: np.ndarray, pi_covariance: np.ndarray,
-                        pi_null: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """[m, c (3), I_c: xx, xy, yy, xz, yz, zz] with its covariance (delta method) and what the log cannot see.
-
-    Returns (values (10,), covariance (10, 10), unseen (10,) bool): a quantity is unseen when
-    its gradient has a component along a direction of π the log does not determine
-    (``pi_null``, :attr:`Fit.pi_null`), so its variance is unbounded, not the covariance's.
-    """
-    def physical(p):
-        m, c, inertia = physical_from_parameters(p)
-        return np.r_[m, c, inertia[0, 0], inertia[0, 1], inertia[1, 1], inertia[0, 2], inertia[1, 2],
-                     inertia[2, 2]]
-
-    values = physical(pi)
-    J = np.empty((10, 10))
-    for j in range(10):
-        h = 1e-6 * max(abs(pi[j]), 1e-6)
-        up, down = pi.copy(), pi.copy()
-        up[j] += h
-        down[j] -= h
-        J[:, j] = (physical(up) - physical(down)) / (2 * h)
-    unseen = np.zeros(10, dtype=bool)
-    if pi_null is not None and pi_null.size:
-        directions = pi_null / np.maximum(np.linalg.norm(pi_null, axis=0), 1e-300)
-        along = np.abs(J @ directions)
-        scale = np.linalg.norm(J, axis=1)[:, None] + 1e-300
-        unseen = np.any(along > 1e-6 * scale, axis=1)
-    return values, J @ pi_covariance @ J.T, unseen

@@ -16,7 +16,7 @@ from scipy import stats
 
 from oed.identify.estimate import (
     Fit,
-    Problem,
+    Regression,
     design_columns,
     pack_transforms,
     rigid_prediction,
@@ -61,7 +61,7 @@ class Candidate:
                 "p_value": self.p_value, "p_threshold": self.threshold}
 
 
-def base_columns(problem: Problem, current: Fit) -> tuple[np.ndarray, np.ndarray]:
+def base_columns(problem: Regression, current: Fit) -> tuple[np.ndarray, np.ndarray]:
     """Columns (M, 6, p) of the current model, linearised in its transforms, and the target."""
     X, y = design_columns(problem, current.effects, current.transforms)
     names, z = pack_transforms(current.effects, current.transforms)
@@ -71,14 +71,14 @@ def base_columns(problem: Problem, current: Fit) -> tuple[np.ndarray, np.ndarray
     return X, y
 
 
-def candidate_columns(problem: Problem, current: Fit, name: str) -> np.ndarray:
+def candidate_columns(problem: Regression, current: Fit, name: str) -> np.ndarray:
     effect = EFFECTS[name]
     if effect.linear:
         return np.asarray(effect.columns(problem.ctx))
     return effect.screening_columns(current.prediction, problem.ctx)
 
 
-def blocks_of(problem: Problem, folds) -> list[np.ndarray]:
+def blocks_of(problem: Regression, folds) -> list[np.ndarray]:
     """The cross-validation blocks: ``folds`` contiguous blocks of the rows used, or ``folds``
     itself (a list of row-index arrays, such as the poses of a static-pose log), kept to the rows used."""
     if isinstance(folds, int | np.integer):
@@ -86,7 +86,7 @@ def blocks_of(problem: Problem, folds) -> list[np.ndarray]:
     return [block[problem.rows[block]] for block in folds if problem.rows[block].any()]
 
 
-def block_statistics(problem: Problem, X: np.ndarray, y: np.ndarray, sigma: np.ndarray, folds: int):
+def block_statistics(problem: Regression, X: np.ndarray, y: np.ndarray, sigma: np.ndarray, folds: int):
     """Per block of the fit rows: normal matrix (K, p, p), right side (K, p), ‖y‖² (K,), whitened."""
     N, v, s = [], [], []
     for block in blocks_of(problem, folds):
@@ -130,7 +130,7 @@ def delay_grid(rate: float, fit_samples: int, folds: int) -> np.ndarray:
     return np.r_[-samples[::-1], samples] / rate
 
 
-def delay_losses(problem: Problem, current: Fit, base: np.ndarray, y: np.ndarray, sigma: np.ndarray,
+def delay_losses(problem: Regression, current: Fit, base: np.ndarray, y: np.ndarray, sigma: np.ndarray,
                   folds: int) -> tuple[np.ndarray, np.ndarray]:
     """Held-out losses (K,) of the current model with a delay, and the delay's screening coefficient.
 
@@ -168,7 +168,7 @@ def delay_losses(problem: Problem, current: Fit, base: np.ndarray, y: np.ndarray
     return held[chosen, np.arange(len(blocks))], np.array([grid[best] * coefficient[best]])
 
 
-def screen(problem: Problem, current: Fit, candidates: list[str], folds: int) -> list[Candidate]:
+def screen(problem: Regression, current: Fit, candidates: list[str], folds: int) -> list[Candidate]:
     """Cross-validated evidence for each candidate against the current model (module doc, step 3)."""
     sigma = current.sigma
     base, y = base_columns(problem, current)

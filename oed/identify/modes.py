@@ -23,7 +23,7 @@ import numpy as np
 
 from oed.identify.estimate import (
     Fit,
-    Problem,
+    Regression,
     design_columns,
     evaluate_loss,
     fit,
@@ -50,7 +50,7 @@ SEED_DAMPING = (0.03, 0.1, 0.3)
 EXACT_STARTS = 6
 
 
-def cv_losses(problem: Problem, result: Fit, sigma: np.ndarray, folds) -> np.ndarray:
+def cv_losses(problem: Regression, result: Fit, sigma: np.ndarray, folds) -> np.ndarray:
     """Per-block held-out losses (K,) of a model linearised in all its parameters (the screening's
     columns of the current model), whitened by ``sigma``.
 
@@ -70,7 +70,7 @@ def cv_losses(problem: Problem, result: Fit, sigma: np.ndarray, folds) -> np.nda
     return heldout_losses(N, v, s, np.arange(X.shape[2]))
 
 
-def seeds(problem: Problem, current: Fit, coefficients: np.ndarray, known: list[float]) -> list[float]:
+def seeds(problem: Regression, current: Fit, coefficients: np.ndarray, known: list[float]) -> list[float]:
     """Frequencies (Hz) a new mode is started from: the residual's spectral peaks, the axes'
     screening frequencies, the modes found so far, and a grid (0.5 Hz to 0.4 × the rate)."""
     rows = problem.rows
@@ -82,7 +82,7 @@ def seeds(problem: Problem, current: Fit, coefficients: np.ndarray, known: list[
     return [f for f in peaks + axes + known + grid if 0.05 < f < top]
 
 
-def _new_mode_starts(problem: Problem, current: Fit, previous: list, frequencies: list[float],
+def _new_mode_starts(problem: Regression, current: Fit, previous: list, frequencies: list[float],
                      sigma) -> list[np.ndarray]:
     """θ of the previous modes plus one new mode at each seed, its gains by least squares on the
     current residual; the EXACT_STARTS best by that linear gain."""
@@ -101,7 +101,7 @@ def _new_mode_starts(problem: Problem, current: Fit, previous: list, frequencies
     return [theta_of(previous + [(f, z, g)]) for _, f, z, g in scored[:EXACT_STARTS]]
 
 
-def _pursuit_start(problem: Problem, base: Fit, frequencies: list[float], count: int,
+def _pursuit_start(problem: Regression, base: Fit, frequencies: list[float], count: int,
                    sigma: np.ndarray) -> np.ndarray:
     """``count`` modes picked one after another (matching pursuit) against the residual of the model
     without a mode: each the seed whose per-axis least-squares gains lower it most, its share then
@@ -130,7 +130,8 @@ def _pursuit_start(problem: Problem, base: Fit, frequencies: list[float], count:
     return theta_of(picked)
 
 
-def choose_modes(problem: Problem, current: Fit, candidate: Candidate, folds) -> tuple[Fit, dict, list[Fit]]:
+def choose_modes(problem: Regression, current: Fit, candidate: Candidate,
+                 folds) -> tuple[Fit, dict, list[Fit]]:
     """``current`` with ``flexible`` added: one shared mode, or more modes while a further one
     predicts held-out blocks significantly better (module doc). Returns (the fit, the selection
     for the report: per number of modes its loss and evidence, the fit of each number of modes

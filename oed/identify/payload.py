@@ -9,12 +9,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from oed.identify import static
-from oed.identify.estimate import (
-    Fit,
-    physical_covariance,
-    rigid_prediction,
-    whitened,
-)
+from oed.identify.consistent import physical_covariance
+from oed.identify.estimate import Fit, rigid_prediction, whitened
 from oed.identify.evidence import candidate_columns
 from oed.identify.residuals import (
     autocorrelation,
@@ -78,7 +74,7 @@ def identifiability(pi: np.ndarray, result: Fit, mass_known: bool) -> dict:
     Scales: |m| for the mass; max(‖c‖, 1 cm) for the COM; max(λ_max(I_c), m (1 cm)²) for
     the inertia about the COM. The relative standard error of each group is its largest
     standard deviation over its scale; a group with a component along a direction the log
-    does not see at all (:func:`~oed.estimate.physical_covariance`) has none (``null``). A
+    does not see at all (:func:`~oed.identify.consistent.physical_covariance`) has none (``null``). A
     gain common to all six axes fitted without a known mass is such a direction: it is the
     object's scale, so mass and inertia are then known only up to it.
     """

@@ -1,6 +1,6 @@
 """A shape prior: the object's mass lies inside a known solid (Wensing, Kim & Slotine, RA-L 2017).
 
-The pseudo-inertia ``J = ∫ [x; 1][x; 1]ᵀ dm`` (4×4, :func:`~oed.identify.estimate.pseudo_inertia`)
+The pseudo-inertia ``J = ∫ [x; 1][x; 1]ᵀ dm`` (4×4, :func:`~oed.identify.consistent.pseudo_inertia`)
 is linear in π. For an ellipsoid ``{x : (x − c)ᵀ A (x − c) ≤ 1}`` (A ⪰ 0, sensor frame),
 ``Q = [[−A, A c], [cᵀA, 1 − cᵀ A c]]`` gives ``[x; 1]ᵀ Q [x; 1] = 1 − (x − c)ᵀ A (x − c)``, so a
 body whose mass lies inside the ellipsoid has ``tr(Q J) = ∫ (1 − (x − c)ᵀA(x − c)) dm ≥ 0``.
@@ -8,7 +8,7 @@ A box is three slabs, each a degenerate ellipsoid ``A = r rᵀ/h²`` (r a box ax
 edge); a cylinder is a radial one (``A = (1 − e eᵀ)/r²``) and a slab along its axis; a sphere is
 one. Each condition is linear in π (``tr(Q J(π)) = qᵀ π``), so the prior is a set of linear
 inequalities beside J ⪰ 0, enforced in the consistent projection's Ipopt problem
-(:func:`~oed.identify.estimate.physically_consistent`).
+(:func:`~oed.identify.consistent.physically_consistent`).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def shape_constraints(shape: Shape) -> list[np.ndarray]:
 
 def constraint_rows(shape: Shape) -> np.ndarray:
     """q (k, 10) with tr(Q_i J(π)) = q_i · π for each constraint of ``shape``."""
-    from oed.identify.estimate import pseudo_inertia
+    from oed.identify.consistent import pseudo_inertia
 
     rows = []
     for Q in shape_constraints(shape):

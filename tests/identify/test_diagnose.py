@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from support import sinusoid_motion
 
+from oed.identify.consistent import is_physical
 from oed.identify.diagnose import DiagnoseOptions, diagnose, report_payload
-from oed.identify.estimate import is_physical
 from oed.simulate.measurements import (
     Acquisition,
     Effects,
@@ -312,13 +312,13 @@ def test_an_overdamped_mode_gives_way_to_the_delay_it_stands_for(motions):
     """A delayed log fitted with a flexible mode at its damping bound: the comparison keeps a delay,
     and it is the injected one (the reference), within a quarter of a sample period."""
     from oed.identify.diagnose import flexible_or_delay, folds_for
-    from oed.identify.estimate import Problem, fit, regressor_of
+    from oed.identify.estimate import Regression, fit, regressor_of
     from oed.identify.kinematics import log_motion
     from oed.model.effects import Context
 
     log = _log(motions, Effects(delay=InjectedDelay(0.012)), "A", 1, {})
     m = log_motion(log)
-    problem = Problem(Y=regressor_of(m.omega, m.domega, m.specific_force), wrench=m.wrench, rows=m.valid,
+    problem = Regression(Y=regressor_of(m.omega, m.domega, m.specific_force), wrench=m.wrench, rows=m.valid,
                       ctx=Context(t=m.t, rate=m.rate, t0=float(m.t[0])))
     sigma = np.r_[np.full(3, 0.05), np.full(3, 0.005)]
     mode = fit(problem, ("flexible",), sigma, {"flexible": np.array([np.log(4.0), np.log(0.999 / 0.001)])})
@@ -331,13 +331,13 @@ def test_a_mode_whose_free_response_dwarfs_the_wrench_is_not_a_fit(motions):
     """The free response of a fitted mode is bounded by the measured wrench: on a real mode it is a
     fraction of the wrench's range (reference: the injected mode of the simulator, found as itself)."""
     from oed.identify.diagnose import free_response_excess
-    from oed.identify.estimate import Problem, fit, regressor_of
+    from oed.identify.estimate import Regression, fit, regressor_of
     from oed.identify.kinematics import log_motion
     from oed.model.effects import Context
 
     log = _log(motions, Effects(flexible=InjectedFlexible(4.0, 0.05)), "A", 0, {})
     m = log_motion(log)
-    problem = Problem(Y=regressor_of(m.omega, m.domega, m.specific_force), wrench=m.wrench, rows=m.valid,
+    problem = Regression(Y=regressor_of(m.omega, m.domega, m.specific_force), wrench=m.wrench, rows=m.valid,
                       ctx=Context(t=m.t, rate=m.rate, t0=float(m.t[0])))
     sigma = np.r_[np.full(3, 0.05), np.full(3, 0.005)]
     mode = fit(problem, ("flexible",), sigma, {"flexible": np.array([np.log(4.0), np.log(0.05 / 0.95)])})

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from support import sinusoid_motion
 
-from oed.identify.estimate import Problem, fit, is_physical, physically_consistent, pseudo_inertia
+from oed.identify.consistent import is_physical, physically_consistent, pseudo_inertia
+from oed.identify.estimate import Regression, fit
 from oed.identify.kinematics import log_motion
 from oed.identify.residuals import integrated_autocorrelation_time
 from oed.model.effects import Context
@@ -30,7 +31,7 @@ def _problem(log, robot, mass=None):
     motion = log_motion(log, robot)
     Y = regressor_samples(motion.omega, motion.domega, motion.specific_force, np.zeros_like(motion.omega))
     ctx = Context(motion.t, motion.rate, float(motion.t[0]))
-    return Problem(Y=Y, wrench=motion.wrench, rows=motion.valid, ctx=ctx, mass=mass)
+    return Regression(Y=Y, wrench=motion.wrench, rows=motion.valid, ctx=ctx, mass=mass)
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from oed.identify.estimate import physically_consistent, pseudo_inertia
+from oed.identify.consistent import physically_consistent, pseudo_inertia
 from oed.identify.shape_prior import constrained_covariance, constraint_rows, ellipsoid_q, shape_constraints
 from oed.spec.shapes import Shape
 
