@@ -1,8 +1,8 @@
 """Benchmark of `oed diagnose`: injected effects found, object errors before/after, run time.
 
 For each injected effect (none, bias, drift, delay, misalignment, scale, flexible, bias + delay)
-it simulates a 20 s log at 1 kHz (joint form, `oed.simulate.simulate_measurements`) of a known
-object on the Panda, runs `oed.diagnose.diagnose` on it and prints, in one run: the effects
+it simulates a 20 s log at 1 kHz (joint form, `oed.simulate.measurements.simulate_measurements`) of a known
+object on the Panda, runs `oed.identify.diagnose.diagnose` on it and prints, in one run: the effects
 found, their estimated sizes against the injected ones, the mass, COM and inertia errors and
 the hold-out residual RMS before (rigid body alone) and after (with the effects found), and
 the run time. Baselines beside the figures, as ratios: the COM error after against that of

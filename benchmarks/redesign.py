@@ -4,8 +4,8 @@ For each of bias, delay and misalignment it designs the spec twice (the plain de
 same for every effect, and the nuisance-aware one: the same spec with ``nuisance: [that
 effect]``, which maximises λ_min of the object block's Schur complement), simulates logs of
 a known object along each design (one period at the spec's output rate, joint form in joint
-space; `oed.simulate.simulate_measurements`) with the effect injected at a small and at a
-large size, runs the measured-data loop (`oed.diagnose.diagnose`, default options: every
+space; `oed.simulate.measurements.simulate_measurements`) with the effect injected at a small and at a
+large size, runs the measured-data loop (`oed.identify.diagnose.diagnose`, default options: every
 candidate effect, mass unknown) on each log and prints, per (effect, size) row, the medians
 over the noise seeds of the mass, COM and inertia errors for both designs side by side, with
 their ratio plain / aware (> 1: the aware design is better). The noise seeds are the same

@@ -49,7 +49,7 @@ JOINT_SPACE = {
     "solver": {"tol": 1e-6, "max_iter": 200},
     "multistart": {"starts": 2, "seed": 0},
     "output_rate": 200,
-    # the tests of the design's other parts leave collisions to tests/test_collision.py, which
+    # the tests of the design's other parts leave collisions to tests/collision/test_check.py, which
     # designs with the constraints on (the default) and off
     "collision": {"constrain": False},
 }

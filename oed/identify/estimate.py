@@ -1,6 +1,6 @@
 """Estimating the object (and the effects) from a log: weighted least squares with covariance.
 
-The logged wrench is ``Ỹ(θ) π + b + ḃ (t − t₀)`` (:mod:`oed.effects`): linear in the
+The logged wrench is ``Ỹ(θ) π + b + ḃ (t − t₀)`` (:mod:`oed.model.effects`): linear in the
 object's π and in the additive effects, nonlinear in the transforms' θ. :func:`fit`
 solves it by Gauss–Newton on θ with π, b, ḃ re-solved by weighted least squares at
 every step (variable projection), the sensitivities to θ by central differences of

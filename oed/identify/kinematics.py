@@ -3,7 +3,7 @@
 A log (``docs/log-format.md``) gives either joint positions of a robot
 (``kinematics: joints``) or the pose of the sensor frame (``kinematics: pose``),
 with or without derivatives. This module puts every stream on one uniform grid and
-returns what the wrench regressor needs (:mod:`oed.wrench`):
+returns what the wrench regressor needs (:mod:`oed.model.wrench`):
 
 * **Sample-and-hold repeats** (a row that repeats the previous value of a stream, as
   loggers reading a key-value store write) are dropped per stream before anything
@@ -21,7 +21,7 @@ returns what the wrench regressor needs (:mod:`oed.wrench`):
   Butterworth low-pass applied forwards and backwards (zero phase, so no delay),
   then second-order central differences. Its cutoff is the stream's own bandwidth:
   the highest frequency at which its spectrum stands 20 dB above its noise floor
-  (:func:`oed.signals.signal_bandwidth`), so derivatives keep the motion and drop
+  (:func:`oed.model.signals.signal_bandwidth`), so derivatives keep the motion and drop
   the noise that differentiation would amplify.
 * **Errors in variables**: measured kinematics (gyroscope, accelerometer, velocity
   streams) are noisy too, and noise in the regressor biases least squares towards a
@@ -168,7 +168,8 @@ class _Grid:
         self.cutoffs: list[float] = []
 
     def stream(self, values: np.ndarray) -> np.ndarray:
-        """A log stream on the grid, from its fresh samples only (:func:`oed.signals.stream_on_grid`)."""
+        """A log stream on the grid, from its fresh samples only
+        (:func:`oed.model.signals.stream_on_grid`)."""
         return stream_on_grid(self.t_log, values, self.t)[0]
 
     def lowpass(self, values: np.ndarray, cutoff: float) -> np.ndarray:
@@ -237,7 +238,7 @@ def _body_rate_from_quaternions(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
 def log_motion(log: MeasuredLog, robot=None, boundary: float | None = None) -> LogMotion:
     """ω, ω̇, a − g (sensor frame) and the wrench of ``log`` on a uniform grid (see the module doc).
 
-    ``robot``: a :class:`~oed.robot.RobotModel` for joint logs (default: the one the
+    ``robot``: a :class:`~oed.model.robot.RobotModel` for joint logs (default: the one the
     metadata names). ``boundary`` (s): the start of a held-out part, processed apart.
 
     **The ends of each part**: every zero-phase filter is padded by an odd reflection (value

@@ -1,6 +1,6 @@
 """Measurement simulator: the wrench of a true object along a trajectory, with noise and effects.
 
-The output is a :class:`~oed.logs.MeasuredLog`, so the same files feed the
+The output is a :class:`~oed.identify.logs.MeasuredLog`, so the same files feed the
 estimator and the measured-data loop. Joint-space trajectories are logged with
 ``kinematics: joints`` (q, dq, ddq) or ``pose`` (forward kinematics); task-space
 ones with ``kinematics: pose`` (the sensor origin held at the world origin, the
@@ -140,7 +140,7 @@ class GroundTruth:
 
     @property
     def parameters(self) -> np.ndarray:
-        """π (10,) about the sensor origin, :mod:`oed.wrench`'s order."""
+        """π (10,) about the sensor origin, :mod:`oed.model.wrench`'s order."""
         return parameters_from_physical(self.mass, self.com, np.array(self.inertia))
 
 

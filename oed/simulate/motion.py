@@ -135,7 +135,7 @@ def sensor_motion(motion: Motion, times) -> SensorMotion:
     """The sensor frame's motion at ``times`` (N,) s, nondecreasing, each clipped to [start, end].
 
     Joint space: the robot's forward kinematics (``kinematics_function``). Task space: R
-    integrated from ω (:func:`~oed.excitation.integrate_orientation`) from ``start``, origin
+    integrated from ω (:func:`~oed.model.rotations.integrate_orientation`) from ``start``, origin
     at rest, so a − g = −Rᵀ g.
     """
     trajectory = motion.at(times)

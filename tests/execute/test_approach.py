@@ -92,7 +92,7 @@ def test_minimum_jerk_is_rest_to_rest_with_its_documented_peaks():
 def test_the_runs_closest_approach_is_that_of_every_sample(written):
     """result.json's execute.collision, combined from the excitation's check and the approach and
     return moves, is the closest approach that the check finds on execute.csv as one run (which
-    tests/test_collision.py compares with coal's distances of every pair on every sample)."""
+    tests/collision/test_check.py compares with coal's distances of every pair on every sample)."""
     from oed.collision.check import CollisionModel
 
     header, table, designed, result, start = written

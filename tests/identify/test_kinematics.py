@@ -19,7 +19,7 @@ TRUTH = GroundTruth(1.0, (0.0, 0.0, 0.05), (0.002, 0.002, 0.002))
 
 
 def _exact(motion, t):
-    """ω, ω̇, a − g of the sensor frame at t from Pinocchio directly (independent of oed.robot)."""
+    """ω, ω̇, a − g of the sensor frame at t from Pinocchio directly (independent of oed.model.robot)."""
     model = motion.robot.model
     data = model.createData()
     frame = motion.robot.frame_id

@@ -1,4 +1,4 @@
-"""oed.excitation against finite differences, closed forms and scipy's rotations."""
+"""oed.model.excitation against finite differences, closed forms and scipy's rotations."""
 
 from __future__ import annotations
 

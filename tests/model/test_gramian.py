@@ -1,4 +1,4 @@
-"""oed.gramian against exact integrals, numpy sums of closed-form regressors and closed-form Gramians."""
+"""oed.model.gramian against exact integrals, numpy sums of closed-form regressors and closed-form Gramians."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""oed.robot's CasADi kinematics and dynamics against Pinocchio's numerical algorithms."""
+"""oed.model.robot's CasADi kinematics and dynamics against Pinocchio's numerical algorithms."""
 
 from __future__ import annotations
 

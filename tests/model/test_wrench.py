@@ -1,4 +1,4 @@
-"""oed.wrench against Pinocchio's regressors, closed forms and finite differences."""
+"""oed.model.wrench against Pinocchio's regressors, closed forms and finite differences."""
 
 from __future__ import annotations
 
