@@ -12,6 +12,9 @@ from oed.design.problem import DesignProblem
 from oed.errors import SpecError
 from oed.spec import load_spec
 
+#: These tests solve NLPs (designs, campaigns): `pytest -m "not slow"` leaves them out; CI runs all.
+pytestmark = pytest.mark.slow
+
 
 @pytest.mark.parametrize("where", ["file", "under_file", "foreign"])
 def test_bad_out_is_one_line_before_any_work(tmp_path, capsys, monkeypatch, where):

@@ -14,7 +14,7 @@ import pytest
 import yaml
 from support import JOINT_SPACE
 
-pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="POSIX signals, /proc")
+pytestmark = [pytest.mark.skipif(not sys.platform.startswith("linux"), reason="POSIX signals, /proc"), pytest.mark.slow]
 
 
 def _start(arguments: list[str], tmp_path: Path) -> subprocess.Popen:

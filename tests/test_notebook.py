@@ -9,6 +9,10 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
+import pytest
+
+#: These tests solve NLPs (designs, campaigns): `pytest -m "not slow"` leaves them out; CI runs all.
+pytestmark = pytest.mark.slow
 
 NOTEBOOK = Path(__file__).parent.parent / "notebooks" / "paper_replica.ipynb"
 

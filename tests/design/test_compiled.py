@@ -15,7 +15,7 @@ from oed.design.compiled import CompilationError, compile_function, compiled_fun
 from oed.design.multistart import design
 from oed.design.problem import DesignProblem
 
-pytestmark = pytest.mark.skipif(find_compiler() is None, reason="no C compiler on this machine")
+pytestmark = [pytest.mark.skipif(find_compiler() is None, reason="no C compiler on this machine"), pytest.mark.slow]
 
 
 def _function() -> ca.Function:

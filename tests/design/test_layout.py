@@ -15,6 +15,9 @@ from oed.design.space import DesignSpace
 from oed.design.task_space import TaskSpace
 from oed.model.gramian import vech
 
+#: These tests solve NLPs (designs, campaigns): `pytest -m "not slow"` leaves them out; CI runs all.
+pytestmark = pytest.mark.slow
+
 CASES = {
     "joint_E": lambda: DesignProblem(tiny_spec(JOINT_SPACE)),
     "joint_A_grid": lambda: DesignProblem(tiny_spec(JOINT_SPACE, criterion="A",

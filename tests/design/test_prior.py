@@ -15,6 +15,9 @@ from oed.errors import SpecError
 from oed.reports.output import write_trajectory_csv
 from oed.spec import load_spec
 
+#: These tests solve NLPs (designs, campaigns): `pytest -m "not slow"` leaves them out; CI runs all.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def diagnosed(tmp_path_factory, empty_robot):

@@ -12,6 +12,9 @@ from oed.design.sampling import dense_violations, sample, sampled_gramian
 from oed.model.gramian import criteria
 from oed.spec import load_spec
 
+#: These tests solve NLPs (designs, campaigns): `pytest -m "not slow"` leaves them out; CI runs all.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def task_result():

@@ -12,6 +12,9 @@ from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, random_star
 from oed.design.refine import DENSE_TOLERANCE
 from oed.design.sampling import limit_samples, sample, target_samples
 
+#: These tests solve NLPs (designs, campaigns): `pytest -m "not slow"` leaves them out; CI runs all.
+pytestmark = pytest.mark.slow
+
 #: The small Panda spec with its collision proxy kept (the arm's own links).
 COLLIDING = {**JOINT_SPACE, "collision": {"constrain": True, "margin": 0.02}}
 

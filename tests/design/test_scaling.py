@@ -15,6 +15,9 @@ from oed.errors import SpecError
 from oed.model.gramian import characteristic_size, criteria, spec_parameter_scales
 from oed.reports.design_report import design_report
 
+#: These tests solve NLPs (designs, campaigns): `pytest -m "not slow"` leaves them out; CI runs all.
+pytestmark = pytest.mark.slow
+
 FULL = {**TASK_SPACE, "phase": "full", "multistart": {"starts": 2, "seed": 0}}
 
 

@@ -13,6 +13,9 @@ from oed.design.sampling import limit_samples, sample, torque_rates
 from oed.errors import SpecError
 from oed.spec import PANDA_TORQUE_RATE_LIMIT
 
+#: These tests solve NLPs (designs, campaigns): `pytest -m "not slow"` leaves them out; CI runs all.
+pytestmark = pytest.mark.slow
+
 
 def test_torque_rate_equals_finite_differences_of_pinocchio_rnea(robot):
     """dτ/dt along a smooth joint trajectory = central differences in time of pin.rnea (the

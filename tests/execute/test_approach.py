@@ -14,6 +14,9 @@ from support import JOINT_SPACE, tiny_spec
 from oed.cli import main
 from oed.execute.approach import minimum_jerk
 
+#: These tests solve NLPs (designs, campaigns): `pytest -m "not slow"` leaves them out; CI runs all.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def written(tmp_path_factory):

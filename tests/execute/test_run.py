@@ -12,6 +12,9 @@ from oed.design.sampling import dense_violations, sample
 from oed.execute.approach import APPROACH, EXCITATION, RETURN
 from oed.execute.run import plan_run
 
+#: These tests solve NLPs (designs, campaigns): `pytest -m "not slow"` leaves them out; CI runs all.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def joint_run():

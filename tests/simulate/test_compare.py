@@ -12,6 +12,9 @@ from oed.cli import main
 from oed.simulate.compare import run_campaign, summary
 from oed.spec import parse_spec
 
+#: These tests solve NLPs (designs, campaigns): `pytest -m "not slow"` leaves them out; CI runs all.
+pytestmark = pytest.mark.slow
+
 SMALL = {
     "name": "small_compare", "phase": "com", "criterion": "E", "duration": 4.0,
     "excitation": {"kind": "segments", "segments": 8, "omega_max": 1.0},
