@@ -3,9 +3,8 @@
 # instead. `tests` are the pytest paths that exercise that code (node ids keep the run short).
 # `note: blind`: written after the tests, without a test in mind, as a check that the tests cover
 # the class and not only the list.
-# Not here yet: oed/identify/ and oed/simulate/ (being rewritten; a later pass adds them).
-# Lines in oed/collision/proxy.py and oed/design/ may move when the tighter proxy and the split
-# of problem.py land: refresh `find` then.
+# oed/identify/ and oed/model/effects/: the measured-data loop (second pass, after its rewrite).
+# Not here yet: oed/simulate/.
 
 # --- margins: what the NLP, the refinement and the moves keep --------------------------------
 - name: nlp-proxy-rows-at-zero
@@ -52,19 +51,19 @@
   tests: [tests/execute/test_approach.py]
 - name: cylinder-polygon-inscribed
   class: margins
-  file: oed/collision/proxy.py
+  file: oed/collision/cover.py
   find: "corner = radius / np.cos(np.pi / sides)"
   replace: "corner = radius"
   tests: [tests/collision/test_proxy.py]
 - name: cylinder-polygon-cos-multiplied
   class: margins
-  file: oed/collision/proxy.py
+  file: oed/collision/cover.py
   find: "corner = radius / np.cos(np.pi / sides)"
   replace: "corner = radius * np.cos(np.pi / sides)"
   tests: [tests/collision/test_proxy.py]
 - name: cylinder-polygon-half-turn
   class: margins
-  file: oed/collision/proxy.py
+  file: oed/collision/cover.py
   find: "angles = 2 * np.pi * np.arange(sides) / sides"
   replace: "angles = np.pi * np.arange(sides) / sides"
   tests: [tests/collision/test_proxy.py]
@@ -182,28 +181,28 @@
 # --- nuisance: the scale's gauge, the columns, the time origin ---------------------------------
 - name: scale-gauge-second-direction-sign
   class: nuisance
-  file: oed/design/nuisance.py
+  file: oed/model/effects/scale.py
   find: "basis[1, 1], basis[2, 1] = 1.0, -1.0"
   replace: "basis[1, 1], basis[2, 1] = 1.0, 1.0"
-  tests: [tests/design/test_nuisance.py]
+  tests: [tests/design/test_nuisance.py, tests/model/test_effects.py]
 - name: scale-columns-without-gauge
   class: nuisance
-  file: oed/design/nuisance.py
-  find: "blocks.append(ca.diag(w) @ scale_gauge(phase))"
-  replace: "blocks.append(ca.diag(w))"
-  tests: [tests/design/test_nuisance.py]
+  file: oed/model/effects/scale.py
+  find: "return ca.diag(wrench) @ scale_gauge(phase)"
+  replace: "return ca.diag(wrench)"
+  tests: [tests/design/test_nuisance.py, tests/model/test_effects.py]
 - name: drift-column-constant
   class: nuisance
-  file: oed/design/nuisance.py
-  find: "blocks.append(t * ca.DM.eye(n_out))"
-  replace: "blocks.append(ca.DM.eye(n_out))"
-  tests: [tests/design/test_nuisance.py]
+  file: oed/model/effects/drift.py
+  find: "return t * ca.DM.eye(self.design_size(phase))"
+  replace: "return ca.DM.eye(self.design_size(phase))"
+  tests: [tests/design/test_nuisance.py, tests/model/test_effects.py]
 - name: delay-column-sign
   class: nuisance
-  file: oed/design/nuisance.py
-  find: "blocks.append(-wrench_rate[rows])"
-  replace: "blocks.append(wrench_rate[rows])"
-  tests: [tests/design/test_nuisance.py]
+  file: oed/model/effects/delay.py
+  find: "return -wrench_rate"
+  replace: "return wrench_rate"
+  tests: [tests/design/test_nuisance.py, tests/model/test_effects.py]
 - name: drift-time-from-the-clock
   class: time-origin
   file: oed/design/sampling.py
@@ -371,9 +370,9 @@
   note: blind
 - name: cover-encloses-the-centroids
   class: margins
-  file: oed/collision/proxy.py
-  find: "spheres = [_enclosing_sphere(pieces[label == k].reshape(-1, 3))"
-  replace: "spheres = [_enclosing_sphere(pieces[label == k].mean(axis=1))"
+  file: oed/collision/cover.py
+  find: "start, end, radius = enclosing_capsule(np.asarray(triangles, dtype=float).reshape(-1, 3))"
+  replace: "start, end, radius = enclosing_capsule(np.asarray(triangles, dtype=float).mean(axis=1))"
   tests: [tests/collision/test_proxy.py]
   note: blind
 # (a second blind round, after the tests for the first round's survivors)

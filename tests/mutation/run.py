@@ -47,25 +47,30 @@ KEYS = {"name", "class", "file", "find", "replace", "tests"}
 
 def load_defects(path: Path) -> list[dict]:
     """The list, checked: every key there, names unique, ``find`` one whole line occurring once in
-    its file, ``replace`` one different line, every test file present."""
+    its file, ``replace`` one different line, every test file present. Every problem of the list is
+    reported at once (a refresh after the code moved finds all the stale ``find`` in one run)."""
     defects = yaml.safe_load(path.read_text(encoding="utf-8"))
-    names = set()
+    names, problems = set(), []
     for d in defects:
         where = f"{path}: defect {d.get('name')!r}"
         if set(d) - {"note"} != KEYS:
-            raise SystemExit(f"{where}: keys {sorted(d)}, expected {sorted(KEYS)} (and an optional note)")
+            problems.append(f"{where}: keys {sorted(d)}, expected {sorted(KEYS)} (and an optional note)")
+            continue
         if d["name"] in names:
-            raise SystemExit(f"{where}: the name is used twice")
+            problems.append(f"{where}: the name is used twice")
         names.add(d["name"])
         if "\n" in d["find"] or "\n" in d["replace"] or d["find"] == d["replace"]:
-            raise SystemExit(f"{where}: 'find' and 'replace' must be two different single lines")
-        lines = (ROOT / d["file"]).read_text(encoding="utf-8").splitlines()
+            problems.append(f"{where}: 'find' and 'replace' must be two different single lines")
+        source = ROOT / d["file"]
+        lines = source.read_text(encoding="utf-8").splitlines() if source.exists() else []
         count = sum(d["find"] in line for line in lines)
         if count != 1:
-            raise SystemExit(f"{where}: 'find' occurs on {count} lines of {d['file']} (expected exactly one)")
+            problems.append(f"{where}: 'find' occurs on {count} lines of {d['file']} (expected exactly one)")
         for test in d["tests"]:
             if not (ROOT / test.split("::")[0]).exists():
-                raise SystemExit(f"{where}: no test file {test}")
+                problems.append(f"{where}: no test file {test}")
+    if problems:
+        raise SystemExit("\n".join(problems))
     return defects
 
 
