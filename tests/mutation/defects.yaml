@@ -437,3 +437,192 @@
   replace: "return np.gradient(s.tau, axis=0)"
   tests: [tests/design/test_limits.py]
   note: blind
+
+# --- the measured-data loop (oed/identify/, oed/model/effects/), second pass -------------------
+# family-wise error rates
+- name: candidate-threshold-without-bonferroni
+  class: family-wise
+  file: oed/identify/evidence.py
+  find: "threshold = ALPHA / max(len(candidates), 1)"
+  replace: "threshold = ALPHA"
+  tests: [tests/identify/test_evidence.py]
+- name: whiteness-channels-without-bonferroni
+  class: family-wise
+  file: oed/identify/residuals.py
+  find: "passed = bool(np.min(p) >= ALPHA / r.shape[1])"
+  replace: "passed = bool(np.min(p) >= ALPHA)"
+  tests: [tests/identify/test_residuals.py]
+- name: whiteness-parts-without-bonferroni
+  class: family-wise
+  file: oed/identify/residuals.py
+  find: "p = np.minimum(1.0, 3.0 * np.minimum(np.minimum(p_band, p_line), p_mean))"
+  replace: "p = np.minimum(1.0, np.minimum(np.minimum(p_band, p_line), p_mean))"
+  tests: [tests/identify/test_residuals.py]
+- name: whiteness-largest-line-of-one-bin
+  class: family-wise
+  file: oed/identify/residuals.py
+  find: "p_line = -np.expm1(bands.motion_bins * np.log1p(-stats.f.sf(bands.peak / reference, 2, dof_reference)))"
+  replace: "p_line = stats.f.sf(bands.peak / reference, 2, dof_reference)"
+  tests: [tests/identify/test_residuals.py]
+- name: sources-threshold-without-bonferroni
+  class: family-wise
+  file: oed/identify/sources.py
+  find: "threshold = ALPHA / len(options)"
+  replace: "threshold = ALPHA"
+  tests: [tests/identify/test_sources.py]
+- name: spectral-peaks-per-bin-level
+  class: family-wise
+  file: oed/identify/residuals.py
+  find: "threshold = stats.gamma.isf(ALPHA / len(total), k) / k"
+  replace: "threshold = stats.gamma.isf(ALPHA, k) / k"
+  tests: [tests/identify/test_residuals.py]
+# the covariance's inflation by κ
+- name: covariance-without-kappa
+  class: kappa
+  file: oed/identify/estimate.py
+  find: "covariance = kappa * solve_normal_matrix(normal, np.zeros(len(normal)))[1]"
+  replace: "covariance = solve_normal_matrix(normal, np.zeros(len(normal)))[1]"
+  tests: [tests/identify/test_estimate.py]
+- name: covariance-kappa-squared
+  class: kappa
+  file: oed/identify/estimate.py
+  find: "covariance = kappa * solve_normal_matrix(normal, np.zeros(len(normal)))[1]"
+  replace: "covariance = kappa**2 * solve_normal_matrix(normal, np.zeros(len(normal)))[1]"
+  tests: [tests/identify/test_estimate.py]
+- name: kappa-one-sided-sum
+  class: kappa
+  file: oed/identify/residuals.py
+  find: "kappas.append(1.0 + 2.0 * rho[:stop].sum())"
+  replace: "kappas.append(1.0 + rho[:stop].sum())"
+  tests: [tests/identify/test_estimate.py, tests/identify/test_residuals.py]
+- name: whiteness-mean-test-without-kappa
+  class: kappa
+  file: oed/identify/residuals.py
+  find: "z = r.mean(axis=0) / np.maximum(r.std(axis=0), 1e-300) * np.sqrt(len(r) / kappa)"
+  replace: "z = r.mean(axis=0) / np.maximum(r.std(axis=0), 1e-300) * np.sqrt(len(r))"
+  tests: [tests/identify/test_residuals.py]
+- name: ljung-box-not-thinned
+  class: kappa
+  file: oed/identify/residuals.py
+  find: "step = max(int(np.ceil(kappa)), 1)"
+  replace: "step = 1"
+  tests: [tests/identify/test_residuals.py]
+# cross-validation's bookkeeping
+- name: heldout-block-scored-with-its-neighbours-fit
+  class: cross-validation
+  file: oed/identify/evidence.py
+  find: "beta = solve_normal_matrix(total_N - N[k], total_v - v[k])[0]"
+  replace: "beta = solve_normal_matrix(total_N - N[k - 1], total_v - v[k - 1])[0]"
+  tests: [tests/identify/test_evidence.py]
+- name: heldout-loss-in-sample-formula
+  class: cross-validation
+  file: oed/identify/evidence.py
+  find: "losses[k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta"
+  replace: "losses[k] = s[k] - beta @ v[k]"
+  tests: [tests/identify/test_evidence.py]
+- name: delay-chosen-on-the-heldout-block
+  class: cross-validation
+  file: oed/identify/evidence.py
+  find: "chosen = np.argmin(train, axis=0)"
+  replace: "chosen = np.argmin(held, axis=0)"
+  tests: [tests/identify/test_evidence.py]
+- name: sources-block-scored-with-the-whole-fit
+  class: cross-validation
+  file: oed/identify/sources.py
+  find: "beta = solve_normal_matrix(total_N - N[k], total_v - v[k])[0]"
+  replace: "beta = solve_normal_matrix(total_N, total_v)[0]"
+  tests: [tests/identify/test_sources.py]
+- name: sources-t-test-dof
+  class: cross-validation
+  file: oed/identify/sources.py
+  find: "p_value = float(stats.t.sf(ratios.mean() / (spread / np.sqrt(len(ratios))), len(ratios) - 1))"
+  replace: "p_value = float(stats.t.sf(ratios.mean() / (spread / np.sqrt(len(ratios))), len(ratios)))"
+  tests: [tests/identify/test_sources.py]
+- name: sources-t-test-population-spread
+  class: cross-validation
+  file: oed/identify/sources.py
+  find: "spread = ratios.std(ddof=1)"
+  replace: "spread = ratios.std()"
+  tests: [tests/identify/test_sources.py]
+# screening columns
+- name: delay-screening-sign
+  class: screening
+  file: oed/model/effects/delay.py
+  find: "return -derivative(prediction, ctx.rate)[:, :, None]"
+  replace: "return derivative(prediction, ctx.rate)[:, :, None]"
+  tests: [tests/model/test_effects.py]
+- name: misalignment-screening-sign
+  class: screening
+  file: oed/model/effects/misalignment.py
+  find: "np.stack([v[:, 2], np.zeros_like(v[:, 0]), -v[:, 0]], axis=1),"
+  replace: "np.stack([-v[:, 2], np.zeros_like(v[:, 0]), v[:, 0]], axis=1),"
+  tests: [tests/model/test_effects.py]
+- name: flexible-screening-second-derivative-sign
+  class: screening
+  file: oed/model/effects/flexible.py
+  find: "columns[:, axis, 2 * axis] = -second[:, axis]"
+  replace: "columns[:, axis, 2 * axis] = second[:, axis]"
+  tests: [tests/model/test_effects.py]
+- name: misalignment-design-columns-sign
+  class: screening
+  file: oed/model/effects/misalignment.py
+  find: "return ca.vertcat(*[rigid.skew(wrench[k:k + 3]) for k in range(0, wrench.shape[0], 3)])"
+  replace: "return ca.vertcat(*[-rigid.skew(wrench[k:k + 3]) for k in range(0, wrench.shape[0], 3)])"
+  tests: [tests/model/test_effects.py]
+# gauges and priors
+- name: scale-gauge-on-all-six-gains
+  class: gauge-prior
+  file: oed/identify/estimate.py
+  find: "theta -= theta[:3].mean()"
+  replace: "theta -= theta.mean()"
+  tests: [tests/identify/test_estimate.py]
+- name: prior-target-sign
+  class: gauge-prior
+  file: oed/identify/estimate.py
+  find: "targets.append(-z[offset - n_linear + k] / std)"
+  replace: "targets.append(z[offset - n_linear + k] / std)"
+  tests: [tests/identify/test_estimate.py]
+- name: prior-row-times-std
+  class: gauge-prior
+  file: oed/identify/estimate.py
+  find: "row[offset + k] = 1.0 / std"
+  replace: "row[offset + k] = std"
+  tests: [tests/identify/test_estimate.py]
+- name: gain-refused-at-one-prior-std
+  class: gauge-prior
+  file: oed/identify/acceptance.py
+  find: "if name == \"scale\" and np.abs(theta).max() > 3 * GAIN_PRIOR_STD:"
+  replace: "if name == \"scale\" and np.abs(theta).max() > GAIN_PRIOR_STD:"
+  tests: [tests/identify/test_acceptance.py]
+# reference bands of the whiteness test
+- name: reference-band-down-to-zero
+  class: bands
+  file: oed/model/signals.py
+  find: "reference = (freqs > f_motion) & (freqs <= f_reference)"
+  replace: "reference = (freqs > 0) & (freqs <= f_reference)"
+  tests: [tests/identify/test_residuals.py]
+- name: reference-band-twice-the-motion
+  class: bands
+  file: oed/identify/residuals.py
+  find: "f_reference = min(4.0 * f_motion, 0.5 * rate)"
+  replace: "f_reference = min(2.0 * f_motion, 0.5 * rate)"
+  tests: [tests/identify/test_residuals.py]
+- name: band-test-reference-dof-halved
+  class: bands
+  file: oed/identify/residuals.py
+  find: "dof_reference = 2 * max(bands.reference_bins, 1)"
+  replace: "dof_reference = max(bands.reference_bins, 1)"
+  tests: [tests/identify/test_residuals.py]
+- name: band-test-motion-dof-halved
+  class: bands
+  file: oed/identify/residuals.py
+  find: "p_band = stats.f.sf(ratio, 2 * bands.motion_bins, dof_reference)"
+  replace: "p_band = stats.f.sf(ratio, bands.motion_bins, dof_reference)"
+  tests: [tests/identify/test_residuals.py]
+# time origin
+- name: drift-from-the-clock
+  class: time-origin
+  file: oed/model/effects/drift.py
+  find: "return np.eye(6)[None, :, :] * (ctx.t - ctx.t0)[:, None, None]"
+  replace: "return np.eye(6)[None, :, :] * ctx.t[:, None, None]"
+  tests: [tests/model/test_effects.py, tests/identify/test_estimate.py]
