@@ -259,3 +259,29 @@ def pinocchio_sensor_motion(robot, q, dq, ddq, gravity):
 def skew(v) -> np.ndarray:
     """S(v) (3, 3): S(v) u = v × u."""
     return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def linear_problem(seed: int = 0, samples: int = 600, rate: float = 100.0, sigma=None, noise=None, t0: float = 0.0,
+                   bias: float = 0.0, delay_samples: float = 0.0):
+    """A compact estimation problem (:class:`oed.identify.estimate.Problem`): smooth random regressors
+    (M, 6, 10) of slow sines, the wrench they explain with random π, plus ``bias`` σ on every axis,
+    a delay, and ``noise`` (M, 6) (white by default) times σ; the first and last 10 rows unused.
+    Returns (problem, π)."""
+    from oed.identify.estimate import Problem
+    from oed.model.effects import Context
+    from oed.model.signals import shift
+
+    rng = np.random.default_rng(seed)
+    sigma = np.r_[np.full(3, 0.1), np.full(3, 0.01)] if sigma is None else sigma
+    t = t0 + np.arange(samples) / rate
+    f, phase = rng.uniform(0.1, 1.5, (6, 10)), rng.uniform(0, 2 * np.pi, (6, 10))
+    Y = np.sin(2 * np.pi * f[None] * (t - t0)[:, None, None] + phase[None])
+    pi = rng.uniform(-1, 1, 10)
+    clean = Y @ pi
+    if delay_samples:
+        clean = shift(clean, delay_samples)
+    noise = rng.standard_normal((samples, 6)) if noise is None else noise
+    wrench = clean + bias * sigma + sigma * noise
+    rows = np.zeros(samples, dtype=bool)
+    rows[10:-10] = True
+    return Problem(Y=Y, wrench=wrench, rows=rows, ctx=Context(t, rate, float(t[0]))), pi

@@ -3,9 +3,12 @@ and the consistent projection against point-mass bodies and its own optimality."
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
-from support import sinusoid_motion
+from scipy import signal as sps
+from support import linear_problem, sinusoid_motion
 
 from oed.identify.estimate import Problem, fit, is_physical, physically_consistent, pseudo_inertia
 from oed.identify.kinematics import log_motion
@@ -133,3 +136,45 @@ def test_consistent_projection_is_physical_optimal_and_idempotent():
     np.testing.assert_allclose(physically_consistent(pi_true, F), pi_true, rtol=1e-6, atol=1e-9)
     held = physically_consistent(bad, F, mass=1.2)
     assert held[0] == pytest.approx(1.2, rel=1e-9) and is_physical(held)
+
+
+def test_covariance_matches_the_monte_carlo_spread_under_ar1_noise():
+    """AR(1) noise (ρ = 0.7) on slow regressors: the spread of π is √κ = √((1 + ρ)/(1 − ρ)) ≈ 2.4
+    times the white-noise one, and the covariance, inflated by κ, says so."""
+    rho, samples, estimates, predicted = 0.7, 600, [], []
+    for seed in range(40):
+        e = np.random.default_rng(100 + seed).standard_normal((samples, 6)) * np.sqrt(1 - rho**2)
+        noise = sps.lfilter([1.0], [1.0, -rho], e, axis=0)
+        problem, _ = linear_problem(0, samples, noise=noise)
+        result = fit(problem, (), problem_sigma(problem))
+        estimates.append(result.pi)
+        predicted.append(np.sqrt(np.diag(result.pi_covariance)))
+    ratio = np.std(estimates, axis=0, ddof=1) / np.mean(predicted, axis=0)
+    assert np.all((ratio > 0.65) & (ratio < 1.35)), ratio.round(2)
+
+
+def problem_sigma(problem):
+    return np.r_[np.full(3, 0.1), np.full(3, 0.01)]
+
+
+def test_the_scale_gauge_holds_the_force_gains_geometric_mean_at_one():
+    problem, _ = linear_problem(3)
+    log_gains = np.array([0.05, -0.02, 0.03, 0.02, -0.01, 0.04])
+    wrench = problem.wrench + (np.exp(log_gains) - 1) * (problem.wrench - 0)
+    problem = dataclasses.replace(problem, wrench=wrench)
+    result = fit(problem, ("scale",), problem_sigma(problem), {"scale": np.zeros(6)})
+    assert abs(result.transforms["scale"][:3].sum()) < 1e-12
+    np.testing.assert_allclose(result.transforms["scale"][3:], log_gains[3:] - log_gains[:3].mean(), atol=5e-3)
+
+
+def test_a_gain_on_an_axis_the_motion_barely_excites_is_held_at_its_prior():
+    """Axis 5's wrench is a thousandth of its noise: its gain is the prior's, ln s = 0, from a start of
+    0.2 (what the screening of a noisy axis may give); the seen axes keep their gains."""
+    problem, _ = linear_problem(4)
+    Y = problem.Y.copy()
+    Y[:, 5] *= 1e-5
+    problem = dataclasses.replace(problem, Y=Y, wrench=Y @ np.linspace(-1, 1, 10)
+                                  + problem_sigma(problem) * np.random.default_rng(5).standard_normal((600, 6)))
+    start = np.r_[0.0, 0.0, 0.0, 0.0, 0.0, 0.2]
+    result = fit(dataclasses.replace(problem, mass=None), ("scale",), problem_sigma(problem), {"scale": start})
+    assert abs(result.transforms["scale"][5]) < 0.01

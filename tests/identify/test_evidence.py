@@ -7,8 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy import stats
+from support import linear_problem
 
-from oed.identify.estimate import Problem, fit
+from oed.identify.estimate import fit
 from oed.identify.evidence import (
     block_statistics,
     blocks_of,
@@ -19,7 +20,6 @@ from oed.identify.evidence import (
     screen,
 )
 from oed.identify.residuals import ALPHA
-from oed.model.effects import Context
 from oed.model.signals import shift
 
 RATE = 100.0
@@ -28,21 +28,8 @@ FOLDS = 6
 SIGMA = np.r_[np.full(3, 0.1), np.full(3, 0.01)]
 
 
-def _problem(seed=0, bias=0.0, delay_samples=0.0, t0=0.0):
-    """A compact linear problem: smooth random regressors (M, 6, 10), a wrench they explain plus a
-    bias of ``bias`` σ on every axis, a delay and white noise; the first and last 10 rows unused."""
-    rng = np.random.default_rng(seed)
-    t = t0 + np.arange(M) / RATE
-    f, phase = rng.uniform(0.1, 1.5, (6, 10)), rng.uniform(0, 2 * np.pi, (6, 10))
-    Y = np.sin(2 * np.pi * f[None] * (t - t0)[:, None, None] + phase[None])
-    pi = rng.uniform(-1, 1, 10)
-    clean = Y @ pi
-    if delay_samples:
-        clean = shift(clean, delay_samples)
-    wrench = clean + bias * SIGMA + SIGMA * rng.standard_normal((M, 6))
-    rows = np.zeros(M, dtype=bool)
-    rows[10:-10] = True
-    return Problem(Y=Y, wrench=wrench, rows=rows, ctx=Context(t, RATE, float(t[0])))
+def _problem(seed=0, bias=0.0, delay_samples=0.0):
+    return linear_problem(seed, M, RATE, SIGMA, bias=bias, delay_samples=delay_samples)[0]
 
 
 def _leave_one_block_out(problem, X, y, blocks):

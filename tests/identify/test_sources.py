@@ -87,3 +87,17 @@ def test_a_gain_beyond_its_prior_or_an_undetermined_mode_is_not_added():
     assert "frequency is not determined" in undetermined(FakeFit("flexible", mode, np.diag([4.0, 1.0])),
                                                          "flexible")
     assert undetermined(FakeFit("flexible", mode, np.diag([1e-4, 1.0])), "flexible") is None
+
+
+def test_the_source_comparison_is_scipys_one_sided_t_test_on_the_log_loss_ratios():
+    from scipy import stats
+
+    from oed.identify.sources import _significant
+
+    rng = np.random.default_rng(6)
+    current = rng.uniform(1.0, 2.0, 10)
+    candidate = current * np.exp(-rng.normal(0.04, 0.1, 10))
+    reference = stats.ttest_1samp(np.log(current / candidate), 0.0, alternative="greater").pvalue
+    significant, p_value = _significant(current, candidate, 0.5)
+    assert p_value == pytest.approx(reference, rel=1e-10)
+    assert significant == bool(candidate.sum() < current.sum() and reference < 0.5)

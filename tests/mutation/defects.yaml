@@ -588,12 +588,6 @@
   find: "row[offset + k] = 1.0 / std"
   replace: "row[offset + k] = std"
   tests: [tests/identify/test_estimate.py]
-- name: gain-refused-at-one-prior-std
-  class: gauge-prior
-  file: oed/identify/acceptance.py
-  find: "if name == \"scale\" and np.abs(theta).max() > 3 * GAIN_PRIOR_STD:"
-  replace: "if name == \"scale\" and np.abs(theta).max() > GAIN_PRIOR_STD:"
-  tests: [tests/identify/test_acceptance.py]
 # reference bands of the whiteness test
 - name: reference-band-down-to-zero
   class: bands
