@@ -263,11 +263,11 @@ def skew(v) -> np.ndarray:
 
 def linear_problem(seed: int = 0, samples: int = 600, rate: float = 100.0, sigma=None, noise=None, t0: float = 0.0,
                    bias: float = 0.0, delay_samples: float = 0.0):
-    """A compact estimation problem (:class:`oed.identify.estimate.Problem`): smooth random regressors
+    """A compact estimation problem (:class:`oed.identify.estimate.Regression`): smooth random regressors
     (M, 6, 10) of slow sines, the wrench they explain with random π, plus ``bias`` σ on every axis,
     a delay, and ``noise`` (M, 6) (white by default) times σ; the first and last 10 rows unused.
     Returns (problem, π)."""
-    from oed.identify.estimate import Problem
+    from oed.identify.estimate import Regression
     from oed.model.effects import Context
     from oed.model.signals import shift
 
@@ -284,4 +284,4 @@ def linear_problem(seed: int = 0, samples: int = 600, rate: float = 100.0, sigma
     wrench = clean + bias * sigma + sigma * noise
     rows = np.zeros(samples, dtype=bool)
     rows[10:-10] = True
-    return Problem(Y=Y, wrench=wrench, rows=rows, ctx=Context(t, rate, float(t[0]))), pi
+    return Regression(Y=Y, wrench=wrench, rows=rows, ctx=Context(t, rate, float(t[0]))), pi
