@@ -383,13 +383,9 @@
   replace: "return ca.sqrt(ca.sumsqr(vector) + CENTRE_EPSILON**2) + CENTRE_EPSILON"
   tests: [tests/collision/test_proxy.py, tests/design/test_limits.py]
   note: blind
-- name: sphere-obstacle-radius-added
-  class: margins
-  file: oed/collision/rows.py
-  find: "return _norm(local) - half[0]"
-  replace: "return _norm(local) + half[0]"
-  tests: [tests/collision/test_proxy.py]
-  note: blind
+# Removed as equivalent: sphere-obstacle-radius-added (oed/collision/rows.py, the sphere branch of
+# obstacle_distance). ProxyRows pairs a sphere obstacle as a sphere of the world (a capsule pair,
+# exact), so the design's rows never reach that branch: no test of the design can see it.
 - name: tightening-lowers-the-lower-bound
   class: margins
   file: oed/design/limits.py
