@@ -87,7 +87,8 @@ def run(args: argparse.Namespace) -> int:
         m = payload[name]["median"]
         time = "never" if m["convergence_time_s"] is None else f"{m['convergence_time_s']:.2f} s"
         print(f"{name:8s} median λ_min {m['lambda_min']:10.4g}  λ_max(P_T) {m['lambda_max_P_final']:.3g}  "
-              f"final ‖error‖ {m['error_norm_final']:.3g}  time to stay < {threshold:g}: {time}")
+              f"final ‖error‖ {m['error_norm_final']:.3g} {unit}  "
+              f"time to stay < {threshold:g} {unit}: {time}")
     wrote(args, replacing)
     return 0
 

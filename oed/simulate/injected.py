@@ -242,8 +242,9 @@ def parse_effect(text: str) -> tuple[str, InjectedEffect]:
     try:
         numbers = [float(v) for v in values.split(",")]
     except ValueError:
-        raise SimulationError(f"{name}: expected {INJECTED[name][1]} comma-separated numbers, "
-                              f"got {values!r}") from None
+        count = INJECTED[name][1]
+        expected = "a number" if count == 1 else f"{count} comma-separated numbers"
+        raise SimulationError(f"{name}: expected {expected}, got {values!r}") from None
     return name, effect_from_values(name, numbers)
 
 
