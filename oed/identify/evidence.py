@@ -88,8 +88,13 @@ def blocks_of(problem: Regression, folds) -> list[np.ndarray]:
 
 def block_statistics(problem: Regression, X: np.ndarray, y: np.ndarray, sigma: np.ndarray, folds: int):
     """Per block of the fit rows: normal matrix (K, p, p), right side (K, p), ‖y‖² (K,), whitened."""
+    return normal_equations_by_block(X, y, blocks_of(problem, folds), sigma)
+
+
+def normal_equations_by_block(X: np.ndarray, y: np.ndarray, blocks: list[np.ndarray], sigma: np.ndarray):
+    """Per block (row-index arrays): normal matrix (K, p, p), right side (K, p), ‖y‖² (K,), whitened."""
     N, v, s = [], [], []
-    for block in blocks_of(problem, folds):
+    for block in blocks:
         A, b = whitened(X, y, block, sigma)
         N.append(A.T @ A)
         v.append(A.T @ b)
@@ -97,9 +102,11 @@ def block_statistics(problem: Regression, X: np.ndarray, y: np.ndarray, sigma: n
     return np.array(N), np.array(v), np.array(s)
 
 
-def heldout_losses(N, v, s, columns: np.ndarray) -> np.ndarray:
-    """Held-out loss (K,) of each block for the model made of ``columns`` (indices)."""
-    N, v = N[:, columns][:, :, columns], v[:, columns]
+def heldout_losses(N, v, s, columns: np.ndarray | None = None) -> np.ndarray:
+    """Held-out loss (K,) of each block for the model made of ``columns`` (indices; all when None),
+    each block predicted by the fit to the other blocks."""
+    if columns is not None:
+        N, v = N[:, columns][:, :, columns], v[:, columns]
     total_N, total_v = N.sum(axis=0), v.sum(axis=0)
     losses = np.empty(len(s))
     for k in range(len(s)):

@@ -30,7 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from oed.identify.estimate import regressor_of, solve_normal_matrix, whitened
+from oed.identify.estimate import regressor_of
+from oed.identify.evidence import heldout_losses, normal_equations_by_block
 from oed.identify.kinematics import LogMotion
 from oed.identify.residuals import ALPHA
 from oed.model.effects import EFFECTS
@@ -108,19 +109,7 @@ def _losses(motion: LogMotion, config: Configuration, rows: np.ndarray, sigma: n
     m = motion_for(motion, config)
     Y = regressor_of(m.omega, m.domega, m.specific_force)
     X = np.concatenate([Y, EFFECTS["bias"].columns(ctx)], axis=2)
-    N, v, s = [], [], []
-    for block in blocks:
-        A, b = whitened(X, motion.wrench, block, sigma)
-        N.append(A.T @ A)
-        v.append(A.T @ b)
-        s.append(b @ b)
-    N, v = np.array(N), np.array(v)
-    total_N, total_v = N.sum(axis=0), v.sum(axis=0)
-    out = np.empty(len(blocks))
-    for k in range(len(blocks)):
-        beta = solve_normal_matrix(total_N - N[k], total_v - v[k])[0]
-        out[k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta
-    return out
+    return heldout_losses(*normal_equations_by_block(X, motion.wrench, blocks, sigma))
 
 
 def _significant(current: np.ndarray, candidate: np.ndarray, threshold: float) -> tuple[bool, float]:

@@ -522,12 +522,9 @@
   find: "chosen = np.argmin(train, axis=0)"
   replace: "chosen = np.argmin(held, axis=0)"
   tests: [tests/identify/test_evidence.py]
-- name: sources-block-scored-with-the-whole-fit
-  class: cross-validation
-  file: oed/identify/sources.py
-  find: "beta = solve_normal_matrix(total_N - N[k], total_v - v[k])[0]"
-  replace: "beta = solve_normal_matrix(total_N, total_v)[0]"
-  tests: [tests/identify/test_sources.py]
+# Removed: sources-block-scored-with-the-whole-fit. The source choice now scores its blocks with
+# evidence.heldout_losses, the one leave-one-block-out computation, whose defect of that kind
+# (a block scored with another fit) is in the list and caught.
 - name: sources-t-test-dof
   class: cross-validation
   file: oed/identify/sources.py
