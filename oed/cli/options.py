@@ -47,39 +47,6 @@ def wrote(args: argparse.Namespace, replacing: str | None) -> None:
     print(f"wrote {args.out}/" + (f" ({replacing})" if replacing else ""), file=sys.stderr)
 
 
-def positive_int(text: str) -> int:
-    """An option type: an integer ≥ 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    """An option type: a number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return value
-
-
-def non_negative_int(text: str) -> int:
-    """An option type: an integer ≥ 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 0, got {text!r}")
-    return value
-
-
 def number(low: float | None = None, strict: bool = False):
     """An option type: a finite number, ≥ ``low`` (> with ``strict``) when given."""
     bound = "" if low is None else f" {'>' if strict else '≥'} {low:g}"
@@ -94,6 +61,25 @@ def number(low: float | None = None, strict: bool = False):
         return value
 
     return parse
+
+
+def integer(low: int):
+    """An option type: an integer ≥ ``low``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = low - 1
+        if value < low:
+            raise argparse.ArgumentTypeError(f"expected an integer ≥ {low}, got {text!r}")
+        return value
+
+    return parse
+
+
+#: The option types the commands share.
+positive_int, non_negative_int, positive_float = integer(1), integer(0), number(0.0, strict=True)
 
 
 def fraction(text: str) -> float:
