@@ -115,12 +115,32 @@ def heldout_losses(N, v, s, columns: np.ndarray | None = None) -> np.ndarray:
     return losses
 
 
-def candidate_from_losses(name, base_losses, candidate_losses, threshold, coefficients) -> Candidate:
-    """The evidence of a candidate from its per-block held-out losses and those of the current model."""
+def heldout_t_test(base_losses: np.ndarray, candidate_losses: np.ndarray) -> tuple[float, float]:
+    """(t, p): the one-sided t-test that a candidate predicts held-out blocks better than the base.
+
+    On the per-block log ratios r_k = ln(L_base,k / L_candidate,k) (K,) of held-out losses (K,):
+    t = mean(r) / (s(r) / √K), s the sample standard deviation, p = P(T_{K−1} ≥ t) (H0: mean ≤ 0).
+    Ratios rather than differences: blocks differ in how much the motion excites an effect, and
+    ratios are far more alike across blocks than differences.
+
+    Zero spread (every block's ratio the same, r, up to rounding): the limit of t as the spread
+    vanishes at that mean, t = +∞ and p = 0 for r > 0 (every block improves alike), t = −∞ and
+    p = 1 for r < 0 (every block gets worse), and t = 0, p = 1/2 for r = 0 (the two predict every
+    block alike: no evidence either way).
+    """
     ratios = np.log(np.maximum(base_losses, 1e-300) / np.maximum(candidate_losses, 1e-300))
-    mean, spread = ratios.mean(), ratios.std(ddof=1)
-    t_stat = mean / (spread / np.sqrt(len(ratios))) if spread > 0 else (np.inf if mean > 0 else 0.0)
-    p_value = float(stats.t.sf(t_stat, len(ratios) - 1))
+    mean, spread = float(ratios.mean()), float(ratios.std(ddof=1))
+    if spread > 8 * np.finfo(float).eps * float(np.abs(ratios).max()):  # above rounding: a spread
+        t_stat = mean / (spread / np.sqrt(len(ratios)))
+    else:
+        t_stat = float(np.sign(mean)) * np.inf if mean != 0 else 0.0
+    return float(t_stat), float(stats.t.sf(t_stat, len(ratios) - 1))
+
+
+def candidate_from_losses(name, base_losses, candidate_losses, threshold, coefficients) -> Candidate:
+    """The evidence of a candidate from its per-block held-out losses and those of the current model
+    (:func:`heldout_t_test`)."""
+    t_stat, p_value = heldout_t_test(base_losses, candidate_losses)
     relative = float((base_losses - candidate_losses).sum() / max(base_losses.sum(), 1e-300))
     return Candidate(name=name, loss_reduction=relative, t_statistic=float(t_stat), p_value=p_value,
                      threshold=threshold, coefficients=np.asarray(coefficients, dtype=float))
@@ -195,19 +215,8 @@ def screen(problem: Regression, current: Fit, candidates: list[str], folds: int)
             out.append(candidate_from_losses(name, base_losses, candidate_losses, threshold, coefficients))
             continue
         candidate_losses = heldout_losses(N, v, s, index)
-        reductions = base_losses - candidate_losses
-        # the test is on log loss ratios: blocks differ in how much the motion excites an
-        # effect, and ratios are far more alike across blocks than differences
-        ratios = np.log(np.maximum(base_losses, 1e-300) / np.maximum(candidate_losses, 1e-300))
-        mean, spread = ratios.mean(), ratios.std(ddof=1)
-        t_stat = mean / (spread / np.sqrt(len(ratios))) if spread > 0 else (np.inf if mean > 0 else 0.0)
-        p_value = float(stats.t.sf(t_stat, len(ratios) - 1))
         total = solve_normal_matrix(N.sum(axis=0)[np.ix_(index, index)], v.sum(axis=0)[index])[0]
-        coefficients = total[p_base:]
-        relative = float(reductions.sum() / max(base_losses.sum(), 1e-300))
-        out.append(Candidate(name=name, loss_reduction=relative,
-                             t_statistic=float(t_stat), p_value=p_value, threshold=threshold,
-                             coefficients=coefficients))
+        out.append(candidate_from_losses(name, base_losses, candidate_losses, threshold, total[p_base:]))
     return out
 
 

@@ -28,10 +28,9 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from oed.identify.estimate import regressor_of
-from oed.identify.evidence import heldout_losses, normal_equations_by_block
+from oed.identify.evidence import heldout_losses, heldout_t_test, normal_equations_by_block
 from oed.identify.kinematics import LogMotion
 from oed.identify.residuals import ALPHA
 from oed.model.effects import EFFECTS
@@ -113,11 +112,10 @@ def _losses(motion: LogMotion, config: Configuration, rows: np.ndarray, sigma: n
 
 
 def _significant(current: np.ndarray, candidate: np.ndarray, threshold: float) -> tuple[bool, float]:
-    ratios = np.log(np.maximum(current, 1e-300) / np.maximum(candidate, 1e-300))
-    spread = ratios.std(ddof=1)
-    if not spread > 0:
-        return bool(ratios.mean() > 0), 0.0 if ratios.mean() > 0 else 1.0
-    p_value = float(stats.t.sf(ratios.mean() / (spread / np.sqrt(len(ratios))), len(ratios) - 1))
+    """Whether per-block held-out losses ``candidate`` (K,) beat ``current`` (K,): a lower total and
+    the one-sided t-test of an effect's evidence (:func:`~oed.identify.evidence.heldout_t_test`)
+    below ``threshold``; and its p-value."""
+    _, p_value = heldout_t_test(current, candidate)
     return bool(candidate.sum() < current.sum() and p_value < threshold), p_value
 
 

@@ -4,6 +4,8 @@ threshold divided among the candidates, and the delay's line search chosen on th
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -17,6 +19,7 @@ from oed.identify.evidence import (
     delay_grid,
     delay_losses,
     heldout_losses,
+    heldout_t_test,
     screen,
 )
 from oed.identify.residuals import ALPHA
@@ -66,6 +69,35 @@ def test_the_evidence_is_scipys_one_sided_t_test_on_the_log_loss_ratios():
     assert candidate.t_statistic == pytest.approx(reference.statistic, rel=1e-10)
     assert candidate.p_value == pytest.approx(reference.pvalue, rel=1e-10)
     assert candidate.loss_reduction == pytest.approx(1 - better.sum() / base.sum(), rel=1e-12)
+
+
+def test_the_one_heldout_t_test_is_scipys_and_decides_zero_spread_by_its_limits():
+    """Effects, the kinematic sources and the mode against a delay share one test: SciPy's one-sided
+    t-test on the log loss ratios; where every block's ratio is the same (zero spread), the limit
+    of t as the spread vanishes: +∞ (p = 0) for a positive ratio, −∞ (p = 1) for a negative one
+    (SciPy's own values there), and t = 0, p = 1/2 for identical losses (SciPy: undefined)."""
+    from oed.identify.sources import _significant
+
+    rng = np.random.default_rng(8)
+    base = rng.uniform(1.0, 2.0, 15)
+    for shift_ in (0.05, 0.0, -0.05):
+        candidate = base * np.exp(-rng.normal(shift_, 0.1, 15))
+        reference = stats.ttest_1samp(np.log(base / candidate), 0.0, alternative="greater")
+        t_stat, p_value = heldout_t_test(base, candidate)
+        assert t_stat == pytest.approx(reference.statistic, rel=1e-10)
+        assert p_value == pytest.approx(reference.pvalue, rel=1e-10)
+    for ratio, expected_t, expected_p in ((0.2, np.inf, 0.0), (-0.2, -np.inf, 1.0), (0.0, 0.0, 0.5)):
+        candidate = base * np.exp(-ratio)
+        assert heldout_t_test(base, candidate) == (expected_t, expected_p)
+        if ratio:  # SciPy's limit (its rounding leaves a spread of 1e-17, and it warns of precision loss)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                reference = stats.ttest_1samp(np.full(15, ratio), 0.0, alternative="greater").pvalue
+            assert reference == pytest.approx(expected_p, abs=1e-100)
+        evidence = candidate_from_losses("bias", base, candidate, 0.01, np.zeros(6))
+        assert (evidence.t_statistic, evidence.p_value) == (expected_t, expected_p)
+        assert evidence.supported == (ratio > 0)
+        assert _significant(base, candidate, 0.01) == (ratio > 0, expected_p)
 
 
 def test_screen_scores_each_candidate_by_its_leave_one_block_out_fits_at_alpha_over_the_candidates():
