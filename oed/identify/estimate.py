@@ -90,10 +90,20 @@ class Fit:
     loss: float
     iterations: int
     layout: dict = field(default_factory=dict)  # name ("pi" or an effect) → slice of ``covariance``
+    #: ``covariance`` with the transforms' priors (:meth:`Effect.prior_std`) combined: the inverse of
+    #: the data's information plus the priors' (None: no prior, the same as ``covariance``)
+    posterior_covariance: np.ndarray | None = None
 
     def parameter_std(self, name: str) -> np.ndarray:
-        """Standard deviations of the parameters θ of an effect (or of π without a known mass)."""
+        """Standard deviations of the parameters θ of an effect (or of π without a known mass), from
+        the data alone (what decides whether the data determine an effect)."""
         return np.sqrt(np.maximum(np.diag(self.covariance)[self.layout[name]], 0.0))
+
+    def posterior_std(self, name: str) -> np.ndarray:
+        """Standard deviations of an effect's θ with its prior combined (1/σ² = 1/σ_data² + 1/σ_prior²
+        for a lone parameter): the uncertainty to report."""
+        covariance = self.covariance if self.posterior_covariance is None else self.posterior_covariance
+        return np.sqrt(np.maximum(np.diag(covariance)[self.layout[name]], 0.0))
 
     def residual(self, problem: Regression) -> np.ndarray:
         """Measured minus predicted wrench (M, 6) on every grid time."""
@@ -374,6 +384,11 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
     kappa = integrated_autocorrelation_time(whitened)
     normal = A.T @ A
     covariance = kappa * solve_normal_matrix(normal, np.zeros(len(normal)))[1]
+    prior_rows, _ = _prior_rows(names, z, X.shape[2], transforms)
+    posterior = None
+    if len(prior_rows):  # the data's information (κ-deflated, as the covariance) plus the priors'
+        information = normal / kappa + prior_rows.T @ prior_rows
+        posterior = solve_normal_matrix(information, np.zeros(len(normal)))[1]
     n_pi = _n_pi(problem)
     unseen = null_space(normal, 0, n_pi)
     pi_cov = np.zeros((N_PARAMETERS, N_PARAMETERS))
@@ -390,7 +405,8 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
         i += size
     return Fit(effects=tuple(effects), pi=pi, linear=linear, transforms=transforms, prediction=prediction,
                sigma=np.asarray(sigma, dtype=float), covariance=covariance, pi_covariance=pi_cov,
-               pi_null=pi_null, kappa=kappa, loss=loss, iterations=iterations, layout=layout)
+               pi_null=pi_null, kappa=kappa, loss=loss, iterations=iterations, layout=layout,
+               posterior_covariance=posterior)
 
 
 def channel_rms(residual: np.ndarray, rows: np.ndarray) -> np.ndarray:

@@ -165,10 +165,11 @@ def prediction_with(d: Diagnosis, result: Fit, pi: np.ndarray) -> np.ndarray:
 
 
 def effect_parameters(result: Fit, name: str) -> tuple[dict, dict]:
-    """(parameters, their standard deviations) of an effect of a fit, in the contract's names."""
+    """(parameters, their standard deviations) of an effect of a fit, in the contract's names; the
+    standard deviations are the posterior's (data and the effect's prior combined)."""
     effect = EFFECTS[name]
     theta = result.linear[name] if effect.linear else result.transforms[name]
-    std_theta = result.parameter_std(name)
+    std_theta = result.posterior_std(name)  # a parameter held by its prior has the prior's spread
     parameters = effect.parameters(theta)
     if name == "flexible":  # per mode θ = [ln f, logit ζ (, gains)]: σ_f = f σ_ln f, σ_ζ = ζ(1 − ζ) σ_logit
         step = 2 if len(theta) == 2 else 8

@@ -179,3 +179,31 @@ def test_a_gain_on_an_axis_the_motion_barely_excites_is_held_at_its_prior():
     start = np.r_[0.0, 0.0, 0.0, 0.0, 0.0, 0.2]
     result = fit(dataclasses.replace(problem, mass=None), ("scale",), problem_sigma(problem), {"scale": start})
     assert abs(result.transforms["scale"][5]) < 0.01
+
+
+def test_a_gain_held_by_its_prior_reports_the_posterior_spread(motion, empty_robot):
+    """A simulated log whose torque is buried in noise (50 N·m): the data barely see the torque gains,
+    their prior holds them. The reported spread is the posterior's, against the closed form of a
+    Gaussian prior combined with least squares, block by block (the Schur complement):
+    Σ_post⁻¹ = Σ_data⁻¹ + I/σ_prior² on the gains' θ = ln s; for these nearly lone torque gains
+    1/σ² ≈ 1/σ_data² + 1/σ_prior², i.e. about the prior's σ, not the data's."""
+    from oed.identify.payload import effect_parameters
+    from oed.model.effects import GAIN_PRIOR_STD
+
+    log = _log(motion, seed=3, torque_std=50.0)
+    problem = _problem(log, empty_robot, mass=TRUTH.mass)
+    sigma = np.r_[np.full(3, 0.05), np.full(3, 50.0)]
+    result = fit(problem, ("scale",), sigma, {"scale": np.zeros(6)})
+    block = result.layout["scale"]
+    data = result.covariance[block, block]
+    reference = np.linalg.inv(np.linalg.inv(data) + np.eye(6) / GAIN_PRIOR_STD**2)
+    np.testing.assert_allclose(result.posterior_covariance[block, block], reference, rtol=1e-6,
+                               atol=1e-12 * np.abs(reference).max())
+    data_std, posterior_std = np.sqrt(np.diag(data)), result.posterior_std("scale")
+    assert np.all(data_std[3:] > 10 * GAIN_PRIOR_STD)  # the data alone do not hold the torque gains
+    lone = 1.0 / np.sqrt(1.0 / data_std[3:] ** 2 + 1.0 / GAIN_PRIOR_STD**2)
+    np.testing.assert_allclose(posterior_std[3:], lone, rtol=0.02)
+    np.testing.assert_allclose(result.parameter_std("scale"), data_std)  # the data's, for decisions
+    gains = np.exp(result.transforms["scale"])
+    _, reported = effect_parameters(result, "scale")
+    np.testing.assert_allclose(reported["torque"], gains[3:] * np.expm1(posterior_std[3:]), rtol=1e-9)
