@@ -56,13 +56,19 @@ class Configuration:
         return f"a − g: {self.specific_force}; ω: {self.omega}; ω̇: {self.domega}"
 
     def as_dict(self) -> dict:
-        """The contract's words (``docs/outputs.md``), the cutoff of an accelerometer kept apart."""
+        """The contract's words (``docs/outputs.md``), the cutoff of an accelerometer kept apart.
+
+        ω and ω̇ neglected come from no source: ``omega`` and ``domega`` are then absent (the
+        contract names a source for each, and none was used), ``neglected`` lists them and
+        ``inertial_terms`` is false."""
         source = self.specific_force.split(" ")[0]
         out = {"omega": self.omega, "domega": self.domega, "specific_force": source,
                "inertial_terms": self.omega != NEGLECTED}
-        if self.omega == NEGLECTED:  # the contract's words name the orientation's source
-            out.update(omega=self.orientation, domega="differentiated",
-                       note="ω and ω̇ neglected: the inertial terms did not predict held-out blocks better")
+        if self.omega == NEGLECTED:
+            del out["omega"], out["domega"]
+            out.update(neglected=["omega", "domega"],
+                       note="ω and ω̇ neglected (taken as 0): the inertial terms did not predict "
+                            "held-out blocks better")
         if self.specific_force != source:
             out["accelerometer_cutoff_hz"] = float(self.specific_force.split(" ")[1])
         return out
@@ -91,15 +97,36 @@ def gravity_only(motion: LogMotion) -> Configuration:
 
 
 def motion_for(motion: LogMotion, config: Configuration) -> LogMotion:
-    """The log's motion with the signals of ``config``."""
+    """The log's motion with the signals of ``config`` (its ``sources`` described to match)."""
+    sources = described_sources(motion.sources, config)
     if config.omega == NEGLECTED:
         zero = np.zeros_like(motion.omega)
         sf = motion.alternatives["specific_force"][config.specific_force]
         return dataclasses.replace(motion, omega=zero, domega=zero, specific_force=sf,
                                    valid=motion.valid_for([("specific_force", config.specific_force)]),
-                                   chosen=config.as_dict())
+                                   chosen=config.as_dict(), sources=sources)
     out = motion.with_sources(config.omega, config.domega, config.specific_force)
-    return dataclasses.replace(out, chosen=config.as_dict())
+    return dataclasses.replace(out, chosen=config.as_dict(), sources=sources)
+
+
+def described_sources(sources: dict, config: Configuration) -> dict:
+    """:attr:`LogMotion.sources` (the first guess's words for people) rewritten for ``config``: the
+    signals it neglects say so, and a pose log's ω, ω̇ and a − g name the alternative chosen."""
+    out = dict(sources)
+    specific_force = config.specific_force.split(" ")
+    if specific_force[0] == "quasi-static":
+        out["specific_force"] = "neglected (quasi-static: gravity from the orientation alone)"
+    elif specific_force[0] == "accelerometer":
+        out["specific_force"] = "accelerometer, smoothed" + (
+            f" below {specific_force[1]} Hz" if len(specific_force) > 1 else "")
+    elif config.orientation == "pose":
+        out["specific_force"] = "differentiated position and pose"
+    if config.omega == NEGLECTED:
+        out["omega"] = out["domega"] = "neglected (taken as 0)"
+    elif config.orientation == "pose":
+        out["omega"] = "gyroscope, smoothed" if config.omega == "gyro" else "differentiated pose"
+        out["domega"] = "logged, smoothed" if config.domega == "logged" else f"differentiated {config.omega}"
+    return out
 
 
 def _losses(motion: LogMotion, config: Configuration, rows: np.ndarray, sigma: np.ndarray,

@@ -101,8 +101,8 @@ def static_motion(log: MeasuredLog, specific_force: np.ndarray) -> LogMotion:
     rate = 1.0 / float(np.median(steps)) if len(steps) else 1.0
     zero = np.zeros_like(specific_force)
     orientation = "joints" if log.metadata.kinematics == "joints" else "pose"
-    chosen = {"omega": orientation, "domega": "differentiated", "specific_force": "quasi-static",
-              "inertial_terms": False, "note": "static poses: at rest, a − g = −g_s and ω = ω̇ = 0"}
+    chosen = {"specific_force": "quasi-static", "inertial_terms": False, "neglected": ["omega", "domega"],
+              "note": "static poses: at rest, a − g = −g_s and ω = ω̇ = 0 (taken as 0, from no source)"}
     return LogMotion(t=t, rate=rate, omega=zero, domega=zero, specific_force=specific_force,
                      wrench=log.wrench, valid=np.ones(len(t), dtype=bool), bandwidth_hz=0.0,
                      sources={"kinematics": "static poses, each row on its own"},
