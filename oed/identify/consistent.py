@@ -12,6 +12,7 @@ object's solid.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from functools import cache
 
 import casadi as ca
@@ -96,7 +97,8 @@ CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_
 
 def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
                           mass: float | None = None, shape_rows: np.ndarray | None = None,
-                          interior: np.ndarray | None = None) -> np.ndarray:
+                          interior: np.ndarray | None = None,
+                          on_stop: Callable[[str], None] | None = None) -> np.ndarray:
     """The consistent π closest to π̂ in the metric of ``information`` (10, 10).
 
     Minimises ``(π − π̂)ᵀ F (π − π̂)`` over π = π(J), J = U Uᵀ ⪰ 0 (log-Cholesky), with Ipopt.
@@ -105,7 +107,8 @@ def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
     π strictly inside it (the uniform solid), a second start when the first does not converge.
     Every u is a body, so the result is physical whatever Ipopt's status; when it stops short of
     converging (a projection onto the boundary drives a log-diagonal to −∞), the closest point
-    found that satisfies the prior is approximate and a warning is logged.
+    found that satisfies the prior is approximate: ``on_stop(status)`` is told (Ipopt's word), or
+    without it a warning is logged.
     """
     pi_hat = np.asarray(pi_hat, dtype=float)
     if mass is not None:
@@ -135,7 +138,9 @@ def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
         if status in CONVERGED and not found[-1][0]:
             break
     _, _, pi, status = min(found, key=lambda item: (item[0], item[1]))
-    if status not in CONVERGED:
+    if status not in CONVERGED and on_stop is not None:
+        on_stop(status)
+    elif status not in CONVERGED:
         logging.getLogger("oed").warning("consistent projection stopped with %s: the body is physical, "
                                          "its distance to the estimate approximately least", status)
     return pi

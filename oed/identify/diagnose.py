@@ -33,6 +33,7 @@ Nothing here prints or plots; :func:`diagnose` returns a :class:`Diagnosis`.
 from __future__ import annotations
 
 import dataclasses
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -82,6 +83,8 @@ from oed.identify.shape_prior import constraint_rows, uniform_solid
 from oed.identify.sources import SourceChoice, choose_sources, gravity_only, motion_for
 from oed.model.effects import EFFECTS, Context
 from oed.spec.shapes import Shape
+
+logger = logging.getLogger("oed")
 
 #: The largest fraction of a log that may be held out (the rest must still fit the model).
 MAX_HOLDOUT = 0.9
@@ -142,6 +145,7 @@ class Diagnosis:
     static_labels: np.ndarray | None = None  # a static-pose log: the pose of each row
     modes: dict | None = None  # how many modes the flexible fit has, and the evidence (modes.py)
     mode_fits: list = field(default_factory=list)  # the fit of each number of modes tried
+    projection_notes: list = field(default_factory=list)  # consistent projections that did not converge
 
     @property
     def static(self) -> bool:
@@ -345,15 +349,18 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
     usable = dataclasses.replace(problem, rows=motion.valid.copy())
     final = fit(usable, after.effects, after.sigma, after.transforms)
     before_final = final if not added else fit(usable, (), before.sigma)
+    stops: dict = {}  # the projections that stopped short of converging: label → (status, fit's mass)
     diagnosis = Diagnosis(motion=motion, problem=problem, fit_rows=fit_rows, holdout_rows=holdout_rows,
                           before=before, after=after, added=added, rounds=rounds,
                           whiteness_before=white_before, whiteness_after=white_after,
-                          after_pi=_consistent(after, options.mass, options.shape),
-                          before_pi=_consistent(before, options.mass),
+                          after_pi=_consistent(after, options.mass, options.shape, stops, "after"),
+                          before_pi=_consistent(before, options.mass, None, stops, "before"),
                           options=options, removed=removed, sources=sources, rejected=rejected,
-                          final=final, final_pi=_consistent(final, options.mass, options.shape),
+                          final=final, final_pi=_consistent(final, options.mass, options.shape, stops,
+                                                            "after"),
                           before_final=before_final,
-                          before_final_pi=_consistent(before_final, options.mass),
+                          before_final_pi=_consistent(before_final, options.mass, None, stops, "before"),
+                          projection_notes=_projection_notes(stops),
                           rows_in_log=len(log.t), flexible_vs_delay=comparison,
                           static_labels=static_labels,
                           modes=selections.get("flexible") if "flexible" in after.effects else None,
@@ -383,9 +390,12 @@ def _static_test(d: Diagnosis, log: MeasuredLog) -> dict:
                             "passed": bool(p_value >= ALPHA)}}
 
 
-def _consistent(result: Fit, mass: float | None, shape: Shape | None = None) -> np.ndarray:
+def _consistent(result: Fit, mass: float | None, shape: Shape | None = None, stops: dict | None = None,
+                label: str = "") -> np.ndarray:
     """The consistent π closest to the fit's in its information metric; with a shape prior, also
-    with its mass inside the shape (:mod:`oed.identify.shape_prior`)."""
+    with its mass inside the shape (:mod:`oed.identify.shape_prior`). A projection that stops short
+    of converging is recorded in ``stops`` under ``label`` (status, the fit's mass) rather than
+    logged, so that a run says so once (:func:`_projection_notes`)."""
     rows = None if shape is None else constraint_rows(shape)
     if is_physical(result.pi) and (rows is None or np.all(rows @ result.pi >= 0)):
         return result.pi
@@ -393,6 +403,27 @@ def _consistent(result: Fit, mass: float | None, shape: Shape | None = None) -> 
     if mass is not None:
         information[0, 0] = 1.0
     interior = None if shape is None else uniform_solid(shape, mass or max(float(result.pi[0]), 1e-6))
-    return physically_consistent(result.pi, information, mass, rows, interior)
+
+    def stopped(status: str) -> None:
+        if stops is not None:
+            stops.setdefault(label, (status, float(result.pi[0])))
+
+    return physically_consistent(result.pi, information, mass, rows, interior,
+                                 on_stop=stopped if stops is not None else None)
+
+
+def _projection_notes(stops: dict) -> list[str]:
+    """One note (and one warning) for the projections that did not converge: what was reported instead."""
+    if not stops:
+        return []
+    status = ", ".join(sorted({s for s, _ in stops.values()}))
+    labels = " and ".join(f"'{label}'" for label in stops)
+    note = (f"the projection of the {labels} object onto physical bodies did not converge (Ipopt: "
+            f"{status}): the object reported there is the last iterate, a physical body only "
+            "approximately the closest to the fit (a fit far outside the physical set, such as one of a "
+            "negative mass, has its closest body on the set's boundary); quantities the data do not "
+            "determine are marked so")
+    logger.warning(note)
+    return [note]
 
 
