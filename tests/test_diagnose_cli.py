@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -137,3 +138,39 @@ def test_static_holds_through_the_cli(tmp_path, capsys):
     capsys.readouterr()
     assert main(["diagnose", str(two) + ".csv", "--out", str(tmp_path / "d2")]) == 2
     assert "hold 1 more orientation" in capsys.readouterr().err
+
+
+def test_a_tared_log_before_its_bias_reads_not_determined(tmp_path, capsys, caplog, empty_robot):
+    """A sensor zeroed with the load on it, twice over (bias −2 w(0)), on a hand that barely moves:
+    the rigid body alone then fits m ≈ −m_true (closed form for a still hand: f = m(a − g) − 2m(a − g)
+    = −m(a − g)). No body fits that; the report says "not determined" for it (null std and a note),
+    not the closest body's 1e-9 kg and 1e7 m COM. The loop neglects ω and ω̇ on so small a motion,
+    and the report names no source for them. The projection that does not converge says so once."""
+    motion = sinusoid_motion(empty_robot, seed=0, duration=10.0, rate=250.0, amplitude=0.003)
+    truth = GroundTruth(1.2, (0.03, -0.02, 0.07), (4e-3, 7e-3, 9e-3))
+    still = simulate_measurements(motion, truth, np.random.default_rng(0), None,
+                                  Acquisition(force_std=0.0, torque_std=0.0)).wrench[0]
+    tare = InjectedBias(tuple(-2 * still[:3]), tuple(-2 * still[3:]))
+    log = simulate_measurements(motion, truth, np.random.default_rng(1), Effects(bias=tare), Acquisition())
+    csv_path, _ = write_log(tmp_path / "tared", log)
+    out = tmp_path / "diagnosis"
+    assert main(["diagnose", str(csv_path), "--out", str(out), "--effects", "bias", "--no-plots", "-q"]) == 0
+    printed = capsys.readouterr().out
+    assert re.search(r"mass not determined → 1\.\d+ kg", printed)
+    report = json.loads((out / "report.json").read_text())
+    _check_contract(report)
+    before = report["before"]
+    assert before["unconstrained_mass"] == pytest.approx(-truth.mass, rel=0.02)
+    assert before["determined"] == {"mass": False, "com": False, "inertia": False}
+    assert before["std"]["mass"] is None and before["std"]["com"] == [None] * 3
+    assert any(n.startswith("before.mass, before.com, before.inertia: not determined: the fit's mass is -1.2")
+               for n in report["notes"])
+    after = report["after"]
+    assert after["determined"]["mass"] and abs(after["mass"] - truth.mass) < 3 * after["std"]["mass"]
+    assert "neglected" in report["kinematics_selection"]["chosen"]
+    assert "omega" not in report["kinematics"] and report["kinematics"]["neglected"] == ["omega", "domega"]
+    markdown = (out / "report.md").read_text()
+    assert f"| mass [kg] | not determined | {after['mass']:.4g} ± " in markdown and f"{before['mass']:.4g}" not in markdown
+    assert "omega: neglected" in markdown and "differentiated pose" not in markdown
+    stops = [r for r in caplog.records if "did not converge" in r.getMessage()]
+    assert len(stops) == 1 and "'before'" in stops[0].getMessage()

@@ -133,12 +133,19 @@ def run(args: argparse.Namespace) -> int:
     found = ", ".join(e["name"] for e in payload["effects"]) or "none"
     before, after = payload["before"], payload["after"]
     print(f"effects found: {found}" + ("; something remains unexplained" if payload["unexplained"] else ""))
-    print(f"mass {before['mass']:.4g} → {after['mass']:.4g} kg; residual RMS held out: force "
+    print(f"mass {_mass(before)} → {_mass(after)}; residual RMS held out: force "
           f"{before['residual_rms_holdout']['force']:.3g} → {after['residual_rms_holdout']['force']:.3g} N, "
           f"torque {before['residual_rms_holdout']['torque']:.3g} → "
           f"{after['residual_rms_holdout']['torque']:.3g} N·m")
     wrote(args, replacing)
     return 0
+
+
+def _mass(estimate: dict) -> str:
+    """An estimate's mass for the console: kg, or "not determined" where the data do not determine it."""
+    if not estimate.get("determined", {}).get("mass", True):
+        return "not determined"
+    return f"{estimate['mass']:.4g} kg"
 
 
 def shape_prior(text: str | None, result_path: str | None):

@@ -79,23 +79,62 @@ def identifiability(pi: np.ndarray, result: Fit, mass_known: bool) -> dict:
     object's scale, so mass and inertia are then known only up to it.
     """
     values, covariance, unseen = physical_covariance(pi, result.pi_covariance, result.pi_null)
-    std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
-    mass = abs(values[0])
-    inertia = inertia_matrix(values[4:])
-    scales = {"mass": max(mass, 1e-12), "com": max(np.linalg.norm(values[1:4]), LENGTH_FLOOR_M),
-              "inertia": max(np.abs(np.linalg.eigvalsh(inertia)).max(), mass * LENGTH_FLOOR_M**2, 1e-12)}
-    groups = {"mass": slice(0, 1), "com": slice(1, 4), "inertia": slice(4, 10)}
-    relative = {}
-    for name, rows in groups.items():
-        if name == "mass" and mass_known:
-            relative[name] = 0.0
-        elif unseen[rows].any():
-            relative[name] = None
-        else:
-            relative[name] = float(std[rows].max() / scales[name])
+    relative = relative_std(values, np.sqrt(np.maximum(np.diag(covariance), 0.0)), unseen, mass_known)
     out = {name: bool(value is not None and value < IDENTIFIABLE_RELATIVE_STD)
            for name, value in relative.items()}
     return out | {"relative_std": relative, "rule": "standard error below 1/3 of the quantity's scale"}
+
+
+#: The physical quantities' entries in [m, c (3), I_c (6)] (:func:`physical_covariance`).
+GROUPS = {"mass": slice(0, 1), "com": slice(1, 4), "inertia": slice(4, 10)}
+
+
+def quantity_scales(values: np.ndarray) -> dict:
+    """The scale of each quantity of [m, c (3), I_c (6)]: |m| (kg); max(‖c‖, 1 cm) (m);
+    max(λ_max(I_c), m (1 cm)²) (kg·m²)."""
+    mass = abs(values[0])
+    inertia = inertia_matrix(values[4:])
+    return {"mass": max(mass, 1e-12), "com": max(np.linalg.norm(values[1:4]), LENGTH_FLOOR_M),
+            "inertia": max(np.abs(np.linalg.eigvalsh(inertia)).max(), mass * LENGTH_FLOOR_M**2, 1e-12)}
+
+
+def relative_std(values: np.ndarray, std: np.ndarray, unseen: np.ndarray, mass_known: bool) -> dict:
+    """Each quantity's largest standard error (10,) over its scale (:func:`quantity_scales`); None
+    where an entry lies along a direction the log does not see (``unseen`` (10,) bool); 0 for a
+    known mass."""
+    scales = quantity_scales(values)
+    relative = {}
+    for name, rows in GROUPS.items():
+        if name == "mass" and mass_known:
+            relative[name] = 0.0
+        elif unseen[rows].any() or not np.all(np.isfinite(std[rows])):
+            relative[name] = None
+        else:
+            relative[name] = float(std[rows].max() / scales[name])
+    return relative
+
+
+def not_determined(values: np.ndarray, std: np.ndarray, unseen: np.ndarray, mass_known: bool,
+                   fit_mass: tuple[float, float] | None = None) -> dict:
+    """Quantity name → why the data do not determine it, for those they do not: an entry along a
+    direction the log does not see, or a standard error at least the quantity's own scale
+    (:func:`quantity_scales`: z < 1, its value is not told from zero). ``fit_mass``: (m̂, σ) kg of
+    the unconstrained fit; a mass that is not positive determines no body at all (the values are
+    then the closest physical body's, a point on the boundary, not an estimate)."""
+    if not mass_known and fit_mass is not None and fit_mass[0] <= 0:
+        why = (f"the fit's mass is {fit_mass[0]:.3g} ± {fit_mass[1]:.2g} kg, so no physical body fits this "
+               "model: it lacks something the wrench holds (without effects, a bias: a sensor zeroed with "
+               "the load on it reads a negative mass); the values are the closest physical body's")
+        return dict.fromkeys(GROUPS, why)
+    scales, units = quantity_scales(values), {"mass": "kg", "com": "m", "inertia": "kg·m²"}
+    out = {}
+    for name, relative in relative_std(values, std, unseen, mass_known).items():
+        if relative is None:
+            out[name] = "the log does not see it (its standard error is unbounded)"
+        elif relative >= 1.0:
+            out[name] = (f"its standard error ({float(std[GROUPS[name]].max()):.2g} {units[name]}) is "
+                         f"larger than its own scale ({scales[name]:.2g} {units[name]})")
+    return out
 
 
 def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray, reported: Fit | None = None,
@@ -109,8 +148,13 @@ def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray, reported: Fit | None = 
     if shape is not None:  # the uncertainty under the prior: its active constraints hold to first order
         pi_covariance, _ = constrained_covariance(pi_covariance, source_pi, shape)
     values, covariance, unseen = physical_covariance(source_pi, pi_covariance, source.pi_null)
-    std = [None if hidden else float(s) for s, hidden in
-           zip(np.sqrt(np.maximum(np.diag(covariance), 0.0)), unseen, strict=True)]
+    sigma = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+    fit_mass = (float(source.pi[0]), float(np.sqrt(max(source.pi_covariance[0, 0], 0.0))))
+    undetermined = not_determined(values, sigma, unseen, d.options.mass is not None, fit_mass)
+    hidden = unseen.copy()
+    for name in undetermined:  # a standard error that does not determine its quantity is no figure
+        hidden[GROUPS[name]] = True
+    std = [None if h else float(s) for s, h in zip(sigma, hidden, strict=True)]
     residual = d.problem.wrench - prediction_with(d, result, pi)
     sxx, sxy, syy, sxz, syz, szz = std[4:]
     return {
@@ -118,6 +162,9 @@ def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray, reported: Fit | None = 
         "inertia": inertia_matrix(values[4:]).tolist(),
         "std": {"mass": std[0], "com": std[1:4],
                 "inertia": [[sxx, sxy, sxz], [sxy, syy, syz], [sxz, syz, szz]]},
+        "determined": {name: name not in undetermined for name in GROUPS},
+        "not_determined": undetermined,
+        "unconstrained_mass": float(source.pi[0]),
         "physically_consistent_projection": bool(not np.allclose(source_pi, source.pi)),
         "residual_rms": _rms(residual, d.fit_rows),
         "residual_rms_holdout": _rms(residual, d.holdout_rows),
@@ -201,11 +248,13 @@ def report_payload(d: Diagnosis) -> dict:
         effects.append(entry)
     rounds = [[{"name": c.name, **c.evidence(), "supported": c.supported} for c in round_]
               for round_ in d.rounds]
+    estimates = {"before": _estimate(d, d.before, d.before_pi, d.before_final, d.before_final_pi),
+                 "after": _estimate(d, d.after, d.after_pi, d.final, d.final_pi)}
     return finite_payload({
+        "notes": _estimate_notes(estimates) + list(d.projection_notes),
         "effects": effects,
         "unexplained": d.unexplained,
-        "before": _estimate(d, d.before, d.before_pi, d.before_final, d.before_final_pi),
-        "after": _estimate(d, d.after, d.after_pi, d.final, d.final_pi),
+        **estimates,
         "identifiable": identifiability(d.final_pi if d.final is not None else d.after_pi,
                                         d.final or d.after, d.options.mass is not None),
         "samples": {"rows": d.rows_in_log or int(len(d.motion.t)), "fit": int(d.fit_rows.sum()),
@@ -233,6 +282,20 @@ def report_payload(d: Diagnosis) -> dict:
         "flexible_vs_delay": d.flexible_vs_delay,
         "flexible_modes": _modes(d),
     })
+
+
+def _estimate_notes(estimates: dict) -> list[str]:
+    """Why quantities of ``before`` or ``after`` are not determined (their std is then null), one note
+    per reason."""
+    notes = []
+    for label, estimate in estimates.items():
+        by_reason: dict[str, list[str]] = {}
+        for name, reason in estimate["not_determined"].items():
+            by_reason.setdefault(reason, []).append(name)
+        for reason, names in by_reason.items():
+            keys = ", ".join(f"{label}.{name}" for name in names)
+            notes.append(f"{keys}: not determined: {reason}; the std is null and the value is no estimate")
+    return notes
 
 
 def finite_payload(payload: dict) -> dict:

@@ -133,19 +133,25 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
               "| | before (rigid body alone) | after (with the effects) |", "| --- | --- | --- |"]
     b, a = p["before"], p["after"]
 
+    def cell(estimate, group, value, std, scale=1.0):
+        if not estimate.get("determined", {}).get(group, True):
+            return "not determined"
+        return _vector(value, std, scale)
+
     def row(name, key, scale, unit, group):
         if not ident.get(group, True):
             missing = "not identifiable from this motion"
             return f"| {name} [{unit}] | {missing} | {missing} |"
-        return (f"| {name} [{unit}] | {_vector(b[key], b['std'][key], scale)} | "
-                f"{_vector(a[key], a['std'][key], scale)} |")
+        return (f"| {name} [{unit}] | {cell(b, group, b[key], b['std'][key], scale)} | "
+                f"{cell(a, group, a[key], a['std'][key], scale)} |")
 
     lines += [row("mass", "mass", 1.0, "kg", "mass"), row("COM", "com", 1000.0, "mm", "com")]
     if ident.get("inertia", False):
         for label, (i, j) in (("Ixx", (0, 0)), ("Iyy", (1, 1)), ("Izz", (2, 2)),
                               ("Ixy", (0, 1)), ("Ixz", (0, 2)), ("Iyz", (1, 2))):
-            lines.append(f"| {label} [kg·m²] | {_vector(b['inertia'][i][j], b['std']['inertia'][i][j])} | "
-                         f"{_vector(a['inertia'][i][j], a['std']['inertia'][i][j])} |")
+            lines.append(f"| {label} [kg·m²] | "
+                         f"{cell(b, 'inertia', b['inertia'][i][j], b['std']['inertia'][i][j])} | "
+                         f"{cell(a, 'inertia', a['inertia'][i][j], a['std']['inertia'][i][j])} |")
     else:
         lines.append("| inertia | not identifiable from this motion (too little rotation) | "
                      "not identifiable from this motion |")
@@ -154,6 +160,8 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
     lines += ["", f"Relative standard errors after: mass {shown['mass']}, COM {shown['com']}, inertia "
               f"{shown['inertia']} (identifiable when below 1/3; unbounded: the motion does not see it "
               "at all).", ""]
+    if p.get("notes"):  # why a quantity is not determined, a projection that did not converge, ...
+        lines += ["Notes:", ""] + [f"- {note}" for note in p["notes"]] + [""]
     if a["physically_consistent_projection"]:
         lines += ["The unconstrained estimate was not physically consistent (pseudo-inertia not positive "
                   "semidefinite); the values shown are its projection onto consistent bodies.", ""]
