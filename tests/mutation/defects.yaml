@@ -525,18 +525,38 @@
 # Removed: sources-block-scored-with-the-whole-fit. The source choice now scores its blocks with
 # evidence.heldout_losses, the one leave-one-block-out computation, whose defect of that kind
 # (a block scored with another fit) is in the list and caught.
-- name: sources-t-test-dof
+# The source choice's own t-test (sources-t-test-dof, sources-t-test-population-spread) is gone:
+# sources._significant uses evidence.heldout_t_test, the one test, whose defects follow.
+- name: heldout-t-test-dof
   class: cross-validation
-  file: oed/identify/sources.py
-  find: "p_value = float(stats.t.sf(ratios.mean() / (spread / np.sqrt(len(ratios))), len(ratios) - 1))"
-  replace: "p_value = float(stats.t.sf(ratios.mean() / (spread / np.sqrt(len(ratios))), len(ratios)))"
-  tests: [tests/identify/test_sources.py]
-- name: sources-t-test-population-spread
+  file: oed/identify/evidence.py
+  find: "return float(t_stat), float(stats.t.sf(t_stat, len(ratios) - 1))"
+  replace: "return float(t_stat), float(stats.t.sf(t_stat, len(ratios)))"
+  tests: [tests/identify/test_evidence.py, tests/identify/test_sources.py]
+- name: heldout-t-test-population-spread
   class: cross-validation
-  file: oed/identify/sources.py
-  find: "spread = ratios.std(ddof=1)"
-  replace: "spread = ratios.std()"
-  tests: [tests/identify/test_sources.py]
+  file: oed/identify/evidence.py
+  find: "mean, spread = float(ratios.mean()), float(ratios.std(ddof=1))"
+  replace: "mean, spread = float(ratios.mean()), float(ratios.std())"
+  tests: [tests/identify/test_evidence.py, tests/identify/test_sources.py]
+- name: heldout-t-test-zero-spread-worse-is-a-tie
+  class: cross-validation
+  file: oed/identify/evidence.py
+  find: "t_stat = float(np.sign(mean)) * np.inf if mean != 0 else 0.0"
+  replace: "t_stat = np.inf if mean > 0 else 0.0"
+  tests: [tests/identify/test_evidence.py]
+- name: effect-std-without-its-prior
+  class: reporting
+  file: oed/identify/payload.py
+  find: "std_theta = result.posterior_std(name)"
+  replace: "std_theta = result.parameter_std(name)"
+  tests: [tests/identify/test_estimate.py::test_a_gain_held_by_its_prior_reports_the_posterior_spread]
+- name: a-negative-mass-fit-read-as-a-body
+  class: reporting
+  file: oed/identify/payload.py
+  find: "if not mass_known and fit_mass is not None and fit_mass[0] <= 0:"
+  replace: "if not mass_known and fit_mass is not None and fit_mass[0] < -1e300:"
+  tests: [tests/test_diagnose_cli.py::test_a_tared_log_before_its_bias_reads_not_determined]
 # screening columns
 - name: delay-screening-sign
   class: screening
