@@ -146,6 +146,22 @@ def physically_consistent(pi_hat: np.ndarray, information: np.ndarray,
     return pi
 
 
+def projection_notes(stops: dict) -> list[str]:
+    """One note (and one warning) for the projections of a run that did not converge, ``stops``: label
+    → (Ipopt's status, the fit's mass); what was reported instead. [] when all converged."""
+    if not stops:
+        return []
+    status = ", ".join(sorted({s for s, _ in stops.values()}))
+    labels = " and ".join(f"'{label}'" for label in stops)
+    note = (f"the projection of the {labels} object onto physical bodies did not converge (Ipopt: "
+            f"{status}): the object reported there is the last iterate, a physical body only "
+            "approximately the closest to the fit (a fit far outside the physical set, such as one of a "
+            "negative mass, has its closest body on the set's boundary); quantities the data do not "
+            "determine are marked so")
+    logging.getLogger("oed").warning(note)
+    return [note]
+
+
 # --- physical quantities with their uncertainty ---------------------------------------------
 
 def physical_covariance(pi: np.ndarray, pi_covariance: np.ndarray,

@@ -33,7 +33,6 @@ Nothing here prints or plots; :func:`diagnose` returns a :class:`Diagnosis`.
 from __future__ import annotations
 
 import dataclasses
-import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -49,7 +48,7 @@ from oed.identify.acceptance import (  # noqa: F401 (re-exported)
     free_response_excess,
     undetermined,
 )
-from oed.identify.consistent import is_physical, physically_consistent
+from oed.identify.consistent import is_physical, physically_consistent, projection_notes
 from oed.identify.estimate import Fit, Regression, evaluate_loss, fit, noise_sigma, regressor_of
 from oed.identify.evidence import (  # noqa: F401 (re-exported)
     FOLDS,
@@ -83,8 +82,6 @@ from oed.identify.shape_prior import constraint_rows, uniform_solid
 from oed.identify.sources import SourceChoice, choose_sources, gravity_only, motion_for
 from oed.model.effects import EFFECTS, Context
 from oed.spec.shapes import Shape
-
-logger = logging.getLogger("oed")
 
 #: The largest fraction of a log that may be held out (the rest must still fit the model).
 MAX_HOLDOUT = 0.9
@@ -360,7 +357,7 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
                                                             "after"),
                           before_final=before_final,
                           before_final_pi=_consistent(before_final, options.mass, None, stops, "before"),
-                          projection_notes=_projection_notes(stops),
+                          projection_notes=projection_notes(stops),
                           rows_in_log=len(log.t), flexible_vs_delay=comparison,
                           static_labels=static_labels,
                           modes=selections.get("flexible") if "flexible" in after.effects else None,
@@ -395,7 +392,7 @@ def _consistent(result: Fit, mass: float | None, shape: Shape | None = None, sto
     """The consistent π closest to the fit's in its information metric; with a shape prior, also
     with its mass inside the shape (:mod:`oed.identify.shape_prior`). A projection that stops short
     of converging is recorded in ``stops`` under ``label`` (status, the fit's mass) rather than
-    logged, so that a run says so once (:func:`_projection_notes`)."""
+    logged, so that a run says so once (:func:`~oed.identify.consistent.projection_notes`)."""
     rows = None if shape is None else constraint_rows(shape)
     if is_physical(result.pi) and (rows is None or np.all(rows @ result.pi >= 0)):
         return result.pi
@@ -410,20 +407,5 @@ def _consistent(result: Fit, mass: float | None, shape: Shape | None = None, sto
 
     return physically_consistent(result.pi, information, mass, rows, interior,
                                  on_stop=stopped if stops is not None else None)
-
-
-def _projection_notes(stops: dict) -> list[str]:
-    """One note (and one warning) for the projections that did not converge: what was reported instead."""
-    if not stops:
-        return []
-    status = ", ".join(sorted({s for s, _ in stops.values()}))
-    labels = " and ".join(f"'{label}'" for label in stops)
-    note = (f"the projection of the {labels} object onto physical bodies did not converge (Ipopt: "
-            f"{status}): the object reported there is the last iterate, a physical body only "
-            "approximately the closest to the fit (a fit far outside the physical set, such as one of a "
-            "negative mass, has its closest body on the set's boundary); quantities the data do not "
-            "determine are marked so")
-    logger.warning(note)
-    return [note]
 
 
