@@ -28,10 +28,9 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from oed.identify.estimate import regressor_of
-from oed.identify.evidence import heldout_losses, normal_equations_by_block
+from oed.identify.evidence import heldout_losses, heldout_t_test, normal_equations_by_block
 from oed.identify.kinematics import LogMotion
 from oed.identify.residuals import ALPHA
 from oed.model.effects import EFFECTS
@@ -57,13 +56,19 @@ class Configuration:
         return f"a − g: {self.specific_force}; ω: {self.omega}; ω̇: {self.domega}"
 
     def as_dict(self) -> dict:
-        """The contract's words (``docs/outputs.md``), the cutoff of an accelerometer kept apart."""
+        """The contract's words (``docs/outputs.md``), the cutoff of an accelerometer kept apart.
+
+        ω and ω̇ neglected come from no source: ``omega`` and ``domega`` are then absent (the
+        contract names a source for each, and none was used), ``neglected`` lists them and
+        ``inertial_terms`` is false."""
         source = self.specific_force.split(" ")[0]
         out = {"omega": self.omega, "domega": self.domega, "specific_force": source,
                "inertial_terms": self.omega != NEGLECTED}
-        if self.omega == NEGLECTED:  # the contract's words name the orientation's source
-            out.update(omega=self.orientation, domega="differentiated",
-                       note="ω and ω̇ neglected: the inertial terms did not predict held-out blocks better")
+        if self.omega == NEGLECTED:
+            del out["omega"], out["domega"]
+            out.update(neglected=["omega", "domega"],
+                       note="ω and ω̇ neglected (taken as 0): the inertial terms did not predict "
+                            "held-out blocks better")
         if self.specific_force != source:
             out["accelerometer_cutoff_hz"] = float(self.specific_force.split(" ")[1])
         return out
@@ -92,15 +97,36 @@ def gravity_only(motion: LogMotion) -> Configuration:
 
 
 def motion_for(motion: LogMotion, config: Configuration) -> LogMotion:
-    """The log's motion with the signals of ``config``."""
+    """The log's motion with the signals of ``config`` (its ``sources`` described to match)."""
+    sources = described_sources(motion.sources, config)
     if config.omega == NEGLECTED:
         zero = np.zeros_like(motion.omega)
         sf = motion.alternatives["specific_force"][config.specific_force]
         return dataclasses.replace(motion, omega=zero, domega=zero, specific_force=sf,
                                    valid=motion.valid_for([("specific_force", config.specific_force)]),
-                                   chosen=config.as_dict())
+                                   chosen=config.as_dict(), sources=sources)
     out = motion.with_sources(config.omega, config.domega, config.specific_force)
-    return dataclasses.replace(out, chosen=config.as_dict())
+    return dataclasses.replace(out, chosen=config.as_dict(), sources=sources)
+
+
+def described_sources(sources: dict, config: Configuration) -> dict:
+    """:attr:`LogMotion.sources` (the first guess's words for people) rewritten for ``config``: the
+    signals it neglects say so, and a pose log's ω, ω̇ and a − g name the alternative chosen."""
+    out = dict(sources)
+    specific_force = config.specific_force.split(" ")
+    if specific_force[0] == "quasi-static":
+        out["specific_force"] = "neglected (quasi-static: gravity from the orientation alone)"
+    elif specific_force[0] == "accelerometer":
+        out["specific_force"] = "accelerometer, smoothed" + (
+            f" below {specific_force[1]} Hz" if len(specific_force) > 1 else "")
+    elif config.orientation == "pose":
+        out["specific_force"] = "differentiated position and pose"
+    if config.omega == NEGLECTED:
+        out["omega"] = out["domega"] = "neglected (taken as 0)"
+    elif config.orientation == "pose":
+        out["omega"] = "gyroscope, smoothed" if config.omega == "gyro" else "differentiated pose"
+        out["domega"] = "logged, smoothed" if config.domega == "logged" else f"differentiated {config.omega}"
+    return out
 
 
 def _losses(motion: LogMotion, config: Configuration, rows: np.ndarray, sigma: np.ndarray,
@@ -113,11 +139,10 @@ def _losses(motion: LogMotion, config: Configuration, rows: np.ndarray, sigma: n
 
 
 def _significant(current: np.ndarray, candidate: np.ndarray, threshold: float) -> tuple[bool, float]:
-    ratios = np.log(np.maximum(current, 1e-300) / np.maximum(candidate, 1e-300))
-    spread = ratios.std(ddof=1)
-    if not spread > 0:
-        return bool(ratios.mean() > 0), 0.0 if ratios.mean() > 0 else 1.0
-    p_value = float(stats.t.sf(ratios.mean() / (spread / np.sqrt(len(ratios))), len(ratios) - 1))
+    """Whether per-block held-out losses ``candidate`` (K,) beat ``current`` (K,): a lower total and
+    the one-sided t-test of an effect's evidence (:func:`~oed.identify.evidence.heldout_t_test`)
+    below ``threshold``; and its p-value."""
+    _, p_value = heldout_t_test(current, candidate)
     return bool(candidate.sum() < current.sum() and p_value < threshold), p_value
 
 
