@@ -68,22 +68,41 @@ def _rms(residual: np.ndarray, rows: np.ndarray) -> dict:
     return {"force": float(np.sqrt(np.mean(r[:, :3] ** 2))), "torque": float(np.sqrt(np.mean(r[:, 3:] ** 2)))}
 
 
+def principal_moments(inertia: np.ndarray, covariance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The principal moments λ (3,) kg·m² of an inertia about the COM (3, 3), ascending, and their
+    standard errors (3,), from the covariance (6, 6) of its entries [xx, xy, yy, xz, yz, zz].
+
+    Delta method along each principal axis v held fixed: λ = vᵀ I v, so
+    ∂λ/∂[xx, xy, yy, xz, yz, zz] = [v_x², 2 v_x v_y, v_y², 2 v_x v_z, 2 v_y v_z, v_z²] (the
+    first-order change of an eigenvalue; for equal moments, the spread of vᵀ I v along any axis).
+    """
+    values, vectors = np.linalg.eigh(inertia)
+    x, y, z = vectors
+    gradients = np.stack([x * x, 2 * x * y, y * y, 2 * x * z, 2 * y * z, z * z], axis=1)  # (3, 6)
+    std = np.sqrt(np.maximum(np.einsum("ki,ij,kj->k", gradients, covariance, gradients), 0.0))
+    return values, std
+
+
 def identifiability(pi: np.ndarray, result: Fit, mass_known: bool) -> dict:
     """Which of mass, COM and inertia the log determines (z ≥ 3 against their scale), with the figures.
 
-    Scales: |m| for the mass; max(‖c‖, 1 cm) for the COM; max(λ_max(I_c), m (1 cm)²) for
-    the inertia about the COM. The relative standard error of each group is its largest
-    standard deviation over its scale; a group with a component along a direction the log
-    does not see at all (:func:`~oed.identify.consistent.physical_covariance`) has none (``null``). A
+    Scales: |m| for the mass; max(‖c‖, 1 cm) for the COM (a vector: a component may be zero);
+    for the inertia about the COM, **each principal moment** λ_k against max(λ_k, m (1 cm)²):
+    a body's principal moments are positive, and one whose standard error exceeds a third of
+    it is not determined by the log (its 3σ interval holds zero), however well the others are
+    (a rod's axial moment beside its two large ones). The relative standard error of the mass
+    and the COM is their largest standard deviation over their scale, that of the inertia the
+    largest over the three moments; a group with a component along a direction the log does not
+    see at all (:func:`~oed.identify.consistent.physical_covariance`) has none (``null``). A
     gain common to all six axes fitted without a known mass is such a direction: it is the
     object's scale, so mass and inertia are then known only up to it.
     """
     values, covariance, unseen = physical_covariance(pi, result.pi_covariance, result.pi_null)
     std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
     mass = abs(values[0])
-    inertia = inertia_matrix(values[4:])
-    scales = {"mass": max(mass, 1e-12), "com": max(np.linalg.norm(values[1:4]), LENGTH_FLOOR_M),
-              "inertia": max(np.abs(np.linalg.eigvalsh(inertia)).max(), mass * LENGTH_FLOOR_M**2, 1e-12)}
+    moments, moment_std = principal_moments(inertia_matrix(values[4:]), covariance[4:, 4:])
+    moment_scales = np.maximum(np.maximum(moments, mass * LENGTH_FLOOR_M**2), 1e-12)
+    scales = {"mass": max(mass, 1e-12), "com": max(np.linalg.norm(values[1:4]), LENGTH_FLOOR_M)}
     groups = {"mass": slice(0, 1), "com": slice(1, 4), "inertia": slice(4, 10)}
     relative = {}
     for name, rows in groups.items():
@@ -91,11 +110,18 @@ def identifiability(pi: np.ndarray, result: Fit, mass_known: bool) -> dict:
             relative[name] = 0.0
         elif unseen[rows].any():
             relative[name] = None
+        elif name == "inertia":
+            relative[name] = float(np.max(moment_std / moment_scales))
         else:
             relative[name] = float(std[rows].max() / scales[name])
     out = {name: bool(value is not None and value < IDENTIFIABLE_RELATIVE_STD)
            for name, value in relative.items()}
-    return out | {"relative_std": relative, "rule": "standard error below 1/3 of the quantity's scale"}
+    seen = not unseen[groups["inertia"]].any()
+    return out | {"relative_std": relative,
+                  "principal_moments": {"value": moments.tolist(),
+                                        "std": moment_std.tolist() if seen else [None] * 3},
+                  "rule": "standard error below 1/3 of the quantity's scale (the inertia: of each "
+                          "principal moment about the COM, against max(the moment, m (1 cm)²))"}
 
 
 def _estimate(d: Diagnosis, result: Fit, pi: np.ndarray, reported: Fit | None = None,
