@@ -13,9 +13,15 @@ rigid body + bias model:
    body + bias (a − g quasi-static, ω and ω̇ neglected), the baseline a person would fit first.
 2. For a − g, then for ω with ω̇, each alternative is tried with the others held (passes repeat
    until nothing changes, so an a − g chosen without the inertial terms is judged again with
-   them); the one with the smallest held-out loss over all blocks replaces the current choice only when its
-   per-block log loss ratios against it pass the one-sided t-test at ``ALPHA`` divided by the
-   number of alternatives tried (the same test as an effect's, Bonferroni).
+   them); an alternative counts when its per-block log loss ratios against the current choice
+   pass the one-sided t-test (the same test as an effect's) at its share of ``ALPHA``, and the
+   one that counts with the smallest held-out loss over all blocks replaces the current choice.
+   The shares are a weighted Bonferroni split, so the chance of any false switch stays below
+   ``ALPHA``: the alternative each source's noise floor prefers (log_motion's first guess, fixed
+   before any held-out loss is seen) gets half, the others the other half in equal parts (all
+   equal parts when the first guess is not among them). Splitting equally among near-copies
+   (a noise-free gyroscope and the differentiated pose give the same ω) would test the first
+   guess at a fraction of ``ALPHA`` that only reflects how many copies the log offers.
 3. Every choice is fitted with the same channel weights (those of the gravity-only fit), and two
    choices are compared on the grid times valid for both, so the losses compare.
 
@@ -135,6 +141,15 @@ def _pairs(config: Configuration) -> list[tuple[str, str]]:
     return [("omega", config.omega), ("domega", domega), ("specific_force", config.specific_force)]
 
 
+def _thresholds(options: list[Configuration], preferred: list[Configuration]) -> dict:
+    """Each option's level (weighted Bonferroni, summing to ALPHA): half for the first guess
+    (``preferred``, at most one), the other half shared equally; equal parts without one."""
+    first = preferred[0] if preferred and len(options) > 1 else None
+    if first is None:
+        return {c: ALPHA / len(options) for c in options}
+    return {c: ALPHA / 2 if c == first else ALPHA / (2 * (len(options) - 1)) for c in options}
+
+
 def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds: int, ctx) -> SourceChoice:
     """The sources that predict held-out blocks of ``rows`` best (module doc). σ (6,) channel weights.
 
@@ -186,18 +201,21 @@ def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds
             if not options:
                 continue
             tried.update(options)
-            threshold = ALPHA / len(options)
-            best = max(options, key=lambda c: reduction(current, c))
+            thresholds = _thresholds(options, [c for c in options if _agrees(c, default, stage)])
+            passing = []
             for c in options:
-                p_values[c] = significant(current, c, threshold)[1]
-            # among the options that predict as well as the best (not significantly worse), the
-            # one each source's noise floor prefers (log_motion's first guess), when it is there
-            tied = [c for c in options if c == best or not significant(c, best, threshold)[0]]
+                counts, p_values[c] = significant(current, c, thresholds[c])
+                if counts:
+                    passing.append(c)
+            if not passing:
+                continue
+            best = max(passing, key=lambda c: reduction(current, c))
+            # among the options that count and predict as well as the best (not significantly
+            # worse), the one each source's noise floor prefers (log_motion's first guess)
+            tie = ALPHA / len(options)
+            tied = [c for c in passing if c == best or not significant(c, best, tie)[0]]
             preferred = [c for c in tied if _agrees(c, default, stage)]
-            if preferred:
-                best = preferred[0]
-            if significant(current, best, threshold)[0]:
-                current = best
+            current = preferred[0] if preferred else best
         if current == start:
             break
     tried.add(baseline)

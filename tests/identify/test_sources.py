@@ -101,3 +101,35 @@ def test_the_source_comparison_is_scipys_one_sided_t_test_on_the_log_loss_ratios
     significant, p_value = _significant(current, candidate, 0.5)
     assert p_value == pytest.approx(reference, rel=1e-10)
     assert significant == bool(candidate.sum() < current.sum() and reference < 0.5)
+
+
+def test_the_levels_of_the_alternatives_sum_to_alpha_with_half_for_the_first_guess():
+    """Weighted Bonferroni: any false switch has probability ≤ Σ levels = ALPHA (union bound)."""
+    from oed.identify.residuals import ALPHA
+    from oed.identify.sources import Configuration, _thresholds
+
+    options = [Configuration(o, d, "position") for o in ("gyro", "pose") for d in ("differentiated", "logged")]
+    levels = _thresholds(options, [options[0]])
+    assert sum(levels.values()) == pytest.approx(ALPHA, rel=1e-12)
+    assert levels[options[0]] == pytest.approx(ALPHA / 2) and levels[options[3]] == pytest.approx(ALPHA / 6)
+    assert set(_thresholds(options, []).values()) == {ALPHA / 4}
+
+
+def test_near_copies_of_a_noise_free_source_do_not_hide_the_inertial_terms(empty_robot):
+    """A stop-and-go log (pose form, noise-free pose and gyro, noisy logged ω̇ and accelerometer):
+    four ω sources, two pairs of near-copies. With the level split equally among them the
+    inertial terms (which lower the held-out loss by 14 %) were neglected and the COM, fitted
+    without ω × (ω × m c) and ω̇ × m c, came out 3.5σ off the truth on z; kept, it is within 3σ."""
+    from oed.identify.diagnose import report_payload
+    from oed.simulate.motion import stop_and_go_motion
+
+    size, com = np.array([0.25, 0.2, 0.02]), (0.03, -0.02, 0.04)
+    truth = GroundTruth(0.6, com, 0.6 / 12 * np.diag([size[1]**2 + size[2]**2, size[0]**2 + size[2]**2,
+                                                       size[0]**2 + size[1]**2]))
+    log = simulate_measurements(stop_and_go_motion(empty_robot, seed=1), truth, np.random.default_rng(101),
+                                Effects(), Acquisition(form="pose", force_std=0.1, torque_std=0.005,
+                                                       accelerometer_std=0.05, angular_acceleration_std=0.5))
+    payload = report_payload(diagnose(log))
+    assert payload["kinematics"]["inertial_terms"]
+    after = payload["after"]
+    assert np.all(np.abs(np.subtract(after["com"], com)) <= 3 * np.asarray(after["std"]["com"]))
