@@ -306,7 +306,10 @@ def stop_and_go(seeds: int = 3) -> None:
     paper's four noise levels and metrics: mass %; COM % = mean_i 100 |Δc_i| / a_i; inertia % =
     mean over the 6 entries of the inertia about the sensor origin of
     100 |ΔJ_ij| / |(m/12)(δ_ij |a|² − a_i a_j)|. Means over the objects the report calls
-    identifiable (inertia) and over ``seeds`` motions; 3σ coverage over mass, COM and inertia entries."""
+    identifiable (inertia) and over ``seeds`` motions; 3σ coverage over mass, COM and inertia entries.
+    Beside the inertia %, the same metric predicted by the loop's own standard errors, E|ΔJ_ij| =
+    √(2/π) σ_ij of the unconstrained estimate (a Cramér–Rao-type figure for each log's information;
+    the physically consistent projection can only lower the error below it)."""
     from oed.model.robot import RobotModel, load_model
     from oed.simulate.motion import stop_and_go_motion
 
@@ -342,39 +345,54 @@ def stop_and_go(seeds: int = 3) -> None:
                     after_pi=_consistent(d.after, None), final_pi=_consistent(d.final, None)))
                 key = free["kinematics_selection"]["chosen"]
                 chosen[key] = chosen.get(key, 0) + 1
-                stats["none"].add(free, truth, a, always=False)
+                stats["none"].add(free, truth, a, always=False, fit=d.final)
                 stats["box"].add(boxed, truth, a, always=True)
         n, b = stats["none"], stats["box"]
         rows.append([level, f"{np.mean(n.mass):.3g}", f"{np.mean(n.com):.3g}",
-                     f"{np.mean(n.inertia):.3g}" if n.inertia else "—", f"{n.identified}/{n.count}",
+                     f"{np.mean(n.inertia):.3g}" if n.inertia else "—",
+                     f"{np.mean(n.predicted):.3g}" if n.predicted else "—", f"{n.identified}/{n.count}",
                      f"{n.coverage():.1%}", f"{np.mean(b.mass):.3g}", f"{np.mean(b.com):.3g}",
                      f"{np.mean(b.inertia):.3g}", f"{b.coverage():.1%}",
+                     f"{np.mean(n.inertia_all):.3g}",
+                     f"{np.mean(n.predicted_all):.3g} ({len(n.predicted_all)})" if n.predicted_all else "—",
                      "; ".join(f"{k} ×{v}" for k, v in sorted(chosen.items(), key=lambda kv: -kv[1]))])
-    table(["noise", "mass %", "COM %", "inertia % (identifiable)", "inertia identifiable",
+    table(["noise", "mass %", "COM %", "inertia % (identifiable)", "predicted by σ", "inertia identifiable",
            "|error| ≤ 3σ", "box prior: mass %", "COM %", "inertia % (every object)", "|error| ≤ 3σ",
-           "sources chosen"], rows)
+           "no prior, every object: inertia %", "predicted by σ (logs that see it)", "sources chosen"], rows)
 
 
 class _Stats:
     """The paper's metrics over logs: mass %, COM %, inertia % (about the sensor origin), 3σ coverage."""
 
     def __init__(self) -> None:
-        self.mass, self.com, self.inertia = [], [], []
+        self.mass, self.com, self.inertia, self.predicted = [], [], [], []
+        self.inertia_all, self.predicted_all = [], []  # every object, identifiable or not
         self.covered = self.total = self.identified = self.count = 0
 
-    def add(self, payload: dict, truth, a: np.ndarray, always: bool) -> None:
+    def add(self, payload: dict, truth, a: np.ndarray, always: bool, fit=None) -> None:
         after, std = payload["after"], payload["after"]["std"]
         mass, com, inertia_c = truth.mass, np.asarray(truth.com), np.asarray(truth.inertia)
         self.count += 1
         self.mass.append(100 * abs(after["mass"] - mass) / mass)
         self.com.append(np.mean(100 * np.abs(np.subtract(after["com"], com)) / a))
+        J, J_true = _origin_inertia(after["mass"], after["com"], after["inertia"]), \
+            _origin_inertia(mass, com, inertia_c)
+        reference = np.abs(mass / 12 * (np.eye(3) * (a @ a) - np.outer(a, a)))
+        upper = np.triu_indices(3)
+        error = np.mean(100 * np.abs(J - J_true)[upper] / reference[upper])
+        predicted = None
+        if fit is not None and not fit.pi_null[4:].any():  # π[4:10]: the inertia about the origin
+            entry_std = np.sqrt(np.maximum(np.diag(fit.pi_covariance)[4:], 0.0))
+            scale = np.array([reference[i, j] for i, j in [(0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2)]])
+            predicted = float(np.mean(100 * np.sqrt(2 / np.pi) * entry_std / scale))
+        self.inertia_all.append(error)
+        if predicted is not None:
+            self.predicted_all.append(predicted)
         if always or payload["identifiable"]["inertia"]:
             self.identified += 1
-            J, J_true = _origin_inertia(after["mass"], after["com"], after["inertia"]), \
-                _origin_inertia(mass, com, inertia_c)
-            reference = np.abs(mass / 12 * (np.eye(3) * (a @ a) - np.outer(a, a)))
-            upper = np.triu_indices(3)
-            self.inertia.append(np.mean(100 * np.abs(J - J_true)[upper] / reference[upper]))
+            self.inertia.append(error)
+            if predicted is not None:
+                self.predicted.append(predicted)
         values = np.r_[after["mass"] - mass, np.subtract(after["com"], com),
                        (np.asarray(after["inertia"]) - inertia_c)[np.triu_indices(3)]]
         sigmas = np.r_[std["mass"] if std["mass"] is not None else np.nan,

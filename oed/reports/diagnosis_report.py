@@ -147,13 +147,13 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
             lines.append(f"| {label} [kg·m²] | {_vector(b['inertia'][i][j], b['std']['inertia'][i][j])} | "
                          f"{_vector(a['inertia'][i][j], a['std']['inertia'][i][j])} |")
     else:
-        lines.append("| inertia | not identifiable from this motion (too little rotation) | "
+        lines.append("| inertia | not identifiable from this motion (a principal moment not determined) | "
                      "not identifiable from this motion |")
     rel = ident["relative_std"]
     shown = {k: "unbounded" if v is None else f"{v:.2g}" for k, v in rel.items()}
     lines += ["", f"Relative standard errors after: mass {shown['mass']}, COM {shown['com']}, inertia "
-              f"{shown['inertia']} (identifiable when below 1/3; unbounded: the motion does not see it "
-              "at all).", ""]
+              f"{shown['inertia']} (its least determined principal moment; identifiable when below 1/3; "
+              "unbounded: the motion does not see it at all).", ""]
     if a["physically_consistent_projection"]:
         lines += ["The unconstrained estimate was not physically consistent (pseudo-inertia not positive "
                   "semidefinite); the values shown are its projection onto consistent bodies.", ""]

@@ -463,8 +463,8 @@
 - name: sources-threshold-without-bonferroni
   class: family-wise
   file: oed/identify/sources.py
-  find: "threshold = ALPHA / len(options)"
-  replace: "threshold = ALPHA"
+  find: "return {c: ALPHA / 2 if c == first else ALPHA / (2 * (len(options) - 1)) for c in options}"
+  replace: "return {c: ALPHA for c in options}"
   tests: [tests/identify/test_sources.py]
 - name: spectral-peaks-per-bin-level
   class: family-wise
