@@ -537,6 +537,19 @@
   find: "spread = ratios.std(ddof=1)"
   replace: "spread = ratios.std()"
   tests: [tests/identify/test_sources.py]
+# the report's identifiability rule
+- name: principal-moment-gradient-without-the-off-diagonal-twos
+  class: identifiability
+  file: oed/identify/payload.py
+  find: "gradients = np.stack([x * x, 2 * x * y, y * y, 2 * x * z, 2 * y * z, z * z], axis=1)  # (3, 6)"
+  replace: "gradients = np.stack([x * x, x * y, y * y, x * z, y * z, z * z], axis=1)  # (3, 6)"
+  tests: [tests/identify/test_payload.py]
+- name: principal-moments-judged-against-the-largest
+  class: identifiability
+  file: oed/identify/payload.py
+  find: "moment_scales = np.maximum(np.maximum(moments, mass * LENGTH_FLOOR_M**2), 1e-12)"
+  replace: "moment_scales = np.full(3, max(moments.max(), mass * LENGTH_FLOOR_M**2))"
+  tests: [tests/identify/test_payload.py]
 # screening columns
 - name: delay-screening-sign
   class: screening
