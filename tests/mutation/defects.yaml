@@ -463,8 +463,8 @@
 - name: sources-threshold-without-bonferroni
   class: family-wise
   file: oed/identify/sources.py
-  find: "threshold = ALPHA / len(options)"
-  replace: "threshold = ALPHA"
+  find: "return {c: ALPHA / 2 if c == first else ALPHA / (2 * (len(options) - 1)) for c in options}"
+  replace: "return {c: ALPHA for c in options}"
   tests: [tests/identify/test_sources.py]
 - name: spectral-peaks-per-bin-level
   class: family-wise
@@ -557,6 +557,19 @@
   find: "if not mass_known and fit_mass is not None and fit_mass[0] <= 0:"
   replace: "if not mass_known and fit_mass is not None and fit_mass[0] < -1e300:"
   tests: [tests/test_diagnose_cli.py::test_a_tared_log_before_its_bias_reads_not_determined]
+# the report's identifiability rule
+- name: principal-moment-gradient-without-the-off-diagonal-twos
+  class: identifiability
+  file: oed/identify/payload.py
+  find: "gradients = np.stack([x * x, 2 * x * y, y * y, 2 * x * z, 2 * y * z, z * z], axis=1)  # (3, 6)"
+  replace: "gradients = np.stack([x * x, x * y, y * y, x * z, y * z, z * z], axis=1)  # (3, 6)"
+  tests: [tests/identify/test_payload.py]
+- name: principal-moments-judged-against-the-largest
+  class: identifiability
+  file: oed/identify/payload.py
+  find: "moment_scales = np.maximum(np.maximum(moments, mass * LENGTH_FLOOR_M**2), 1e-12)"
+  replace: "moment_scales = np.full(3, max(moments.max(), mass * LENGTH_FLOOR_M**2))"
+  tests: [tests/identify/test_payload.py]
 # screening columns
 - name: delay-screening-sign
   class: screening
