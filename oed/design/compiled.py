@@ -1,4 +1,4 @@
-"""The NLP's derivative functions compiled to machine code, cached per machine.
+"""The NLP's constraint and derivative functions compiled to machine code, cached per machine.
 
 CasADi evaluates a ``casadi.Function`` in its virtual machine; for the Panda designs that is
 most of a start's time (the Hessian of the Lagrangian and the constraint Jacobian, node by node).
@@ -112,6 +112,22 @@ def compiled_functions(functions: dict[str, ca.Function]) -> dict[str, ca.Functi
     with ThreadPoolExecutor(max_workers=max(1, min(len(functions), os.cpu_count() or 1))) as pool:
         futures = {key: pool.submit(compile_function, f, compiler, identity) for key, f in functions.items()}
         return {key: future.result() for key, future in futures.items()}
+
+
+def compiled_nlp(nlp: dict, derivatives: dict[str, ca.Function]) -> tuple[dict, dict]:
+    """An NLP whose constraints and derivatives are compiled (:func:`compiled_functions`).
+
+    ``nlp``: CasADi's ``{"x", "p", "f", "g"}`` (MX); ``derivatives``: nlpsol options that are
+    functions (``jac_g``, ``hess_lag``). Returns the NLP with ``g`` evaluated by the compiled
+    function, and the options to add: the compiled derivatives, and no ``nlp_grad`` (CasADi would
+    build it by differentiating ``g``, which an external cannot be; it only serves ``lam_p``,
+    which the design does not read). Ipopt evaluates ``g`` at every trial point of its line
+    search (about four per iteration on the Panda designs), so in the virtual machine the
+    constraints cost about as much as the Hessian."""
+    x, p = nlp["x"], nlp["p"]
+    functions = compiled_functions({**derivatives, "g": ca.Function("nlp_constraints", [x, p], [nlp["g"]])})
+    constraints = functions.pop("g")
+    return {**nlp, "g": constraints(x, p)}, {**functions, "calc_lam_p": False, "no_nlp_grad": True}
 
 
 def compile_function(function: ca.Function, compiler: Compiler, identity: str | None = None,

@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 
 from oed import interrupt
-from oed.design.compiled import compiled_functions
+from oed.design.compiled import compiled_nlp
 from oed.design.ipopt import Ipopt, ipopt_options
 from oed.design.joint_space import JointSpace
 from oed.design.layout import Layout
@@ -195,9 +195,12 @@ class DesignProblem:
             derivatives = space.derivatives(slack, parameter, g, layout, constraint_blocks,
                                             hessian=self.spec.solver.hessian == "exact",
                                             entry_factor=entry_factor)
-            # the node-by-node derivatives dominate a joint-space start: compiled, cached per machine
-            options.update(compiled_functions(derivatives) if not self.spec.task_space else derivatives)
-            return Ipopt(nlp, options)
+            if self.spec.task_space:
+                return Ipopt(nlp, {**options, **derivatives})
+            # the node-by-node constraints and derivatives dominate a joint-space start: compiled,
+            # cached per machine
+            compiled_problem, compiled_options = compiled_nlp(nlp, derivatives)
+            return Ipopt(compiled_problem, {**options, **compiled_options})
 
         self._ipopt, self._build_ipopt = None, build
 

@@ -70,7 +70,8 @@ def test_without_a_compiler_the_virtual_machine_with_one_notice(monkeypatch, cap
 
 
 def test_a_compiled_design_is_the_same_design(tmp_path, monkeypatch):
-    """The same iterations and λ_min whether Ipopt's derivatives run compiled or in the VM."""
+    """The same iterations and λ_min whether Ipopt's constraints and derivatives run compiled or
+    in the VM."""
     # without torque rows the node functions are small, so this compiles in seconds
     spec = tiny_spec(JOINT_SPACE, multistart={"starts": 1, "seed": 0},
                      limits={"margin": 0.1, "table_height": 0.2, "torque": False, "torque_rate": False})
@@ -82,7 +83,9 @@ def test_a_compiled_design_is_the_same_design(tmp_path, monkeypatch):
     assert results["1"].iterations == results["0"].iterations
     np.testing.assert_allclose(results["1"].criteria["lambda_min"], results["0"].criteria["lambda_min"],
                                rtol=1e-9)
-    assert len(list(tmp_path.glob("nlp_*.so"))) == 2  # the Jacobian and the Hessian
+    # the constraints, their Jacobian and the Hessian of the Lagrangian
+    assert sorted(path.name.split("-")[0] for path in tmp_path.glob("nlp_*.so")) == [
+        "nlp_constraints", "nlp_hess_l", "nlp_jac_g"]
 
 
 def test_a_compilation_is_announced_once_and_a_cached_one_not(tmp_path, caplog):
