@@ -40,6 +40,11 @@ def empty_robot(bare_model) -> RobotModel:
     return RobotModel(bare_model)
 
 
+def pytest_collection_modifyitems(config, items):
+    """The tests that solve NLPs (marker ``slow``) first, in their order, then the others: with
+    one worker per core, the long tests start early and the short ones fill the gaps, rather than
+    a long test starting last and running alone (the suite's wall time is bound by its tail)."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
 
 
 @pytest.fixture(scope="session")

@@ -220,6 +220,11 @@ def test_bad_obstacles_and_collision_keys_are_named():
     assert error.value.key == "collision.check"
 
 
+#: 25 nodes, not the small spec's 41: this checks the mechanism, and the refinement keeps the
+#: margin between the nodes (a design a third as long)
+NODES_25 = {"rule": "trapezoid", "nodes": 25}
+
+
 @pytest.fixture(scope="module")
 def constrained_and_free():
     """The small Panda spec (one start) holding a 30 cm rod over a table 10 cm above the base,
@@ -232,8 +237,8 @@ def constrained_and_free():
            "shape": {"kind": "cylinder", "size": [0.03, 0.3], "position": [0, 0, 0.15]}}
     out = {}
     for constrain in (True, False):
-        spec = tiny_spec({**JOINT_SPACE, "multistart": {"starts": 1, "seed": 0}}, object=rod,
-                     collision={"constrain": constrain, "obstacles": [{"kind": "plane", "height": 0.1}]})
+        spec = tiny_spec({**JOINT_SPACE, "multistart": {"starts": 1, "seed": 0}, "quadrature": NODES_25},
+                     object=rod, collision={"constrain": constrain, "obstacles": [{"kind": "plane", "height": 0.1}]})
         problem = DesignProblem(spec)
         result = design(spec, problem=problem)
         trajectory = sample(problem, result.best.x, spec.output_rate)

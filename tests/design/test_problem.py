@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 from support import JOINT_SPACE, PROBLEMS, TASK_SPACE, tiny_spec, write_spec
@@ -68,9 +70,12 @@ def test_random_starts_are_feasible_and_seeded(joint_result):
     problem, result = joint_result
     for start in result.starts:
         assert problem.node_violation(start.x_initial) <= FEASIBILITY_TOLERANCE
-    again = design(problem.spec, problem=problem)
-    np.testing.assert_array_equal(again.starts[0].x_initial, result.starts[0].x_initial)
-    np.testing.assert_allclose(again.best.x, result.best.x, rtol=1e-9, atol=1e-12)
+    # the same starts again, and the same solve of the first (at the design's scale of all its starts)
+    multistart = problem.spec.multistart
+    starts = random_starts(problem, multistart.starts, multistart.seed)
+    np.testing.assert_array_equal(starts[0], result.starts[0].x_initial)
+    again = problem.solve(starts[0], problem.gramian_scale(starts), 0)
+    np.testing.assert_allclose(again.x, result.starts[0].x, rtol=1e-9, atol=1e-12)
 
 
 def test_paper_com_quadrature_is_within_its_stated_accuracy():
@@ -140,6 +145,7 @@ COLLISION_SPACE = {**JOINT_SPACE, "quadrature": {"rule": "trapezoid", "nodes": 5
                        {"kind": "box", "size": [0.3, 0.3, 0.3], "position": [0.6, 0, 0.15], "rpy": [0, 0, 0.4]}]}}
 
 
+@functools.cache  # the Hessian's and the Jacobian's test share each problem (on one worker)
 def _assembled_problem(space: str, criterion: str, phase: str) -> DesignProblem:
     base = {"joint": JOINT_SPACE, "bspline": BSPLINE_SPACE, "collision": COLLISION_SPACE, "task": TASK_SPACE}[space]
     return DesignProblem(tiny_spec(base, criterion=criterion, phase=phase))

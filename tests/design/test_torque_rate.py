@@ -66,10 +66,12 @@ def test_dense_check_reports_the_torque_rate():
 def test_a_low_torque_rate_limit_is_kept_on_the_dense_trajectory():
     """At 60 N·m/s the unconstrained optimum breaks the limit; the design re-solves with the
     torque rate limited at the nodes and ends inside it at the output rate."""
-    free = tiny_spec(JOINT_SPACE, multistart={"starts": 1, "seed": 0},
-                 limits={"margin": 0.1, "table_height": 0.2, "torque_rate": False})
-    limited = tiny_spec(JOINT_SPACE, multistart={"starts": 1, "seed": 0},
-                    limits={"margin": 0.1, "table_height": 0.2, "torque_rate": 60})
+    # 25 nodes, not the small spec's 41: the mechanism, at a third of the cost
+    nodes = {"rule": "trapezoid", "nodes": 25}
+    free = tiny_spec(JOINT_SPACE, multistart={"starts": 1, "seed": 0}, quadrature=nodes,
+                     limits={"margin": 0.1, "table_height": 0.2, "torque_rate": False})
+    limited = tiny_spec(JOINT_SPACE, multistart={"starts": 1, "seed": 0}, quadrature=nodes,
+                        limits={"margin": 0.1, "table_height": 0.2, "torque_rate": 60})
     unconstrained = design(free)
     problem = DesignProblem(limited)
     rates_free = torque_rates(problem.robot, sample(problem, unconstrained.best.x, limited.output_rate))
