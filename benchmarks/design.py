@@ -28,16 +28,19 @@ import tempfile
 import time
 from pathlib import Path
 
-import casadi as ca
-import numpy as np
-from scipy.optimize import minimize
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as the oed command sets it
 
-from oed.collision.check import for_spec
-from oed.design.multistart import design
-from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, random_starts
-from oed.design.sampling import sample
-from oed.reports.design_report import design_report
-from oed.spec import Shape, load_spec
+import casadi as ca  # noqa: E402
+import numpy as np  # noqa: E402
+from _machine import machine, version  # noqa: E402
+from scipy.optimize import minimize  # noqa: E402
+
+from oed.collision.check import for_spec  # noqa: E402
+from oed.design.multistart import design  # noqa: E402
+from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, random_starts  # noqa: E402
+from oed.design.sampling import sample  # noqa: E402
+from oed.reports.design_report import design_report  # noqa: E402
+from oed.spec import Shape, load_spec  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -272,16 +275,22 @@ def compiled_against_vm(spec_path: Path, starts: int) -> list[dict]:
     return rows
 
 
-def compiled_table(rows: list[dict]) -> None:
+def compiled_table(rows: list[dict], default_starts: int = 8) -> None:
+    """The table; a default design on a new machine is estimated as the build (with the
+    compilation, the cache being cold) plus ``default_starts`` times the median start."""
     print("\n| spec | build compiled / VM | per start compiled / VM | VM ÷ compiled | iterations "
-          "(same?) | λ_min designed | λ_min written |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+          f"(same?) | λ_min designed | λ_min written | a first design of {default_starts} starts, compiled "
+          "(cold cache) / VM | VM ÷ compiled |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for fast, vm in zip(rows[::2], rows[1::2], strict=True):
         same = "same" if fast["iterations"] == vm["iterations"] else "DIFFER"
+        first_fast = fast["build"] + default_starts * fast["solve"]
+        first_vm = vm["build"] + default_starts * vm["solve"]
         print(f"| {vm['name']} | {fast['build']:.1f} / {vm['build']:.1f} s | "
               f"{fast['solve']:.2f} / {vm['solve']:.2f} s | {vm['solve'] / fast['solve']:.1f}× | "
               f"{same} | {fast['designed']:.6g} / {vm['designed']:.6g} | "
-              f"{fast['written']:.6g} / {vm['written']:.6g} |")
+              f"{fast['written']:.6g} / {vm['written']:.6g} | {first_fast:.0f} / {first_vm:.0f} s | "
+              f"{first_vm / first_fast:.2f}× |")
 
 
 def main() -> None:
@@ -306,6 +315,7 @@ def main() -> None:
                         help="also the compiled-against-virtual-machine table for every spec")
     parser.add_argument("--compiled-only", action="store_true", help="only that table")
     args = parser.parse_args()
+    print(f"# benchmarks/design.py: {version()}; {machine()}")
     if args.compiled or args.compiled_only:
         rows = [row for spec in args.specs for row in compiled_against_vm(spec, args.starts)]
         compiled_table(rows)
