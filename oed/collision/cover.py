@@ -2,19 +2,28 @@
 
 A capsule is a segment swept by a ball: the points within ``r`` of the segment from ``start`` to
 ``end`` (a sphere when they coincide). Each body (a geometry, or the parts of one finger, in the
-frame of the joint they move with) gets one capsule that holds every corner of its triangles
-(:func:`enclosing_capsule`); a capsule is convex, so it holds the triangles too. Its axis is
-the least-volume one of :data:`AXES` directions and the principal axes; its line passes through
-the centre of the least circle (Bădoiu–Clarkson) of the hull's projections; its radius is the
-largest distance from that line, and its segment the shortest that keeps every corner within
-it. A sphere geometry is its own cover; a box object is its 12 triangles, a cylinder the prism
-on the polygon circumscribed about its caps.
+frame of the joint they move with) gets up to :data:`MOST_CAPSULES` capsules whose union holds
+its convex hull, so every corner of its triangles and, a capsule being convex, the triangles:
 
-The Panda's links are rounded tubes, so a capsule hugs them where a sphere must reach past the
-tube's wall to hold its length: link radii 4.7–7.6 cm (link 0 10.5 cm), fingers 1.7 cm. Two
-capsules per body, cut across the axis where that saves 15 % of the volume, were never chosen
-on the Panda, and three k-means capsules per body left the proxy further below the meshes
-(2.5 cm median against 2.0 cm, in the first fit), so one it is. Numeric only.
+* One capsule (:func:`enclosing_capsule`): its axis the least-volume one of :data:`AXES`
+  directions and the principal axes; its line through the centre of the least circle
+  (Bădoiu–Clarkson) of the hull's projections; its radius the largest distance from that line,
+  and its segment the shortest that keeps every corner within it.
+* Then, while it pays, one piece is cut in two by a plane (:func:`split_capsules`: planes of
+  :data:`CUT_NORMALS` normals about the piece's axis at :data:`CUT_OFFSETS`, each side of the
+  piece's hull held by a capsule along that axis or the side's principal axis) and each side
+  gets its own capsule. The statistic is how deep the body's surface lies inside the cover, on
+  average over the surface (:func:`surface_depth`): where the surface touches another body, the
+  proxy falls short of the mesh distance by about that depth. The cut and piece that leave the
+  surface least deep are taken, while they lessen the depth at all.
+
+A sphere geometry is its own cover; a box object is its 12 triangles, a cylinder the prism on
+the polygon circumscribed about its caps.
+
+The Panda's links are rounded tubes between two joint housings set across each other, so one
+capsule hugs their sides but overhangs their housings (link radii 4.7–7.6 cm, link 0 10.5 cm,
+fingers 1.7 cm). Cut in two or three, links 1, 2, 4, 5 and 6, the hand and the fingers sit
+1.4–7.2 mm less deep in their cover (link 5: 11.3 → 8.9 mm). Numeric only.
 """
 
 from __future__ import annotations
@@ -36,6 +45,21 @@ CYLINDER_SIDES = 16
 #: m: a capsule's segment shorter than this is a sphere at its midpoint (the segment distances
 #: divide by the squared length).
 SHORTEST_SEGMENT = 1e-3
+#: m: the soft minimum's length scale (:mod:`oed.collision.proxy`); a row over n capsule pairs
+#: lies at most SOFTMIN_LENGTH·ln(n) below their minimum.
+SOFTMIN_LENGTH = 0.002
+#: Normals of the cutting planes tried for a two-capsule cover (over a hemisphere about the one
+#: capsule's axis: across it, oblique, and along it).
+CUT_NORMALS = 24
+#: Offsets of each cutting plane from the middle of the body, as fractions of its extent along the normal.
+CUT_OFFSETS = (-0.3, -0.15, 0.0, 0.15, 0.3)
+#: Points of a surface on which the depth of a cover is averaged.
+SURFACE_SAMPLES = 2000
+#: Capsules at most per body (each more makes every row of the body longer).
+MOST_CAPSULES = 3
+#: Bădoiu–Clarkson steps of the capsules tried for the cuts (the one chosen is refitted with
+#: :data:`ENCLOSING_STEPS`).
+SEARCH_STEPS = 100
 
 
 @dataclass(frozen=True)
@@ -59,42 +83,55 @@ def _directions(count: int) -> np.ndarray:
     return np.c_[np.sqrt(1 - z**2) * np.cos(angle), np.sqrt(1 - z**2) * np.sin(angle), z]
 
 
-def _capsules_along(points: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The capsule along each unit axis (D, 3) that holds the points (P, 3): its line through the
-    centre of the least circle of their projections (Bădoiu–Clarkson, every axis at once), its
-    radius their largest distance from that line, and its segment the shortest that keeps every
-    point within that radius: starts (D, 3), ends (D, 3), radii (D,)."""
+def _capsules_along(points: np.ndarray, axes: np.ndarray,
+                    steps: int = ENCLOSING_STEPS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The capsule along each unit axis (D, 3) that holds the points (P, 3), or its own points
+    (D, P, 3) for each axis: its line through the centre of the least circle of their projections
+    (Bădoiu–Clarkson, every axis at once), its radius their largest distance from that line, and
+    its segment the shortest that keeps every point within that radius: starts (D, 3), ends
+    (D, 3), radii (D,)."""
+    points = np.broadcast_to(points, (len(axes), *np.shape(points)[-2:]))
     helper = np.where(np.abs(axes[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
     u = np.cross(axes, helper)
     u /= np.linalg.norm(u, axis=1, keepdims=True)
     v = np.cross(axes, u)
-    plane = np.stack([points @ u.T, points @ v.T], axis=2).transpose(1, 0, 2)  # (D, P, 2)
-    centre = 0.5 * (plane.min(axis=1) + plane.max(axis=1))
+    x, y = np.einsum("dpi,di->dp", points, u), np.einsum("dpi,di->dp", points, v)  # (D, P) each
+    cx, cy = 0.5 * (x.min(axis=1) + x.max(axis=1)), 0.5 * (y.min(axis=1) + y.max(axis=1))
     rows = np.arange(len(axes))
-    for step in range(1, ENCLOSING_STEPS):
-        farthest = plane[rows, np.argmax(np.linalg.norm(plane - centre[:, None], axis=2), axis=1)]
-        centre = centre + (farthest - centre) / (step + 1)
-    across = np.linalg.norm(plane - centre[:, None], axis=2)  # (D, P)
+    for step in range(1, steps):
+        farthest = np.argmax((x - cx[:, None]) ** 2 + (y - cy[:, None]) ** 2, axis=1)
+        cx = cx + (x[rows, farthest] - cx) / (step + 1)
+        cy = cy + (y[rows, farthest] - cy) / (step + 1)
+    across = np.hypot(x - cx[:, None], y - cy[:, None])  # (D, P)
     radius = across.max(axis=1)
-    along = points @ axes.T  # (P, D)
-    reach = np.sqrt(np.maximum(radius[:, None] ** 2 - across**2, 0.0)).T
+    along = np.einsum("dpi,di->dp", points, axes)
+    reach = np.sqrt(np.maximum(radius[:, None] ** 2 - across**2, 0.0))
     # a point at s along the axis is within the radius of a segment end e with |s − e| ≤ reach
-    low, high = np.min(along + reach, axis=0), np.max(along - reach, axis=0)
+    low, high = np.min(along + reach, axis=1), np.max(along - reach, axis=1)
     low, high = np.minimum(low, 0.5 * (low + high)), np.maximum(high, 0.5 * (low + high))
-    origin = centre[:, :1] * u + centre[:, 1:] * v
+    origin = cx[:, None] * u + cy[:, None] * v
     return origin + low[:, None] * axes, origin + high[:, None] * axes, radius
 
 
-def enclosing_capsule(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """A small capsule (start (3,), end (3,), radius m) holding every point (P, 3): of the capsules
-    along :data:`AXES` directions and the points' principal axes (:func:`_capsules_along`), the
-    least in volume. Only the points' convex hull matters (a capsule is convex). Its radius is
-    measured for the segment it ends with, so it holds the points exactly."""
+def hull_corners(points: np.ndarray) -> np.ndarray:
+    """(H, 3) m: the distinct points (P, 3) that are corners of their convex hull (all of them
+    where the hull is flat or there are too few)."""
     points = np.unique(np.asarray(points, dtype=float).round(9), axis=0)
-    with contextlib.suppress(QhullError):  # flat or too few points: all of them
+    with contextlib.suppress(QhullError):
         points = points[ConvexHull(points).vertices]
+    return points
+
+
+def enclosing_capsule(points: np.ndarray,
+                      axes: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """A small capsule (start (3,), end (3,), radius m) holding every point (P, 3): of the capsules
+    along the unit ``axes`` (D, 3) (default :data:`AXES` directions) and the points' principal
+    axes (:func:`_capsules_along`), the least in volume. Only the points' convex hull matters (a
+    capsule is convex). Its radius is measured for the segment it ends with, so it holds the
+    points exactly."""
+    points = hull_corners(points)
     principal = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2]
-    axes = np.vstack([principal, _directions(AXES)])
+    axes = np.vstack([principal, _directions(AXES) if axes is None else axes])
     starts, ends, radii = _capsules_along(points, axes)
     lengths = np.linalg.norm(ends - starts, axis=1)
     k = int(np.argmin(np.pi * radii**2 * lengths + 4 / 3 * np.pi * radii**3))
@@ -112,10 +149,151 @@ def segment_point_distance(start: np.ndarray, end: np.ndarray, points: np.ndarra
     return np.linalg.norm(points - start - t[:, None] * direction, axis=1)
 
 
+def _capsule_volumes(starts: np.ndarray, ends: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(K,) m³: the volume of each capsule (K, 3), (K, 3), (K,)."""
+    return np.pi * radii**2 * np.linalg.norm(ends - starts, axis=1) + 4 / 3 * np.pi * radii**3
+
+
+def _cut_planes(corners: np.ndarray, axis: np.ndarray) -> list[tuple[np.ndarray, float]]:
+    """The cutting planes tried for points (H, 3) m whose one capsule lies along the unit ``axis``:
+    (normal (3,), offset m) for :data:`CUT_NORMALS` normals about the axis at :data:`CUT_OFFSETS`."""
+    u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    frame = np.column_stack([u, np.cross(axis, u), axis])
+    planes = []
+    for normal in _directions(CUT_NORMALS) @ frame.T:
+        across = corners @ normal
+        middle, extent = 0.5 * (across.min() + across.max()), across.max() - across.min()
+        planes += [(normal, float(middle + fraction * extent)) for fraction in CUT_OFFSETS]
+    return planes
+
+
+def _cut_sides(corners: np.ndarray, axis: np.ndarray) -> list[np.ndarray]:
+    """The points of the two sides of the convex hull of ``corners`` (H ≥ 4, 3) m for each plane of
+    :func:`_cut_planes` (sides 2k and 2k + 1 of plane k): the hull's corners on that side and
+    where its edges cross the plane, so a capsule that holds them holds that side of the hull."""
+    faces = ConvexHull(corners).simplices
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    edges = np.unique(np.sort(edges, axis=1), axis=0)
+    sides = []
+    for normal, offset in _cut_planes(corners, axis):
+        height = corners @ normal - offset
+        first, second = height[edges[:, 0]], height[edges[:, 1]]
+        crossing = first * second < 0
+        w = first[crossing] / (first[crossing] - second[crossing])
+        a, b = corners[edges[crossing, 0]], corners[edges[crossing, 1]]
+        on_plane = a + w[:, None] * (b - a)
+        sides += [np.vstack([corners[height <= 0], on_plane]), np.vstack([corners[height >= 0], on_plane])]
+    return sides
+
+
+def surface_samples(triangles: np.ndarray, count: int = SURFACE_SAMPLES) -> np.ndarray:
+    """(count, 3) m: points spread over a surface (T, 3, 3) by area (a fixed seed: the fit is
+    the same in every process)."""
+    rng = np.random.default_rng(0)
+    edges = triangles[:, 1:] - triangles[:, :1]
+    areas = 0.5 * np.linalg.norm(np.cross(edges[:, 0], edges[:, 1]), axis=1)
+    chosen = rng.choice(len(triangles), size=count, p=areas / areas.sum()) if areas.sum() > 0 else \
+        rng.integers(len(triangles), size=count)
+    weights = rng.dirichlet(np.ones(3), size=count)
+    return np.einsum("sv,svi->si", weights, triangles[chosen])
+
+
+def surface_depth(starts: np.ndarray, ends: np.ndarray, radii: np.ndarray, samples: np.ndarray) -> float:
+    """m: how deep the surface lies inside the capsules (K, 3), (K, 3), (K,) that hold it, on
+    average over its points ``samples`` (S, 3) (:func:`surface_samples`): the mean of
+    max_k (r_k − |p − segment_k|), each point's distance to the union's boundary. A body that
+    touches the union there is about that much further from the surface: the proxy's
+    shortfall, on average over the surface."""
+    return float(np.mean(_depths(starts, ends, radii, samples)))
+
+
+def _depths(starts: np.ndarray, ends: np.ndarray, radii: np.ndarray, samples: np.ndarray) -> np.ndarray:
+    """(S,) m: each sample's depth inside the union of the capsules (see :func:`surface_depth`)."""
+    return np.max([radius - segment_point_distance(a, b, samples)
+                   for a, b, radius in zip(starts, ends, radii, strict=True)], axis=0)
+
+
+def split_capsules(corners: np.ndarray, start: np.ndarray, end: np.ndarray, samples: np.ndarray,
+                   others: np.ndarray) -> tuple[tuple, tuple]:
+    """Two capsules that hold the convex hull of points (H, 3) m between them, cut in two by a
+    plane (:func:`_cut_sides`, about the axis start–end of their one capsule): each side held by
+    the less voluminous of its capsules along that axis and along the side's principal axis
+    (every side fitted at once, :data:`SEARCH_STEPS`); the cut whose pair leaves the body's
+    surface ``samples`` least deep (:func:`surface_depth`; ``others`` (S,) m: their depth in
+    the body's other capsules), its sides then refitted by :func:`enclosing_capsule` if that is
+    less deep. Each radius is measured exactly for its final segment. Returns the capsules
+    (starts (2, 3), ends (2, 3), radii (2,)) and the two sides' points."""
+    axis = (end - start) / np.linalg.norm(end - start) if np.any(end != start) else np.array([0.0, 0.0, 1.0])
+    sides = _cut_sides(corners, axis)
+    # every side padded to one size with copies of its first point (which change no enclosing circle)
+    size = max(len(side) for side in sides)
+    padded = np.stack([np.vstack([side, np.repeat(side[:1], size - len(side), axis=0)]) for side in sides])
+    principal = np.array([np.linalg.svd(side - side.mean(axis=0), full_matrices=False)[2][0]
+                          for side in sides])
+    starts, ends, _ = _capsules_along(np.concatenate([padded, padded]),
+                                      np.vstack([np.repeat(axis[None], len(sides), axis=0), principal]),
+                                      SEARCH_STEPS)
+    radii = np.array([segment_point_distance(a, b, side).max()
+                      for a, b, side in zip(starts, ends, sides + sides, strict=True)])
+    along_principal = _capsule_volumes(starts, ends, radii).reshape(2, -1).argmin(axis=0)
+    pick = np.arange(len(sides)) + len(sides) * along_principal
+    starts, ends, radii = starts[pick], ends[pick], radii[pick]
+
+    def depth(capsules) -> float:
+        return float(np.mean(np.maximum(_depths(*capsules, samples), others)))
+
+    k = 2 * int(np.argmin([depth((starts[k:k + 2], ends[k:k + 2], radii[k:k + 2]))
+                           for k in range(0, len(sides), 2)]))
+    searched = (starts[k:k + 2], ends[k:k + 2], radii[k:k + 2])
+    refitted = tuple(np.array(c)
+                     for c in zip(*(enclosing_capsule(side) for side in sides[k:k + 2]), strict=True))
+    return min(searched, refitted, key=depth), tuple(sides[k:k + 2])
+
+
+def cover_points(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Capsules (starts (K, 3), ends (K, 3), radii (K,), K ≤ :data:`MOST_CAPSULES`) whose union
+    holds the convex hull of a surface (T, 3, 3) m: one :func:`enclosing_capsule`, then, again
+    and again, the piece whose split (:func:`split_capsules`) leaves the surface least deep
+    inside the cover (:func:`surface_depth`), while that lessens the depth."""
+    corners = hull_corners(triangles.reshape(-1, 3))
+    samples = surface_samples(triangles)
+    start, end, radius = enclosing_capsule(corners)
+    pieces = [(corners, start, end, radius)]  # each piece's points and capsule
+    splits: list = [None]  # each piece's two halves, once tried (False: it cannot be cut)
+
+    def capsules(cover: list) -> tuple:
+        return tuple(np.array(c) for c in zip(*(piece[1:] for piece in cover), strict=True))
+
+    def depth(cover: list) -> float:
+        return surface_depth(*capsules(cover), samples)
+
+    while len(pieces) < MOST_CAPSULES:
+        for k, piece in enumerate(pieces):
+            if splits[k] is None:
+                rest = pieces[:k] + pieces[k + 1:]
+                others = _depths(*capsules(rest), samples) if rest else np.full(len(samples), -np.inf)
+                try:
+                    (starts, ends, radii), sides = split_capsules(*piece[:3], samples, others)
+                except (QhullError, ValueError):  # a flat piece, or too few corners: kept whole
+                    splits[k] = False
+                    continue
+                splits[k] = list(zip(sides, starts, ends, radii, strict=True))
+        candidates = [k for k in range(len(pieces)) if splits[k]]
+        if not candidates:
+            break
+        best = min(candidates, key=lambda k: depth(pieces[:k] + splits[k] + pieces[k + 1:]))
+        cover = pieces[:best] + splits[best] + pieces[best + 1:]
+        if depth(cover) >= depth(pieces):
+            break
+        pieces, splits = cover, splits[:best] + [None, None] + splits[best + 1:]  # the halves are new
+    return capsules(pieces)
+
+
 def cover_surface(name: str, triangles: np.ndarray) -> Cover:
-    """The capsule that holds every triangle (T, 3, 3) m of a surface (see the module doc)."""
-    start, end, radius = enclosing_capsule(np.asarray(triangles, dtype=float).reshape(-1, 3))
-    return Cover(name, start[None], end[None], np.array([radius]))
+    """The capsules that hold every triangle (T, 3, 3) m of a surface (:func:`cover_points`: a
+    capsule is convex, so one that holds a triangle's corners holds the triangle)."""
+    return Cover(name, *cover_points(np.asarray(triangles, dtype=float)))
 
 
 def box_surface(half_sides: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -180,11 +358,9 @@ def body_cover(name: str, geometry_objects: list) -> Cover:
     hull = None
     if surfaces:
         cover = cover_surface(name, np.concatenate(surfaces))
+        if not radii:  # meshes only: their hull's corners are what a plane comes closest to
+            hull = hull_corners(np.concatenate(surfaces).reshape(-1, 3))
         starts += list(cover.starts)
         ends += list(cover.ends)
         radii += list(cover.radii)
-        if not radii[:-1]:  # meshes only: their hull's corners are what a plane comes closest to
-            corners = np.unique(np.concatenate(surfaces).reshape(-1, 3).round(9), axis=0)
-            with contextlib.suppress(QhullError):
-                hull = corners[ConvexHull(corners).vertices]
     return Cover(name, np.array(starts), np.array(ends), np.array(radii), hull)

@@ -19,7 +19,10 @@ from oed.collision.cover import (
     box_surface,
     cover_surface,
     cylinder_surface,
+    enclosing_capsule,
     segment_point_distance,
+    surface_depth,
+    surface_samples,
     surface_triangles,
 )
 from oed.collision.proxy import SOFTMIN_LENGTH, ProxyRows, body_name, segment_distances, softmin
@@ -59,10 +62,12 @@ def test_the_capsule_holds_every_point_of_a_box_surface():
     surface = corners[triangles] @ rotation.T + np.array([0.1, -0.2, 0.5])
     cover = cover_surface("box", surface)
     assert np.all(_inside(cover.starts, cover.ends, cover.radii, _points_on(surface, rng)))
-    # along the 30 cm bar, through its section's centre: its radius is the half diagonal of the
-    # 8 × 5 cm section (at the corners), and its segment the bar's length (the corners are at its ends)
-    assert cover.radii[0] == pytest.approx(np.linalg.norm([0.04, 0.025]), rel=1e-2)  # Bădoiu–Clarkson: near least
-    np.testing.assert_allclose(np.abs((cover.ends[0] - cover.starts[0]) @ rotation), [0.3, 0, 0], atol=1e-4)
+    # one capsule: along the 30 cm bar, through its section's centre; its radius is the half
+    # diagonal of the 8 × 5 cm section (at the corners), and its segment the bar's length (the
+    # corners are at its ends)
+    start, end, radius = enclosing_capsule(surface.reshape(-1, 3))
+    assert radius == pytest.approx(np.linalg.norm([0.04, 0.025]), rel=1e-2)  # Bădoiu–Clarkson: near least
+    np.testing.assert_allclose(np.abs((end - start) @ rotation), [0.3, 0, 0], atol=1e-4)
 
 
 def test_the_capsule_of_a_cylinder_holds_its_wall_and_caps_and_hugs_its_wall():
@@ -74,9 +79,50 @@ def test_the_capsule_of_a_cylinder_holds_its_wall_and_caps_and_hugs_its_wall():
     caps = np.c_[radius * np.cos(angle), radius * np.sin(angle), rng.choice([-0.1, 0.1], 500)]
     cover = cover_surface("cylinder", vertices[triangles])
     assert np.all(_inside(cover.starts, cover.ends, cover.radii, np.vstack([wall, caps])))
-    # the circumscribed prism's corner radius, along the whole axis
-    assert cover.radii[0] == pytest.approx(0.03 / np.cos(np.pi / 16), rel=1e-2)
-    np.testing.assert_allclose(np.abs(cover.ends[0] - cover.starts[0]), [0, 0, 0.2], atol=1e-3)
+    # one capsule: the circumscribed prism's corner radius, along the whole axis
+    start, end, radius = enclosing_capsule(vertices[triangles].reshape(-1, 3))
+    assert radius == pytest.approx(0.03 / np.cos(np.pi / 16), rel=1e-2)
+    np.testing.assert_allclose(np.abs(end - start), [0, 0, 0.2], atol=1e-3)
+
+
+def test_the_depth_of_a_cube_in_a_ball_about_it_is_its_closed_form():
+    """A point of the surface at p lies R − |p| inside a ball of radius R about the cube's centre;
+    by symmetry its mean over the surface (by area) is over one face, R − mean |(x, y, a)| for
+    (x, y) uniform on the square of half side a (a midpoint rule on a 400 × 400 grid)."""
+    half, radius = 0.05, 0.1
+    corners, triangles = box_surface(np.full(3, half))
+    grid = (np.arange(400) + 0.5) / 400 * 2 * half - half
+    x, y = np.meshgrid(grid, grid)
+    mean_norm = np.mean(np.sqrt(x**2 + y**2 + half**2))
+    centre = np.zeros((1, 3))
+    depth = surface_depth(centre, centre, np.array([radius]), surface_samples(corners[triangles]))
+    assert depth == pytest.approx(radius - mean_norm, rel=1e-2)
+
+
+def test_a_flat_slab_is_held_by_thinner_capsules_that_lie_less_deep_around_it():
+    """A 30 × 12 × 2 cm slab: one capsule along it has the half diagonal of its section, 6.08 cm,
+    as radius. The cover is two or more capsules, each thinner, that still hold every point of
+    it, and its faces lie less deep inside them than inside the one capsule, measured on points
+    of the faces drawn independently of the fit's own."""
+    rng = np.random.default_rng(9)
+    half = np.array([0.15, 0.06, 0.01])
+    corners, triangles = box_surface(half)
+    surface = corners[triangles]
+    cover = cover_surface("slab", surface)
+    one = np.hypot(half[1], half[2])
+    assert len(cover.radii) >= 2 and np.all(cover.radii < one)
+    points = _points_on(surface, rng, 200)
+    assert np.all(_inside(cover.starts, cover.ends, cover.radii, points))
+    area = 0.5 * np.linalg.norm(np.cross(surface[:, 1] - surface[:, 0], surface[:, 2] - surface[:, 0]), axis=1)
+    weights = np.repeat(area, 200) / np.repeat(area, 200).sum()  # 200 points per triangle
+
+    def depth(starts, ends, radii) -> float:
+        inside = np.max([r - segment_point_distance(a, b, points) for a, b, r in zip(starts, ends, radii, strict=True)],
+                        axis=0)
+        return float(weights @ inside)
+
+    along = np.array([[-half[0], 0, 0]]), np.array([[half[0], 0, 0]])
+    assert depth(cover.starts, cover.ends, cover.radii) < depth(*along, np.array([one]))
 
 
 def _coal_capsule(start: np.ndarray, end: np.ndarray, radius: float):
