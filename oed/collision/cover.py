@@ -21,9 +21,13 @@ A sphere geometry is its own cover; a box object is its 12 triangles, a cylinder
 the polygon circumscribed about its caps.
 
 The Panda's links are rounded tubes between two joint housings set across each other, so one
-capsule hugs their sides but overhangs their housings (link radii 4.7–7.6 cm, link 0 10.5 cm,
-fingers 1.7 cm). Cut in two or three, links 1, 2, 4, 5 and 6, the hand and the fingers sit
-1.4–7.2 mm less deep in their cover (link 5: 11.3 → 8.9 mm). Numeric only.
+capsule hugs their sides but overhangs their housings and flat ends (link radii 4.7–7.6 cm,
+link 0 10.5 cm, fingers 1.7 cm). Their surfaces lay a mean 7.2–25.5 mm deep in that capsule;
+in two or three they lie 4.9–19.0 mm deep (link 5 11.3 → 8.9 mm, link 6 16.7 → 9.4 mm, the hand
+12.7 → 5.5 mm), and a held rod stays one capsule. The rows then have up to nine capsule pairs
+instead of one; their soft minimum may lie up to SOFTMIN_LENGTH·ln 9 below the least, but the
+pairs are seldom within a few SOFTMIN_LENGTH of each other. The fit takes about 0.5 s per body.
+Numeric only.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Mesh distances are neither smooth nor cheap, so the design keeps distances between capsules
 instead (a capsule: the points within r of a segment; a sphere when the segment is a point).
-Each body's surface is held by one capsule (:mod:`oed.collision.cover`). Two disjoint solids
+Each body's surface is held by up to three capsules (:mod:`oed.collision.cover`). Two disjoint solids
 are at least as far apart as their capsule unions, ``min dist(segment_a, segment_b) − r_a − r_b``,
 because their closest points lie on their surfaces, each inside some capsule. So the proxy never
 exceeds the mesh distance, and where the surfaces cross it is negative too.
