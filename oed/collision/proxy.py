@@ -10,10 +10,10 @@ exceeds the mesh distance, and where the surfaces cross it is negative too.
 The segment distance (:func:`segment_distances`) is the closed form of the closest points of two
 segments (Ericson, *Real-Time Collision Detection*, 5.1.9): the parameter of the first from the
 unconstrained optimum, clamped, the second's from it, clamped, and the first's again from that.
-Where two bodies are within 8 cm, the proxy lies a median 1.7 cm below coal's mesh distance
-(90 % of the time under 2.9 cm; 600 random configurations, the Panda holding a 25 cm rod),
-against 4.2 cm (7.4 cm) for the three spheres per body of before; the worst rows are link 0's
-(3.7 cm) and link 5's against the fingers and the object (2.0 cm). tests/collision/test_proxy.py
+Where two bodies are within 8 cm, the proxy lies a median 1.5 cm below coal's mesh distance
+(90 % of the time under 2.3 cm; 512 such pairs in 600 random configurations, the Panda holding
+a 25 cm rod), against 2.0 cm (3.3 cm) for one capsule per body, measured alike; the worst rows
+are link 0's against the hand, link 7 and the fingers (1.8–2.0 cm). tests/collision/test_proxy.py
 checks the bound, and the segment distance against coal's capsule distance.
 
 The rows (:class:`ProxyRows`) are one per pair of bodies that :class:`oed.collision.check.CollisionModel`
