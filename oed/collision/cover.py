@@ -145,6 +145,17 @@ def enclosing_capsule(points: np.ndarray,
     return start, end, float(segment_point_distance(start, end, points).max())
 
 
+def _segment_distances(starts: np.ndarray, ends: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(N, P) m: the distance of each point (N, P, 3) from its segment starts[n]–ends[n] (N, 3)
+    (:func:`segment_point_distance` for N segments at once)."""
+    direction = ends - starts
+    squared = np.einsum("ni,ni->n", direction, direction)
+    offset = points - starts[:, None]
+    along = np.einsum("npi,ni->np", offset, direction)
+    t = np.clip(along / np.where(squared > 0, squared, 1.0)[:, None], 0, 1)
+    return np.linalg.norm(offset - t[..., None] * direction[:, None], axis=2)
+
+
 def segment_point_distance(start: np.ndarray, end: np.ndarray, points: np.ndarray) -> np.ndarray:
     """(P,) m: the distance of each point (P, 3) from the segment start–end (3,) (a point if equal)."""
     direction = end - start
@@ -238,8 +249,7 @@ def split_capsules(corners: np.ndarray, start: np.ndarray, end: np.ndarray, samp
     starts, ends, _ = _capsules_along(np.concatenate([padded, padded]),
                                       np.vstack([np.repeat(axis[None], len(sides), axis=0), principal]),
                                       SEARCH_STEPS)
-    radii = np.array([segment_point_distance(a, b, side).max()
-                      for a, b, side in zip(starts, ends, sides + sides, strict=True)])
+    radii = _segment_distances(starts, ends, np.concatenate([padded, padded])).max(axis=1)
     along_principal = _capsule_volumes(starts, ends, radii).reshape(2, -1).argmin(axis=0)
     pick = np.arange(len(sides)) + len(sides) * along_principal
     starts, ends, radii = starts[pick], ends[pick], radii[pick]
@@ -247,8 +257,9 @@ def split_capsules(corners: np.ndarray, start: np.ndarray, end: np.ndarray, samp
     def depth(capsules) -> float:
         return float(np.mean(np.maximum(_depths(*capsules, samples), others)))
 
-    k = 2 * int(np.argmin([depth((starts[k:k + 2], ends[k:k + 2], radii[k:k + 2]))
-                           for k in range(0, len(sides), 2)]))
+    every = np.broadcast_to(samples, (len(sides), *samples.shape))
+    inside = radii[:, None] - _segment_distances(starts, ends, every)
+    k = 2 * int(np.argmin(np.mean(np.maximum(np.maximum(inside[0::2], inside[1::2]), others), axis=1)))
     searched = (starts[k:k + 2], ends[k:k + 2], radii[k:k + 2])
     refitted = tuple(np.array(c)
                      for c in zip(*(enclosing_capsule(side) for side in sides[k:k + 2]), strict=True))
