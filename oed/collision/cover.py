@@ -25,8 +25,9 @@ capsule hugs their sides but overhangs their housings and flat ends (link radii 
 link 0 10.5 cm, fingers 1.7 cm). Their surfaces lay a mean 7.2–25.5 mm deep in that capsule;
 in two or three they lie 4.9–19.0 mm deep (link 5 11.3 → 8.9 mm, link 6 16.7 → 9.4 mm, the hand
 12.7 → 5.5 mm), and a held rod stays one capsule. The rows then have up to nine capsule pairs
-instead of one; their soft minimum may lie up to SOFTMIN_LENGTH·ln 9 below the least, but the
-pairs are seldom within a few SOFTMIN_LENGTH of each other. The fit takes about 0.5 s per body.
+instead of one; their soft minimum (:func:`oed.collision.proxy.softmin`) may lie up to
+2 mm·ln 9 below the least, but the pairs are seldom within a few millimetres of each other.
+The fit takes about 0.5 s per body.
 Numeric only.
 """
 
@@ -49,9 +50,6 @@ CYLINDER_SIDES = 16
 #: m: a capsule's segment shorter than this is a sphere at its midpoint (the segment distances
 #: divide by the squared length).
 SHORTEST_SEGMENT = 1e-3
-#: m: the soft minimum's length scale (:mod:`oed.collision.proxy`); a row over n capsule pairs
-#: lies at most SOFTMIN_LENGTH·ln(n) below their minimum.
-SOFTMIN_LENGTH = 0.002
 #: Normals of the cutting planes tried for a two-capsule cover (over a hemisphere about the one
 #: capsule's axis: across it, oblique, and along it).
 CUT_NORMALS = 24

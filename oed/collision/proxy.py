@@ -34,11 +34,13 @@ from functools import lru_cache
 
 import numpy as np
 
-from oed.collision.cover import SOFTMIN_LENGTH, body_cover
+from oed.collision.cover import body_cover
 from oed.collision.shapes import frame, half_extents
 from oed.errors import ModelError
 from oed.spec.shapes import Shape
 
+#: m: the soft minimum's length scale; it lies at most SOFTMIN_LENGTH·ln(terms) below the minimum.
+SOFTMIN_LENGTH = 0.002
 #: m: against a box or cylinder obstacle, a capsule's segment is points at most this far apart.
 OBSTACLE_STEP = 0.02
 #: The segments' closest points divide by a e − b² (a, e their squared lengths, b the dot product
