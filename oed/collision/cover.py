@@ -2,32 +2,35 @@
 
 A capsule is a segment swept by a ball: the points within ``r`` of the segment from ``start`` to
 ``end`` (a sphere when they coincide). Each body (a geometry, or the parts of one finger, in the
-frame of the joint they move with) gets up to :data:`MOST_CAPSULES` capsules whose union holds
-its convex hull, so every corner of its triangles and, a capsule being convex, the triangles:
+frame of the joint they move with) gets at most ``capsules`` capsules (the spec's
+``collision.capsules``: 1, the default, to :data:`oed.spec.types.MOST_CAPSULES`) whose union
+holds its convex hull, so every corner of its triangles and, a capsule being convex, the triangles:
 
 * One capsule (:func:`enclosing_capsule`): its axis the least-volume one of :data:`AXES`
   directions and the principal axes; its line through the centre of the least circle
   (Bădoiu–Clarkson) of the hull's projections; its radius the largest distance from that line,
   and its segment the shortest that keeps every corner within it.
-* Then, while it pays, one piece is cut in two by a plane (:func:`split_capsules`: planes of
-  :data:`CUT_NORMALS` normals about the piece's axis at :data:`CUT_OFFSETS`, each side of the
-  piece's hull held by a capsule along that axis or the side's principal axis) and each side
-  gets its own capsule. The statistic is how deep the body's surface lies inside the cover, on
-  average over the surface (:func:`surface_depth`): where the surface touches another body, the
-  proxy falls short of the mesh distance by about that depth. The cut and piece that leave the
-  surface least deep are taken, while they lessen the depth at all.
+* Then, while it pays and the body has fewer than ``capsules``, one piece is cut in two by a
+  plane (:func:`split_capsules`: planes of :data:`CUT_NORMALS` normals about the piece's axis at
+  :data:`CUT_OFFSETS`, each side of the piece's hull held by a capsule along that axis or the
+  side's principal axis) and each side gets its own capsule. The statistic is how deep the
+  body's surface lies inside the cover, on average over the surface (:func:`surface_depth`):
+  where the surface touches another body, the proxy falls short of the mesh distance by about
+  that depth. The cut and piece that leave the surface least deep are taken, while they lessen
+  the depth at all.
 
 A sphere geometry is its own cover; a box object is its 12 triangles, a cylinder the prism on
 the polygon circumscribed about its caps.
 
 The Panda's links are rounded tubes between two joint housings set across each other, so one
 capsule hugs their sides but overhangs their housings and flat ends (link radii 4.7–7.6 cm,
-link 0 10.5 cm, fingers 1.7 cm). Their surfaces lay a mean 7.2–25.5 mm deep in that capsule;
-in two or three they lie 4.9–19.0 mm deep (link 5 11.3 → 8.9 mm, link 6 16.7 → 9.4 mm, the hand
-12.7 → 5.5 mm), and a held rod stays one capsule. The rows then have up to nine capsule pairs
-instead of one; their soft minimum (:func:`oed.collision.proxy.softmin`) may lie up to
+link 0 10.5 cm, fingers 1.7 cm). Their surfaces lie a mean 7.2–25.5 mm deep in that capsule;
+with ``capsules: 3``, in two or three they lie 4.9–19.0 mm deep (link 5 11.3 → 8.9 mm, link 6
+16.7 → 9.4 mm, the hand 12.7 → 5.5 mm), and a held rod stays one capsule. The rows then have up
+to nine capsule pairs instead of one (on panda_com about 4× the compilation and 2× the time per
+start of one capsule); their soft minimum (:func:`oed.collision.proxy.softmin`) may lie up to
 2 mm·ln 9 below the least, but the pairs are seldom within a few millimetres of each other.
-The fit takes about 0.5 s per body.
+A split fit takes about 0.5 s per body.
 Numeric only.
 """
 
@@ -57,8 +60,6 @@ CUT_NORMALS = 24
 CUT_OFFSETS = (-0.3, -0.15, 0.0, 0.15, 0.3)
 #: Points of a surface on which the depth of a cover is averaged.
 SURFACE_SAMPLES = 2000
-#: Capsules at most per body (each more makes every row of the body longer).
-MOST_CAPSULES = 3
 #: Bădoiu–Clarkson steps of the capsules tried for the cuts (the one chosen is refitted with
 #: :data:`ENCLOSING_STEPS`).
 SEARCH_STEPS = 100
@@ -85,13 +86,38 @@ def _directions(count: int) -> np.ndarray:
     return np.c_[np.sqrt(1 - z**2) * np.cos(angle), np.sqrt(1 - z**2) * np.sin(angle), z]
 
 
-def _capsules_along(points: np.ndarray, axes: np.ndarray,
-                    steps: int = ENCLOSING_STEPS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The capsule along each unit axis (D, 3) that holds the points (P, 3), or its own points
-    (D, P, 3) for each axis: its line through the centre of the least circle of their projections
-    (Bădoiu–Clarkson, every axis at once), its radius their largest distance from that line, and
-    its segment the shortest that keeps every point within that radius: starts (D, 3), ends
-    (D, 3), radii (D,)."""
+def _capsules_along(points: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The capsule along each unit axis (D, 3) that holds the points (P, 3): its line through the
+    centre of the least circle of their projections (Bădoiu–Clarkson, every axis at once), its
+    radius their largest distance from that line, and its segment the shortest that keeps every
+    point within that radius: starts (D, 3), ends (D, 3), radii (D,)."""
+    helper = np.where(np.abs(axes[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+    u = np.cross(axes, helper)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(axes, u)
+    plane = np.stack([points @ u.T, points @ v.T], axis=2).transpose(1, 0, 2)  # (D, P, 2)
+    centre = 0.5 * (plane.min(axis=1) + plane.max(axis=1))
+    rows = np.arange(len(axes))
+    for step in range(1, ENCLOSING_STEPS):
+        farthest = plane[rows, np.argmax(np.linalg.norm(plane - centre[:, None], axis=2), axis=1)]
+        centre = centre + (farthest - centre) / (step + 1)
+    across = np.linalg.norm(plane - centre[:, None], axis=2)  # (D, P)
+    radius = across.max(axis=1)
+    along = points @ axes.T  # (P, D)
+    reach = np.sqrt(np.maximum(radius[:, None] ** 2 - across**2, 0.0)).T
+    # a point at s along the axis is within the radius of a segment end e with |s − e| ≤ reach
+    low, high = np.min(along + reach, axis=0), np.max(along - reach, axis=0)
+    low, high = np.minimum(low, 0.5 * (low + high)), np.maximum(high, 0.5 * (low + high))
+    origin = centre[:, :1] * u + centre[:, 1:] * v
+    return origin + low[:, None] * axes, origin + high[:, None] * axes, radius
+
+
+def _capsules_along_each(points: np.ndarray, axes: np.ndarray,
+                         steps: int = ENCLOSING_STEPS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_capsules_along` for the cuts' sides, all fitted at once: each unit axis (D, 3) with
+    its own points (D, P, 3) (or the same (P, 3)), ``steps`` Bădoiu–Clarkson steps, and the
+    projections on contiguous coordinates (it agrees with :func:`_capsules_along` to rounding,
+    which keeps the one-capsule cover as it was): starts (D, 3), ends (D, 3), radii (D,)."""
     points = np.broadcast_to(points, (len(axes), *np.shape(points)[-2:]))
     helper = np.where(np.abs(axes[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
     u = np.cross(axes, helper)
@@ -244,7 +270,7 @@ def split_capsules(corners: np.ndarray, start: np.ndarray, end: np.ndarray, samp
     padded = np.stack([np.vstack([side, np.repeat(side[:1], size - len(side), axis=0)]) for side in sides])
     principal = np.array([np.linalg.svd(side - side.mean(axis=0), full_matrices=False)[2][0]
                           for side in sides])
-    starts, ends, _ = _capsules_along(np.concatenate([padded, padded]),
+    starts, ends, _ = _capsules_along_each(np.concatenate([padded, padded]),
                                       np.vstack([np.repeat(axis[None], len(sides), axis=0), principal]),
                                       SEARCH_STEPS)
     radii = _segment_distances(starts, ends, np.concatenate([padded, padded])).max(axis=1)
@@ -264,28 +290,34 @@ def split_capsules(corners: np.ndarray, start: np.ndarray, end: np.ndarray, samp
     return min(searched, refitted, key=depth), tuple(sides[k:k + 2])
 
 
-def cover_points(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Capsules (starts (K, 3), ends (K, 3), radii (K,), K ≤ :data:`MOST_CAPSULES`) whose union
-    holds the convex hull of a surface (T, 3, 3) m: one :func:`enclosing_capsule`, then, again
-    and again, the piece whose split (:func:`split_capsules`) leaves the surface least deep
-    inside the cover (:func:`surface_depth`), while that lessens the depth."""
+def cover_points(triangles: np.ndarray, capsules: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Capsules (starts (K, 3), ends (K, 3), radii (K,), K ≤ ``capsules``) whose union holds the
+    convex hull of a surface (T, 3, 3) m: one :func:`enclosing_capsule`, then, again and again
+    while there are fewer than ``capsules`` (≥ 1), the piece whose split (:func:`split_capsules`)
+    leaves the surface least deep inside the cover (:func:`surface_depth`), while that lessens
+    the depth."""
+    if capsules < 1:
+        raise ValueError(f"a cover has at least one capsule, not {capsules}")
+    if capsules == 1:
+        start, end, radius = enclosing_capsule(triangles.reshape(-1, 3))
+        return start[None], end[None], np.array([radius])
     corners = hull_corners(triangles.reshape(-1, 3))
-    samples = surface_samples(triangles)
     start, end, radius = enclosing_capsule(corners)
+    samples = surface_samples(triangles)
     pieces = [(corners, start, end, radius)]  # each piece's points and capsule
     splits: list = [None]  # each piece's two halves, once tried (False: it cannot be cut)
 
-    def capsules(cover: list) -> tuple:
+    def arrays(cover: list) -> tuple:
         return tuple(np.array(c) for c in zip(*(piece[1:] for piece in cover), strict=True))
 
     def depth(cover: list) -> float:
-        return surface_depth(*capsules(cover), samples)
+        return surface_depth(*arrays(cover), samples)
 
-    while len(pieces) < MOST_CAPSULES:
+    while len(pieces) < capsules:
         for k, piece in enumerate(pieces):
             if splits[k] is None:
                 rest = pieces[:k] + pieces[k + 1:]
-                others = _depths(*capsules(rest), samples) if rest else np.full(len(samples), -np.inf)
+                others = _depths(*arrays(rest), samples) if rest else np.full(len(samples), -np.inf)
                 try:
                     (starts, ends, radii), sides = split_capsules(*piece[:3], samples, others)
                 except (QhullError, ValueError):  # a flat piece, or too few corners: kept whole
@@ -300,13 +332,14 @@ def cover_points(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
         if depth(cover) >= depth(pieces):
             break
         pieces, splits = cover, splits[:best] + [None, None] + splits[best + 1:]  # the halves are new
-    return capsules(pieces)
+    return arrays(pieces)
 
 
-def cover_surface(name: str, triangles: np.ndarray) -> Cover:
-    """The capsules that hold every triangle (T, 3, 3) m of a surface (:func:`cover_points`: a
-    capsule is convex, so one that holds a triangle's corners holds the triangle)."""
-    return Cover(name, *cover_points(np.asarray(triangles, dtype=float)))
+def cover_surface(name: str, triangles: np.ndarray, capsules: int) -> Cover:
+    """At most ``capsules`` capsules that hold every triangle (T, 3, 3) m of a surface
+    (:func:`cover_points`: a capsule is convex, so one that holds a triangle's corners holds the
+    triangle)."""
+    return Cover(name, *cover_points(np.asarray(triangles, dtype=float), capsules))
 
 
 def box_surface(half_sides: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -355,9 +388,10 @@ def surface_triangles(shape) -> np.ndarray | None:
     return vertices[triangles]
 
 
-def body_cover(name: str, geometry_objects: list) -> Cover:
-    """The capsules of a body, in the frame of the joint its geometries move with: one capsule
-    that holds the union of their surfaces, and each sphere geometry as itself."""
+def body_cover(name: str, geometry_objects: list, capsules: int) -> Cover:
+    """The capsules of a body, in the frame of the joint its geometries move with: at most
+    ``capsules`` that hold the union of their surfaces (:func:`cover_surface`), and each sphere
+    geometry as itself."""
     surfaces, starts, ends, radii = [], [], [], []
     for geometry_object in geometry_objects:
         placement = geometry_object.placement
@@ -370,7 +404,7 @@ def body_cover(name: str, geometry_objects: list) -> Cover:
             surfaces.append(triangles @ placement.rotation.T + placement.translation)
     hull = None
     if surfaces:
-        cover = cover_surface(name, np.concatenate(surfaces))
+        cover = cover_surface(name, np.concatenate(surfaces), capsules)
         if not radii:  # meshes only: their hull's corners are what a plane comes closest to
             hull = hull_corners(np.concatenate(surfaces).reshape(-1, 3))
         starts += list(cover.starts)

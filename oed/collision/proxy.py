@@ -2,19 +2,21 @@
 
 Mesh distances are neither smooth nor cheap, so the design keeps distances between capsules
 instead (a capsule: the points within r of a segment; a sphere when the segment is a point).
-Each body's surface is held by up to three capsules (:mod:`oed.collision.cover`). Two disjoint solids
-are at least as far apart as their capsule unions, ``min dist(segment_a, segment_b) − r_a − r_b``,
-because their closest points lie on their surfaces, each inside some capsule. So the proxy never
-exceeds the mesh distance, and where the surfaces cross it is negative too.
+Each body's surface is held by one capsule, or up to three (``collision.capsules``;
+:mod:`oed.collision.cover`). Two disjoint solids are at least as far apart as their capsule
+unions, ``min dist(segment_a, segment_b) − r_a − r_b``, because their closest points lie on
+their surfaces, each inside some capsule. So the proxy never exceeds the mesh distance, and
+where the surfaces cross it is negative too.
 
 The segment distance (:func:`segment_distances`) is the closed form of the closest points of two
 segments (Ericson, *Real-Time Collision Detection*, 5.1.9): the parameter of the first from the
 unconstrained optimum, clamped, the second's from it, clamped, and the first's again from that.
-Where two bodies are within 8 cm, the proxy lies a median 1.5 cm below coal's mesh distance
-(90 % of the time under 2.3 cm; 512 such pairs in 600 random configurations, the Panda holding
-a 25 cm rod), against 2.0 cm (3.3 cm) for one capsule per body, measured alike; the worst rows
-are link 0's against the hand, link 7 and the fingers (1.8–2.0 cm). tests/collision/test_proxy.py
-checks the bound, and the segment distance against coal's capsule distance.
+Where two bodies are within 8 cm, the proxy lies a median 2.0 cm below coal's mesh distance
+with one capsule per body (90 % of the time under 3.3 cm; 512 such pairs in 600 random
+configurations, the Panda holding a 25 cm rod), and 1.5 cm (2.3 cm) with up to three; with
+three, the worst rows are link 0's against the hand, link 7 and the fingers (1.8–2.0 cm).
+tests/collision/test_proxy.py checks the bound for both, and the segment distance against
+coal's capsule distance.
 
 The rows (:class:`ProxyRows`) are one per pair of bodies that :class:`oed.collision.check.CollisionModel`
 pairs: the SRDF-enabled self pairs, the object against the arm, and each obstacle against what
@@ -155,7 +157,8 @@ def obstacle_distance(obstacle: Shape, points: np.ndarray) -> np.ndarray:
 class ProxyRows:
     """The proxy's rows for one :class:`oed.collision.check.CollisionModel` (see the module doc)."""
 
-    def __init__(self, collision_model) -> None:
+    def __init__(self, collision_model, capsules: int = 1) -> None:
+        """``capsules``: the most capsules per body (:func:`oed.collision.cover.body_cover`)."""
         geometry = collision_model.geometry
         objects = geometry.geometryObjects
         obstacles = collision_model.obstacles
@@ -176,7 +179,7 @@ class ProxyRows:
         #: body name → its capsules, in the frame of the joint it moves with
         self.bodies = {}
         for name, ks in members.items():
-            cover = body_cover(name, [objects[k] for k in ks])
+            cover = body_cover(name, [objects[k] for k in ks], capsules)
             self.bodies[name] = Side(int(objects[ks[0]].parentJoint), cover.starts, cover.ends, cover.radii,
                                      cover.hull)
         rows: dict[tuple[str, str], ProxyRow] = {}
@@ -226,17 +229,19 @@ class ProxyRows:
 
 def proxy_for_spec(spec) -> ProxyRows | None:
     """The proxy rows of a joint-space spec with ``collision.constrain`` (else None); built once
-    per robot, object shape and obstacles (about 1 s). The rows are distances: the margin they
-    keep is the spec's ``collision.margin``."""
+    per robot, object shape, obstacles and ``collision.capsules`` (about 1 s for one capsule per
+    body, 10 s for three). The rows are distances: the margin they keep is the spec's
+    ``collision.margin``."""
     if spec.robot is None or not spec.collision.constrain:
         return None
     rs = spec.robot
     return _proxy_rows(rs.model, tuple(rs.locked_joints), rs.sensor_frame, spec.object.shape,
-                       tuple(spec.collision.obstacles))
+                       tuple(spec.collision.obstacles), spec.collision.capsules)
 
 
 @lru_cache(maxsize=8)
-def _proxy_rows(robot_model, locked_joints, sensor_frame, object_shape, obstacles) -> ProxyRows:
+def _proxy_rows(robot_model, locked_joints, sensor_frame, object_shape, obstacles, capsules) -> ProxyRows:
     from oed.collision.check import CollisionModel
 
-    return ProxyRows(CollisionModel(robot_model, locked_joints, sensor_frame, object_shape, obstacles, 0.0))
+    return ProxyRows(CollisionModel(robot_model, locked_joints, sensor_frame, object_shape, obstacles, 0.0),
+                     capsules)

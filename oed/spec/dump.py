@@ -50,7 +50,7 @@ def spec_to_dict(spec: Spec) -> dict:
         data["parameter_scales"] = list(spec.parameter_scales)
     if spec.robot is not None:
         data["collision"] = {"check": spec.collision.check, "constrain": spec.collision.constrain,
-                             "margin": spec.collision.margin,
+                             "margin": spec.collision.margin, "capsules": spec.collision.capsules,
                              "obstacles": [_shape_dict(o) for o in spec.collision.obstacles]}
     return data
 

@@ -22,6 +22,7 @@ from oed.spec.inertia import inertia_matrix, physical_inertia_problem
 from oed.spec.section import Section
 from oed.spec.shapes import SHAPE_SIZES, Shape
 from oed.spec.types import (
+    MOST_CAPSULES,
     CollisionSpec,
     ExcitationSpec,
     LimitsSpec,
@@ -87,9 +88,21 @@ def _collision(sec: Section, robot: RobotSpec | None) -> CollisionSpec:
         raise sec.error("obstacles", f"expected a list of obstacles, got {raw!r}")
     obstacles = tuple(_shape(Section(item, sec.source, sec.key(f"obstacles[{k}]")), plane=True)
                       for k, item in enumerate(raw))
+    capsules = _capsules(sec, d.capsules)
     sec.finish()
     return CollisionSpec(check=check and robot is not None, margin=margin, obstacles=obstacles,
-                         constrain=constrain and robot is not None)
+                         constrain=constrain and robot is not None, capsules=capsules)
+
+
+def _capsules(sec: Section, default: int) -> int:
+    """``collision.capsules``: the proxy's capsules at most per body, an integer 1 to MOST_CAPSULES."""
+    value = sec.raw("capsules", default)
+    allowed = range(1, MOST_CAPSULES + 1)
+    if isinstance(value, bool) or not isinstance(value, int) or value not in allowed:
+        choices = ", ".join(str(n) for n in allowed[:-1]) + f" or {allowed[-1]}"
+        raise sec.error("capsules", f"expected {choices} (the capsules at most per body of the collision "
+                        f"proxy), got {value!r}")
+    return value
 
 
 def _object(sec: Section) -> ObjectSpec:

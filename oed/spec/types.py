@@ -36,6 +36,10 @@ class ObjectSpec:
     shape: Shape | None = None  # its solid, for the collision checks (sensor frame)
 
 
+#: The most capsules per body the collision proxy may use (``collision.capsules``).
+MOST_CAPSULES = 3
+
+
 @dataclass(frozen=True)
 class CollisionSpec:
     """Collision checks of the written trajectories (joint space)."""
@@ -45,6 +49,9 @@ class CollisionSpec:
     # keep the capsule proxy (oed.collision.proxy) above the margin at the nodes of the design
     constrain: bool = True
     obstacles: tuple[Shape, ...] = ()  # world frame; planes, boxes, cylinders, spheres
+    # the proxy's capsules at most per body (1 to MOST_CAPSULES; oed.collision.cover): more hug
+    # the links closer but make every row longer (slower to compile and to solve)
+    capsules: int = 1
 
 
 @dataclass(frozen=True)

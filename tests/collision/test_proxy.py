@@ -12,10 +12,12 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
+from support import JOINT_SPACE, tiny_spec
 
 from oed.collision.check import CollisionModel
 from oed.collision.cover import (
     CYLINDER_SIDES,
+    body_cover,
     box_surface,
     cover_surface,
     cylinder_surface,
@@ -25,7 +27,14 @@ from oed.collision.cover import (
     surface_samples,
     surface_triangles,
 )
-from oed.collision.proxy import SOFTMIN_LENGTH, ProxyRows, body_name, segment_distances, softmin
+from oed.collision.proxy import (
+    SOFTMIN_LENGTH,
+    ProxyRows,
+    body_name,
+    proxy_for_spec,
+    segment_distances,
+    softmin,
+)
 from oed.collision.rows import CENTRE_EPSILON, capsule_gap, proxy_function
 from oed.errors import ModelError, OedError
 from oed.model.robot import RobotModel, load_model
@@ -34,13 +43,29 @@ from oed.spec import Shape
 LOCKED = ("panda_finger_joint1", "panda_finger_joint2")
 
 
+def _scene(capsules: int) -> tuple[CollisionModel, ProxyRows]:
+    """The arm, a 25 cm cylinder below the hand, a table plane and a box beside the robot, with at
+    most ``capsules`` per body, as a spec's ``collision.capsules`` builds it (:func:`proxy_for_spec`)."""
+    rod = {"kind": "cylinder", "size": [0.03, 0.25], "position": [0.0, 0.0, 0.125]}
+    obstacles = [{"kind": "plane", "height": -0.05},
+                 {"kind": "box", "size": [0.3, 0.3, 0.3], "position": [0.6, 0.0, 0.15], "rpy": [0.0, 0.0, 0.4]}]
+    spec = tiny_spec(JOINT_SPACE, object={"mass": 1.0, "shape": rod},
+                     collision={"constrain": True, "obstacles": obstacles, "capsules": capsules})
+    rows = proxy_for_spec(spec)
+    assert spec.robot.locked_joints == LOCKED and spec.collision.capsules == capsules
+    return rows.collision_model, rows
+
+
 @pytest.fixture(scope="module")
 def scene():
-    """The arm, a 25 cm cylinder below the hand, a table plane and a box beside the robot."""
-    rod = Shape("cylinder", (0.03, 0.25), (0.0, 0.0, 0.125))
-    model = CollisionModel("panda", LOCKED, "panda_hand_tcp", rod,
-                           (Shape.plane(-0.05), Shape("box", (0.3, 0.3, 0.3), (0.6, 0.0, 0.15), (0.0, 0.0, 0.4))), 0.0)
-    return model, ProxyRows(model)
+    """That scene's proxy with one capsule per body (the spec's default)."""
+    return _scene(1)
+
+
+@pytest.fixture(scope="module")
+def split_scene():
+    """That scene's proxy with up to three capsules per body (``collision.capsules: 3``)."""
+    return _scene(3)
 
 
 def _inside(starts: np.ndarray, ends: np.ndarray, radii: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -55,12 +80,14 @@ def _points_on(triangles: np.ndarray, rng, per_triangle: int = 20) -> np.ndarray
     return np.einsum("tkv,tvi->tki", weights, triangles).reshape(-1, 3)
 
 
-def test_the_capsule_holds_every_point_of_a_box_surface():
+@pytest.mark.parametrize("capsules", [1, 3])
+def test_the_capsule_holds_every_point_of_a_box_surface(capsules):
     rng = np.random.default_rng(0)
     corners, triangles = box_surface(np.array([0.15, 0.04, 0.025]))
     rotation = pin.rpy.rpyToMatrix(0.4, -0.3, 1.1)
     surface = corners[triangles] @ rotation.T + np.array([0.1, -0.2, 0.5])
-    cover = cover_surface("box", surface)
+    cover = cover_surface("box", surface, capsules)
+    assert 1 <= len(cover.radii) <= capsules
     assert np.all(_inside(cover.starts, cover.ends, cover.radii, _points_on(surface, rng)))
     # one capsule: along the 30 cm bar, through its section's centre; its radius is the half
     # diagonal of the 8 × 5 cm section (at the corners), and its segment the bar's length (the
@@ -70,14 +97,16 @@ def test_the_capsule_holds_every_point_of_a_box_surface():
     np.testing.assert_allclose(np.abs((end - start) @ rotation), [0.3, 0, 0], atol=1e-4)
 
 
-def test_the_capsule_of_a_cylinder_holds_its_wall_and_caps_and_hugs_its_wall():
+@pytest.mark.parametrize("capsules", [1, 3])
+def test_the_capsule_of_a_cylinder_holds_its_wall_and_caps_and_hugs_its_wall(capsules):
     vertices, triangles = cylinder_surface(0.03, 0.2)
     rng = np.random.default_rng(1)
     angle, height = rng.uniform(0, 2 * np.pi, 500), rng.uniform(-0.1, 0.1, 500)
     wall = np.c_[0.03 * np.cos(angle), 0.03 * np.sin(angle), height]
     radius = 0.03 * np.sqrt(rng.uniform(0, 1, 500))
     caps = np.c_[radius * np.cos(angle), radius * np.sin(angle), rng.choice([-0.1, 0.1], 500)]
-    cover = cover_surface("cylinder", vertices[triangles])
+    cover = cover_surface("cylinder", vertices[triangles], capsules)
+    assert 1 <= len(cover.radii) <= capsules
     assert np.all(_inside(cover.starts, cover.ends, cover.radii, np.vstack([wall, caps])))
     # one capsule: the circumscribed prism's corner radius, along the whole axis
     start, end, radius = enclosing_capsule(vertices[triangles].reshape(-1, 3))
@@ -108,9 +137,9 @@ def test_a_flat_slab_is_held_by_thinner_capsules_that_lie_less_deep_around_it():
     half = np.array([0.15, 0.06, 0.01])
     corners, triangles = box_surface(half)
     surface = corners[triangles]
-    cover = cover_surface("slab", surface)
+    cover = cover_surface("slab", surface, 3)
     one = np.hypot(half[1], half[2])
-    assert len(cover.radii) >= 2 and np.all(cover.radii < one)
+    assert 2 <= len(cover.radii) <= 3 and np.all(cover.radii < one)
     points = _points_on(surface, rng, 200)
     assert np.all(_inside(cover.starts, cover.ends, cover.radii, points))
     area = 0.5 * np.linalg.norm(np.cross(surface[:, 1] - surface[:, 0], surface[:, 2] - surface[:, 0]), axis=1)
@@ -123,6 +152,47 @@ def test_a_flat_slab_is_held_by_thinner_capsules_that_lie_less_deep_around_it():
 
     along = np.array([[-half[0], 0, 0]]), np.array([[half[0], 0, 0]])
     assert depth(cover.starts, cover.ends, cover.radii) < depth(*along, np.array([one]))
+
+
+def test_one_capsule_per_body_is_the_one_enclosing_capsule_of_its_surface(scene):
+    """``collision.capsules: 1`` (the default) is the cover of one capsule per body: for a slab
+    (that three capsules hold more closely) and a cylinder's prism, and for each mesh body of the
+    Panda and the held rod in the proxy, the cover is exactly :func:`enclosing_capsule` of all
+    its triangles' corners."""
+    model, rows = scene
+    corners, triangles = box_surface(np.array([0.15, 0.06, 0.01]))
+    vertices, prism = cylinder_surface(0.03, 0.2)
+    covers = {name: cover_surface(name, surface, 1)
+              for name, surface in (("slab", corners[triangles]), ("prism", vertices[prism]))}
+    surfaces = {"slab": corners[triangles], "prism": vertices[prism]}
+    objects = model.geometry.geometryObjects
+    for name, side in rows.bodies.items():
+        members = [o for k, o in enumerate(objects) if k not in model.obstacles and body_name(o.name) == name]
+        surfaces[name] = np.concatenate([surface_triangles(o.geometry) @ o.placement.rotation.T
+                                         + o.placement.translation for o in members])
+        covers[name] = side
+    assert set(surfaces) >= {"panda_link0", "panda_hand", "panda_leftfinger", "object"}
+    for name, surface in surfaces.items():
+        start, end, radius = enclosing_capsule(surface.reshape(-1, 3))
+        np.testing.assert_array_equal(covers[name].starts, [start], err_msg=name)
+        np.testing.assert_array_equal(covers[name].ends, [end], err_msg=name)
+        np.testing.assert_array_equal(covers[name].radii, [radius], err_msg=name)
+    with pytest.raises(ValueError, match="at least one capsule"):
+        cover_surface("slab", surfaces["slab"], 0)
+
+
+def test_a_body_cover_keeps_a_sphere_geometry_as_itself_beside_its_meshes_capsules():
+    """A body of a sphere and a box: the sphere is its own capsule (a point segment at its
+    centre), the box is held by at most ``capsules`` more."""
+    ball = pin.GeometryObject("ball", 1, 0, pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.3])), coal.Sphere(0.05))
+    bar = pin.GeometryObject("bar", 1, 0, pin.SE3.Identity(), coal.Box(0.3, 0.12, 0.02))
+    for capsules in (1, 3):
+        cover = body_cover("body", [ball, bar], capsules)
+        assert 2 <= len(cover.radii) <= 1 + capsules
+        np.testing.assert_array_equal(cover.starts[0], [0.0, 0.0, 0.3])
+        np.testing.assert_array_equal(cover.ends[0], cover.starts[0])
+        assert cover.radii[0] == 0.05
+    assert len(body_cover("body", [ball, bar], 3).radii) > 2  # the slab splits
 
 
 def _coal_capsule(start: np.ndarray, end: np.ndarray, radius: float):
@@ -198,8 +268,11 @@ def test_the_cylinders_prism_contains_its_wall_at_every_angle_and_is_the_circums
     assert side.sum() == 2 * sides
 
 
-def test_every_surface_point_of_every_body_is_inside_its_spheres(scene):
-    model, rows = scene
+@pytest.mark.parametrize("proxy_scene", ["scene", "split_scene"])
+def test_every_surface_point_of_every_body_is_inside_its_capsules(proxy_scene, request):
+    model, rows = request.getfixturevalue(proxy_scene)
+    most = {"scene": 1, "split_scene": 3}[proxy_scene]  # the spec's collision.capsules
+    assert max(len(side.radii) for side in rows.bodies.values()) == most
     rng = np.random.default_rng(2)
     objects = model.geometry.geometryObjects
     assert set(rows.bodies) >= {"panda_link0", "panda_hand", "panda_leftfinger", "object"}
@@ -223,10 +296,12 @@ def test_the_soft_minimum_is_below_the_minimum_by_less_than_its_bound():
     assert softmin(np.array([0.3, 0.3])) == pytest.approx(0.3 - SOFTMIN_LENGTH * np.log(2), abs=1e-15)
 
 
-def test_the_proxy_never_exceeds_the_mesh_distance(scene):
+@pytest.mark.parametrize(("proxy_scene", "configurations"), [("scene", 200), ("split_scene", 60)])
+def test_the_proxy_never_exceeds_the_mesh_distance(proxy_scene, configurations, request):
     """Over random configurations, each row (a pair of bodies, or a body and an obstacle) is at most
-    the smallest coal distance between their geometries; where the meshes touch, the proxy does too."""
-    model, rows = scene
+    the smallest coal distance between their geometries; where the meshes touch, the proxy does too.
+    With one capsule per body and with up to three (fewer configurations: its rows are longer)."""
+    model, rows = request.getfixturevalue(proxy_scene)
     objects = model.geometry.geometryObjects
     names = rows.names
 
@@ -238,7 +313,7 @@ def test_the_proxy_never_exceeds_the_mesh_distance(scene):
     index = np.array([row_of(pair) for pair in model.geometry.collisionPairs])
     pin.seed(4)
     near = 0
-    for _ in range(200):
+    for _ in range(configurations):
         q = pin.randomConfiguration(model.model)
         mesh = np.full(len(names), np.inf)
         np.minimum.at(mesh, index, model.distances(q))
@@ -247,11 +322,13 @@ def test_the_proxy_never_exceeds_the_mesh_distance(scene):
         assert np.all(proxy[apart] <= mesh[apart] + 1e-9)
         assert np.all(proxy[~apart] <= 0)
         near += int(np.sum(mesh < 0.05))
-    assert near > 20  # the configurations do come close
+    assert near > configurations / 10  # the configurations do come close
 
 
-def test_the_casadi_rows_agree_with_pinocchio_and_their_derivatives_with_finite_differences(scene):
-    model, rows = scene
+@pytest.mark.parametrize(("proxy_scene", "configurations"), [("scene", 5), ("split_scene", 2)])
+def test_the_casadi_rows_agree_with_pinocchio_and_their_derivatives_with_finite_differences(
+        proxy_scene, configurations, request):
+    model, rows = request.getfixturevalue(proxy_scene)
     robot = RobotModel(load_model("panda", LOCKED), "panda_hand_tcp")
     function = proxy_function(robot, rows)
     jacobian = function.jacobian()
@@ -259,7 +336,7 @@ def test_the_casadi_rows_agree_with_pinocchio_and_their_derivatives_with_finite_
     weighted_hessian = ca.Function("h", [symbol, multipliers],
                                    [ca.hessian(ca.dot(multipliers, function(symbol)), symbol)[0]])
     pin.seed(5)
-    for _ in range(5):
+    for _ in range(configurations):
         q = pin.randomConfiguration(model.model)
         symbolic, numeric_rows = np.asarray(function(q)).ravel(), rows.distances(q)
         # the CasADi distances are regularised, sqrt(d² + ε²) − ε: below d by at most ε

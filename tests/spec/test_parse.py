@@ -487,3 +487,29 @@ def test_a_key_given_twice_is_an_error_naming_it_and_its_line(tmp_path):
     with pytest.raises(SpecError, match=rf"twice\.yaml: not valid YAML at line {line}, column 1: "
                                         r"the key 'duration' is given twice \(each key once\)"):
         load_spec(path)
+
+
+# --- collision.capsules ---------------------------------------------------------------------------
+
+
+def test_collision_capsules_defaults_to_one_and_round_trips():
+    """One capsule per body unless asked; 1, 2 or 3 written back as given, through YAML too."""
+    from oed.spec import spec_to_dict
+
+    assert parse_spec(JOINT_SPACE).collision.capsules == 1
+    for capsules in (1, 2, 3):
+        spec = parse_spec({**JOINT_SPACE, "collision": {"capsules": capsules}})
+        assert spec.collision.capsules == capsules
+        data = spec_to_dict(spec)
+        assert data["collision"]["capsules"] == capsules
+        again = parse_spec(yaml.safe_load(yaml.safe_dump(data)), "<again>")
+        assert again.collision == spec.collision and again == parse_spec(data, "<again>")
+
+
+@pytest.mark.parametrize("value", [0, 4, -1, 2.5, 3.0, "many", True, None, [2]])
+def test_a_bad_collision_capsules_is_one_error_naming_the_key(value):
+    with pytest.raises(SpecError, match=r"collision\.capsules: expected 1, 2 or 3 \(the capsules at most per "
+                                        r"body of the collision proxy\), got ") as error:
+        parse_spec({**JOINT_SPACE, "collision": {"capsules": value}})
+    assert error.value.key == "collision.capsules"
+    assert str(error.value).endswith(f"got {value!r}")
