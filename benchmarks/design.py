@@ -9,7 +9,8 @@ ratios. Every time is the fastest of --repeats runs of the same solve. A last ta
 spec's time per start beside panda_com's, and, for panda_full, the same spec with its
 parameters in raw SI units (parameter_scales all 1: the criterion before issue 8). Then
 panda_com holding a 25 cm cylinder (--object-length), with collision constraints on and off:
-time per start, λ_min and the closest mesh approach of every optimum, side by side.
+time per start, λ_min and the closest mesh approach of every optimum, side by side, the proxy
+covering each body with at most --capsules capsules (the spec's collision.capsules, default 1).
 With --compiled (or alone with --compiled-only): every spec designed with its derivatives
 compiled (oed.design.compiled, a cold cache, so the build includes the compilation) and in
 CasADi's virtual machine, from the same starts: build, time per start, iterations, and λ_min
@@ -17,6 +18,7 @@ of the design and of the trajectory as written (after the spec's timing), side b
 
     python benchmarks/design.py [--starts 8] [--baseline-starts 8] [--object-length 0.25] [SPEC ...]
     python benchmarks/design.py --compiled-only --starts 2
+    python benchmarks/design.py --collision-only --capsules 3 --starts 4 --repeats 1
 """
 
 from __future__ import annotations
@@ -208,19 +210,24 @@ def run(spec_path: Path, starts: int, baseline_starts: int, max_iter: int, repea
     return figures
 
 
-def collision_on_off(spec_path: Path, length: float, starts: int, repeats: int) -> None:
+def collision_on_off(spec_path: Path, length: float, starts: int, repeats: int, capsules: int = 1) -> None:
     """The spec holding a cylinder of ``length`` m (radius 3 cm) along the sensor's z axis, designed
-    with collision constraints on and off from the same starts: per start the solve time, λ_min
-    and the closest approach of the meshes (coal, at the output rate), then the ratios."""
+    with collision constraints on and off from the same starts, the proxy with at most
+    ``capsules`` per body (``collision.capsules``): the build (with any compilation), per start
+    the solve time, λ_min and the closest approach of the meshes (coal, at the output rate),
+    then the ratios."""
     base = load_spec(spec_path)
     rod = Shape("cylinder", (0.03, length), (0.0, 0.0, length / 2))
     base = dataclasses.replace(base, object=dataclasses.replace(base.object, shape=rod),
-                               multistart=dataclasses.replace(base.multistart, starts=starts))
-    print(f"\n== {base.name} holding a {100 * length:.0f} cm cylinder: collision constraints on and off ==")
+                               multistart=dataclasses.replace(base.multistart, starts=starts),
+                               collision=dataclasses.replace(base.collision, capsules=capsules))
+    print(f"\n== {base.name} holding a {100 * length:.0f} cm cylinder: collision constraints on and off, "
+          f"collision.capsules: {capsules} (at most {capsules} capsule{'s' * (capsules > 1)} per body) ==")
     figures = {}
     for constrain in (True, False):
         spec = dataclasses.replace(base, collision=dataclasses.replace(base.collision, constrain=constrain))
         problem = DesignProblem(spec)
+        print(f"constraints {'on ' if constrain else 'off'}: build {problem.build_time_s:.1f} s")
         initial = random_starts(problem, starts, spec.multistart.seed)
         scale = problem.gramian_scale(initial)
         meshes = for_spec(spec)
@@ -311,6 +318,8 @@ def main() -> None:
     parser.add_argument("--object-length", type=float, default=0.25,
                         help="m, the cylinder panda_com holds for the collision on/off table (0: skip it)")
     parser.add_argument("--collision-only", action="store_true", help="only the collision on/off table")
+    parser.add_argument("--capsules", type=int, choices=(1, 2, 3), default=1,
+                        help="the collision on/off table's collision.capsules (capsules at most per body)")
     parser.add_argument("--compiled", action="store_true",
                         help="also the compiled-against-virtual-machine table for every spec")
     parser.add_argument("--compiled-only", action="store_true", help="only that table")
@@ -322,7 +331,8 @@ def main() -> None:
         if args.compiled_only:
             return
     if args.collision_only:
-        collision_on_off(ROOT / "problems" / "panda_com.yaml", args.object_length, args.starts, args.repeats)
+        collision_on_off(ROOT / "problems" / "panda_com.yaml", args.object_length, args.starts, args.repeats,
+                         args.capsules)
         return
     rows = []
     for spec in args.specs:
@@ -340,7 +350,8 @@ def main() -> None:
               f"{r['best']:.4g} / {r['random']:.4g} = {r['best'] / r['random']:.3g}× | "
               f"{r['feasible']}/{r['starts']} |")
     if args.object_length > 0:
-        collision_on_off(ROOT / "problems" / "panda_com.yaml", args.object_length, args.starts, args.repeats)
+        collision_on_off(ROOT / "problems" / "panda_com.yaml", args.object_length, args.starts, args.repeats,
+                         args.capsules)
 
 
 if __name__ == "__main__":
