@@ -227,7 +227,9 @@ def collision_on_off(spec_path: Path, length: float, starts: int, repeats: int, 
     for constrain in (True, False):
         spec = dataclasses.replace(base, collision=dataclasses.replace(base.collision, constrain=constrain))
         problem = DesignProblem(spec)
-        print(f"constraints {'on ' if constrain else 'off'}: build {problem.build_time_s:.1f} s")
+        problem.build_solver()  # the derivatives, compiled unless cached: apart from the starts' times
+        print(f"constraints {'on ' if constrain else 'off'}: build {problem.build_time_s:.1f} s "
+              "(with the compilation unless the cache held it)")
         initial = random_starts(problem, starts, spec.multistart.seed)
         scale = problem.gramian_scale(initial)
         meshes = for_spec(spec)
