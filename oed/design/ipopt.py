@@ -22,6 +22,9 @@ def ipopt_options(solver: SolverSpec, barrier: str, expand: bool) -> dict:
     """CasADi/Ipopt options of a spec's ``solver`` section; ``barrier`` resolves ``auto``."""
     options = {
         "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+        # A NaN at a trial point of the line search is Ipopt's to handle (it shortens the step);
+        # CasADi's warning for each such evaluation would only alarm (the result is still checked).
+        "show_eval_warnings": False,
         "ipopt.max_iter": solver.max_iter, "ipopt.tol": solver.tol,
         "ipopt.max_cpu_time": solver.max_cpu_time,
         "ipopt.hessian_approximation": solver.hessian,
