@@ -44,6 +44,7 @@ VARIANTS: dict[str, tuple[dict, float]] = {
     "MUMPS ordering AMF": ({"ipopt.mumps_pivot_order": 2}, 1.0),
     "MUMPS ordering METIS": ({"ipopt.mumps_pivot_order": 5}, 1.0),
     "MUMPS pivot tolerance 1e-8": ({"ipopt.mumps_pivtol": 1e-8}, 1.0),
+    "linear solver SPRAL": ({"ipopt.linear_solver": "spral"}, 1.0),
     "no NLP scaling": ({"ipopt.nlp_scaling_method": "none"}, 1.0),
     "NLP scaling max gradient 30": ({"ipopt.nlp_scaling_max_gradient": 30.0}, 1.0),
     "NLP scaling max gradient 10": ({"ipopt.nlp_scaling_max_gradient": 10.0}, 1.0),
