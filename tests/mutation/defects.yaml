@@ -371,8 +371,8 @@
 - name: cover-encloses-the-centroids
   class: margins
   file: oed/collision/cover.py
-  find: "start, end, radius = enclosing_capsule(np.asarray(triangles, dtype=float).reshape(-1, 3))"
-  replace: "start, end, radius = enclosing_capsule(np.asarray(triangles, dtype=float).mean(axis=1))"
+  find: "start, end, radius = enclosing_capsule(triangles.reshape(-1, 3))"
+  replace: "start, end, radius = enclosing_capsule(triangles.mean(axis=1))"
   tests: [tests/collision/test_proxy.py]
   note: blind
 # (a second blind round, after the tests for the first round's survivors)
