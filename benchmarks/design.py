@@ -19,6 +19,11 @@ of the design and of the trajectory as written (after the spec's timing), side b
     python benchmarks/design.py [--starts 8] [--baseline-starts 8] [--object-length 0.25] [SPEC ...]
     python benchmarks/design.py --compiled-only --starts 2
     python benchmarks/design.py --collision-only --capsules 3 --starts 4 --repeats 1
+    python benchmarks/design.py --jobs-only 2 --starts 8
+
+With --jobs-only J: a whole design of each spec (--starts starts, built and compiled first) on
+one process and on J worker processes (``oed design --jobs``), wall time side by side, and
+whether every start came out the same.
 """
 
 from __future__ import annotations
@@ -302,6 +307,36 @@ def compiled_table(rows: list[dict], default_starts: int = 8) -> None:
               f"{first_vm / first_fast:.2f}× |")
 
 
+def jobs_against_one(spec_path: Path, starts: int, jobs: int) -> dict:
+    """A whole multistart design (``starts`` starts, the problem built and compiled beforehand)
+    on one process and on ``jobs`` worker processes: wall time of each and whether every start
+    came out the same."""
+    spec = load_spec(spec_path)
+    spec = dataclasses.replace(spec, multistart=dataclasses.replace(spec.multistart, starts=starts))
+    problem = DesignProblem(spec)
+    problem.build_solver()
+    timed = {}
+    for count in (1, jobs):
+        started = time.perf_counter()
+        result = design(spec, problem=problem, jobs=count)
+        timed[count] = (time.perf_counter() - started, result)
+    (one, serial), (many, parallel) = timed[1], timed[jobs]
+    same = all(np.array_equal(a.x, b.x) for a, b in zip(serial.starts, parallel.starts, strict=True))
+    print(f"{spec_path.stem}: {starts} starts, 1 process {one:.1f} s, {jobs} processes {many:.1f} s, "
+          f"same starts: {same}", flush=True)
+    return {"name": spec_path.stem, "one": one, "many": many, "same": same,
+            "best": serial.best.design_criteria["lambda_min"]}
+
+
+def jobs_table(rows: list[dict], jobs: int) -> None:
+    print(f"\n| spec | whole design, 1 process | {jobs} worker processes | 1 ÷ {jobs} | "
+          "every start the same | λ_min best |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for r in rows:
+        print(f"| {r['name']} | {r['one']:.1f} s | {r['many']:.1f} s | {r['one'] / r['many']:.2f}× | "
+              f"{'yes' if r['same'] else 'NO'} | {r['best']:.6g} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -325,8 +360,14 @@ def main() -> None:
     parser.add_argument("--compiled", action="store_true",
                         help="also the compiled-against-virtual-machine table for every spec")
     parser.add_argument("--compiled-only", action="store_true", help="only that table")
+    parser.add_argument("--jobs-only", type=int, metavar="J", default=0,
+                        help="only a whole design of every spec (--starts starts) on 1 process and on J")
     args = parser.parse_args()
     print(f"# benchmarks/design.py: {version()}; {machine()}")
+    if args.jobs_only:
+        rows = [jobs_against_one(spec, args.starts, args.jobs_only) for spec in args.specs]
+        jobs_table(rows, args.jobs_only)
+        return
     if args.compiled or args.compiled_only:
         rows = [row for spec in args.specs for row in compiled_against_vm(spec, args.starts)]
         compiled_table(rows)

@@ -52,9 +52,11 @@ def test_ctrl_c_to_the_process_group_stops_a_design(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_ctrl_c_to_the_parent_stops_a_comparison_and_its_workers(tmp_path):
-    process = _start(["compare", str(_spec(tmp_path, 1)), "--random", "6", "--jobs", "2", "--out", "out",
-                      "-q"], tmp_path)
+@pytest.mark.parametrize("command", ["compare", "design"])
+def test_ctrl_c_to_the_parent_stops_the_command_and_its_workers(command, tmp_path):
+    arguments = (["compare", str(_spec(tmp_path, 1)), "--random", "6"] if command == "compare"
+                 else ["design", str(_spec(tmp_path, 6))])
+    process = _start([*arguments, "--jobs", "2", "--out", "out", "-q"], tmp_path)
     workers = _wait_for_children(process, 2)
     time.sleep(3.0)
     os.kill(process.pid, signal.SIGINT)  # the parent only, as a supervisor would

@@ -80,6 +80,9 @@ def add_parser(commands) -> None:
                         help="number of random starts (overrides multistart.starts)")
     design.add_argument("--seed", type=non_negative_int, metavar="S",
                         help="random seed (overrides multistart.seed)")
+    design.add_argument("--jobs", type=non_negative_int, default=0, metavar="J",
+                        help="worker processes for the starts (default 0: one per core; 1: one "
+                             "after another here); the design is the same for any J")
     design.add_argument("--prior", metavar="REPORT.json",
                         help="design for what oed diagnose found: the report's identified mass, COM and "
                              "inertia become the nominal object, its effects nuisance parameters "
@@ -138,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
             bar.update()
 
         # the best start is chosen on what will be written, its timing decided
-        result = design(spec, progress=progress, problem=problem, written=retimed_criteria)
+        result = design(spec, progress=progress, problem=problem, written=retimed_criteria, jobs=args.jobs)
     if not args.quiet:
         print(f"checking the best design on its {spec.output_rate:g} Hz trajectory"
               + ("" if spec.task_space else f" and timing it ({spec.retime.value})") + " …", file=sys.stderr)

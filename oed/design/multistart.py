@@ -9,7 +9,7 @@ criterion that no motion can change. Numeric only.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import replace
 
 import numpy as np
@@ -21,6 +21,7 @@ from oed.design.starts import random_starts
 from oed.errors import InfeasibleDesignError, SolverFailureError
 from oed.spec import Spec
 from oed.spec.enums import Criterion
+from oed.workers import process_map, worker_count
 
 __all__ = ["PINNED_SPREAD", "design", "pinned_parameter"]
 
@@ -29,8 +30,11 @@ log = logging.getLogger("oed")
 
 def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
            problem: DesignProblem | None = None,
-           written: Callable[[DesignProblem, np.ndarray], dict] | None = None) -> DesignResult:
-    """Build the problem (unless given) and solve it from ``spec.multistart.starts`` random starts.
+           written: Callable[[DesignProblem, np.ndarray], dict] | None = None,
+           jobs: int = 1) -> DesignResult:
+    """Build the problem (unless given) and solve it from ``spec.multistart.starts`` random starts,
+    on ``jobs`` worker processes (0: one per core; 1: here, one start after another). The result
+    is the same for any ``jobs``: start k depends only on (seed, k), and Ipopt is deterministic.
 
     The best start is the one with the best criterion among those that satisfy the margined
     limits at the nodes (to FEASIBILITY_TOLERANCE), those that also keep every margined limit
@@ -44,17 +48,17 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
     problem = problem or DesignProblem(spec)
     starts = random_starts(problem, spec.multistart.starts, spec.multistart.seed)
     scale = problem.gramian_scale(starts)
-    results = []
-    for k, x0 in enumerate(starts):
-        result = problem.solve(x0, scale, k)
+    solved: list[StartResult | None] = [None] * len(starts)
+    for k, result in _solved_starts(problem, starts, scale, jobs):
         if written is not None and result.node_violation <= FEASIBILITY_TOLERANCE:
             result = replace(result, criteria_written=written(problem, result.x))
         log.info("start %d: %s, criterion %.4g → %.4g in %.2f s", k, result.status,
                  criterion_value(spec.criterion, result.design_criteria_initial),
                  criterion_value(spec.criterion, result.design_criteria), result.solve_time_s)
-        results.append(result)
+        solved[k] = result
         if progress:
             progress(result)
+    results = [r for r in solved if r is not None]
     feasible = [r for r in results if r.node_violation <= FEASIBILITY_TOLERANCE]
     if not feasible:
         statuses = sorted({r.status for r in results})
@@ -80,6 +84,33 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
                     spec.source, 100 * PINNED_SPREAD, pinned)
     return DesignResult(spec=spec, best=best, starts=results, build_time_s=problem.build_time_s,
                         gramian=problem.gramian(best.x))
+
+
+_WORKER: dict = {}  # per worker process: the problem its starts are solved with
+
+
+def _solved_starts(problem: DesignProblem, starts: list[np.ndarray], scale: float,
+                   jobs: int) -> Iterator[tuple[int, StartResult]]:
+    """``(k, start k solved)`` in the order they finish, on ``jobs`` processes (:func:`process_map`)."""
+    if worker_count(jobs, len(starts)) == 1:
+        for k, x0 in enumerate(starts):
+            yield k, problem.solve(x0, scale, k)
+        return
+    problem.build_solver()  # compiled once here; forked workers inherit it
+    _WORKER.update(spec=problem.spec, problem=problem)
+    try:
+        tasks = [(problem.spec, k, x0, scale) for k, x0 in enumerate(starts)]
+        yield from process_map(_solve_start, tasks, jobs)
+    finally:
+        _WORKER.clear()
+
+
+def _solve_start(task: tuple[Spec, int, np.ndarray, float]) -> StartResult:
+    """A worker's start: with the problem it inherited, or one it builds (spawned workers)."""
+    spec, k, x0, scale = task
+    if _WORKER.get("spec") != spec:
+        _WORKER.update(spec=spec, problem=DesignProblem(spec))
+    return _WORKER["problem"].solve(x0, scale, k)
 
 
 #: λ_min counts as pinned when it spreads less than this (relative) over every start and optimum.

@@ -11,9 +11,6 @@ optimal movement k, and replayed through the EKF. Movement k depends only on
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
-import os
-import signal
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -29,6 +26,7 @@ from oed.model.wrench import parameters_from_physical
 from oed.simulate.measurements import body_signals, simulate_log
 from oed.spec import Spec
 from oed.spec.enums import Phase
+from oed.workers import process_map
 
 #: Prior standard deviations of the EKF, per quantity (units of θ).
 PRIOR_STD = {
@@ -129,13 +127,8 @@ def _pair(spec: Spec, index: int, x0: np.ndarray, scale: float, threshold: float
     return random, dataclasses.replace(optimal, status=solved.status)
 
 
-def _ignore_interrupts() -> None:
-    """Worker initializer: Ctrl-C goes to the parent, which stops the pool."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _indexed_pair(task: tuple) -> tuple[int, tuple]:
-    return task[1], _pair(*task)
+def _task_pair(task: tuple) -> tuple:
+    return _pair(*task)
 
 
 def run_campaign(spec: Spec, count: int, threshold: float = 0.005, jobs: int = 1,
@@ -149,31 +142,18 @@ def run_campaign(spec: Spec, count: int, threshold: float = 0.005, jobs: int = 1
     problem = _worker_problem(spec)
     starts = random_starts(problem, count, spec.multistart.seed)
     scale = problem.gramian_scale(starts)
-    jobs = (os.cpu_count() or 1) if jobs == 0 else jobs
     pairs: list = [None] * count
     if scheduler is not None:
         _run_on_dask(scheduler, spec, starts, scale, threshold, pairs, progress)
-    elif jobs <= 1:
-        for k, x0 in enumerate(starts):
-            pairs[k] = _pair(spec, k, x0, scale, threshold)
-            if progress:
-                progress(*pairs[k])
     else:
-        # Workers ignore Ctrl-C; on Ctrl-C (KeyboardInterrupt here) or any error the pool is
-        # terminated at once, so no worker runs on after the command has stopped.
-        pool = multiprocessing.get_context().Pool(min(jobs, count), initializer=_ignore_interrupts)
-        try:
-            tasks = [(spec, k, x0, scale, threshold) for k, x0 in enumerate(starts)]
-            for k, pair in pool.imap_unordered(_indexed_pair, tasks):
-                pairs[k] = pair
-                if progress:
-                    progress(*pair)
-            pool.close()
-        except BaseException:
-            pool.terminate()
-            raise
-        finally:
-            pool.join()
+        # on local worker processes (workers ignore Ctrl-C; it or any error stops them all), which
+        # inherit the solver where they fork: built (and compiled, the first time) once, here
+        problem.build_solver()
+        tasks = [(spec, k, x0, scale, threshold) for k, x0 in enumerate(starts)]
+        for k, pair in process_map(_task_pair, tasks, jobs):
+            pairs[k] = pair
+            if progress:
+                progress(*pair)
     return CampaignResult(spec=spec, random=[p[0] for p in pairs], optimal=[p[1] for p in pairs],
                           threshold=threshold, seed=spec.multistart.seed)
 

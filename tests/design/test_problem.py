@@ -298,3 +298,25 @@ def test_the_best_start_is_chosen_on_what_will_be_written():
     assert judged.best.index != plain.best.index
     assert all(r.criteria_written == reversed_judge(problem, r.x) for r in judged.starts)
     assert all(r.criteria_written is None for r in plain.starts)
+
+
+def test_starts_on_worker_processes_give_the_same_design(joint_result):
+    """Two worker processes solve the same starts to the same bits as one after another, and the
+    same best start; a worker that must build its own problem (a spawned one) solves it alike."""
+    import oed.design.multistart as multistart
+
+    problem, serial = joint_result
+    parallel = design(problem.spec, problem=problem, jobs=2)
+    assert [r.index for r in parallel.starts] == [r.index for r in serial.starts]
+    for one, other in zip(serial.starts, parallel.starts, strict=True):
+        np.testing.assert_array_equal(one.x, other.x)
+        assert (one.status, one.iterations) == (other.status, other.iterations)
+    assert parallel.best.index == serial.best.index
+    assert multistart._WORKER == {}  # nothing of the pool is left behind
+    x0 = random_starts(problem, 1, problem.spec.multistart.seed)[0]
+    scale = problem.gramian_scale(random_starts(problem, problem.spec.multistart.starts,
+                                                problem.spec.multistart.seed))
+    built = multistart._solve_start((problem.spec, 0, x0, scale))
+    multistart._WORKER.clear()
+    np.testing.assert_array_equal(built.x, serial.starts[0].x)
+

@@ -1,0 +1,61 @@
+"""Independent tasks on local worker processes, with Ctrl-C and errors stopping every worker.
+
+:func:`process_map` runs ``function(task)`` for each task on ``jobs`` processes of
+:mod:`multiprocessing`'s default context and yields ``(index, result)`` as each finishes. The
+workers ignore Ctrl-C: it reaches the caller (as :class:`KeyboardInterrupt`), which terminates
+the pool at once, as it does on any error, so no worker runs on after the command has stopped.
+
+Where the default context forks (Linux), the workers inherit the caller's memory: anything built
+before the call (a design problem, its compiled functions) is theirs without pickling. Where it
+spawns, ``function`` must be able to build what it needs from its task.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+__all__ = ["process_map", "worker_count"]
+
+
+def worker_count(jobs: int, tasks: int) -> int:
+    """Processes to use for ``tasks`` tasks: ``jobs`` (0: one per core), at most one per task."""
+    if jobs < 0:
+        raise ValueError(f"jobs: expected 0 (one per core) or a positive count, got {jobs}")
+    wanted = (os.cpu_count() or 1) if jobs == 0 else jobs
+    return max(1, min(wanted, tasks))
+
+
+def _ignore_interrupts() -> None:
+    """Worker initializer: Ctrl-C goes to the caller, which stops the pool."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _indexed(call: tuple[Callable[[Any], Any], int, Any]) -> tuple[int, Any]:
+    function, index, task = call
+    return index, function(task)
+
+
+def process_map(function: Callable[[Any], Any], tasks: Sequence[Any], jobs: int) -> Iterator[tuple[int, Any]]:
+    """``(index, function(tasks[index]))`` for every task, in the order they finish.
+
+    ``function`` must be picklable (a module-level function); with ``worker_count(jobs, ...)``
+    of 1 the tasks run here, in order, with no process started.
+    """
+    processes = worker_count(jobs, len(tasks))
+    if processes == 1:
+        for index, task in enumerate(tasks):
+            yield index, function(task)
+        return
+    pool = multiprocessing.get_context().Pool(processes, initializer=_ignore_interrupts)
+    try:
+        yield from pool.imap_unordered(_indexed, [(function, k, task) for k, task in enumerate(tasks)])
+        pool.close()
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
