@@ -174,3 +174,31 @@ def test_a_tared_log_before_its_bias_reads_not_determined(tmp_path, capsys, capl
     assert "omega: neglected" in markdown and "differentiated pose" not in markdown
     stops = [r for r in caplog.records if "did not converge" in r.getMessage()]
     assert len(stops) == 1 and "'before'" in stops[0].getMessage()
+
+
+
+def test_a_log_that_never_moves_with_a_dead_torque_channel_writes_its_report(tmp_path):
+    """A robot standing still, its torque channels stuck at one value: the kinematic sources' held-out
+    losses are ~0 against ~0 (rounding), so their ratios are not finite. The report.json holds null
+    there (the contract) and report.md says n/a, rather than the command dying while writing it."""
+    import dataclasses
+
+    from oed.identify.logs import read_log
+
+    source = tmp_path / "moving"
+    assert main(["simulate", "stop-and-go", "--out", str(source), "--form", "pose", "--noise-force", "0.05",
+                 "--noise-torque", "0.005", "--effect", "bias=0.4,-0.2,0.1,0.01,0,0", "--seed", "3"]) == 0
+    log = read_log(str(source) + ".csv")
+    streams = ("position", "quaternion", "omega", "acc", "domega", "torque")
+    still = {name: np.repeat(getattr(log, name)[:1], len(log.t), axis=0) for name in streams}
+    force = log.force[:1] + np.random.default_rng(0).normal(0.0, 0.05, log.force.shape)
+    csv_path, _ = write_log(tmp_path / "still", dataclasses.replace(log, force=force, **still))
+    out = tmp_path / "out"
+    assert main(["diagnose", str(csv_path), "--out", str(out), "--no-plots", "-q"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    _check_contract(report)
+    assert report["identifiable"]["mass"] is False  # one orientation: m g and a bias are one number
+    relative = [c["heldout_loss_relative"] for c in report["kinematics_selection"]["candidates"]]
+    assert None in relative and all(r is None or np.isfinite(r) for r in relative)
+    assert (out / "report.md").read_text().count("| n/a |") == relative.count(None)
+

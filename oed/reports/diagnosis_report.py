@@ -23,6 +23,12 @@ from oed.reports.output import _plain, write_atomically, write_json
 FIGURES = ("residual.png", "spectrum.png", "autocorrelation.png")
 
 
+def _fmt(value, spec: str) -> str:
+    """``value`` formatted with ``spec``, or "n/a" where the payload holds null (a non-finite number,
+    :func:`~oed.identify.payload.finite_payload`)."""
+    return "n/a" if value is None else format(value, spec)
+
+
 def write_diagnosis(out_dir: Path, diagnosis: Diagnosis, payload: dict | None = None,
                     plots: bool = True, log_name: str = "log", robot_files=None) -> dict:
     """Write report.json, report.md and (with ``plots``) the figures into out_dir; returns the payload.
@@ -101,8 +107,9 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
                   "| --- | --- | --- | --- | --- |"]
         for e in p["effects"]:
             ev = e["evidence"]
-            lines.append(f"| `{e['name']}` | {_parameters(e)} | {ev['heldout_loss_reduction']:.1%} | "
-                         f"{ev['t_statistic']:.3g} | {ev['p_value']:.2g} |")
+            lines.append(f"| `{e['name']}` | {_parameters(e)} | "
+                         f"{_fmt(ev['heldout_loss_reduction'], '.1%')} | "
+                         f"{_fmt(ev['t_statistic'], '.3g')} | {_fmt(ev['p_value'], '.2g')} |")
         lines += [""] + [f"Note on `{e['name']}`: {e['note']}." for e in p["effects"] if e.get("note")]
         for removed in p.get("removed", []):
             lines.append(f"`{removed['name']}` was added, then taken out: with the later effects in, it no "
@@ -178,7 +185,7 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
               f"(a candidate counts when p < {0.01:g} / number of candidates).", ""]
     for k, round_ in enumerate(p["rounds"], start=1):
         lines.append(f"Round {k}: " + ", ".join(
-            f"`{c['name']}` {c['heldout_loss_reduction']:+.1%} (t = {c['t_statistic']:.2g}"
+            f"`{c['name']}` {_fmt(c['heldout_loss_reduction'], '+.1%')} (t = {_fmt(c['t_statistic'], '.2g')}"
             + (", counts)" if c["supported"] else ")") for c in round_))
     analysis = p["residual_analysis"]
     if "after" in analysis and "before" in analysis:  # a motion log (rows of a static one have no spectrum)
@@ -196,10 +203,12 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
     selection = p.get("kinematics_selection")
     if selection:
         lines += ["## Kinematic sources", "", f"Chosen by {selection['test']}: {selection['chosen']}; "
-                  f"held-out loss {selection['heldout_loss_reduction_vs_baseline']:+.1%} lower than the "
+                  "held-out loss "
+                  f"{_fmt(selection['heldout_loss_reduction_vs_baseline'], '+.1%')} lower than the "
                   f"gravity-only baseline ({selection['baseline']}).", "",
                   "| sources | held-out loss / baseline's |", "| --- | --- |"]
-        lines += [f"| {c['sources']}{' (chosen)' if c['chosen'] else ''} | {c['heldout_loss_relative']:.3g} |"
+        lines += [f"| {c['sources']}{' (chosen)' if c['chosen'] else ''} | "
+                  f"{_fmt(c['heldout_loss_relative'], '.3g')} |"
                   for c in selection["candidates"]]
         lines.append("")
     for rejected in p.get("rejected", []):
