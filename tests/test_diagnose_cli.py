@@ -202,3 +202,20 @@ def test_a_log_that_never_moves_with_a_dead_torque_channel_writes_its_report(tmp
     assert None in relative and all(r is None or np.isfinite(r) for r in relative)
     assert (out / "report.md").read_text().count("| n/a |") == relative.count(None)
 
+
+def test_samples_count_the_logs_rows_when_rows_were_dropped(tmp_path, empty_robot):
+    """A log with 5% of its rows dropped: the motion is on a uniform grid that fills the gaps, but
+    report.json's samples count the log's rows (the contract: never more than the log has). The
+    reference is the log's own time stamps against the hold-out boundary."""
+    motion = sinusoid_motion(empty_robot, seed=1, duration=6.0, rate=200.0)
+    log = simulate_measurements(motion, GroundTruth(0.8, (0.0, 0.01, 0.05), (1e-3, 1e-3, 1e-3)),
+                                np.random.default_rng(0), None, Acquisition(drop=0.05))
+    csv_path, _ = write_log(tmp_path / "dropped", log)
+    out = tmp_path / "out"
+    assert main(["diagnose", str(csv_path), "--out", str(out), "--no-plots", "-q", "--effects", "none"]) == 0
+    samples = json.loads((out / "report.json").read_text())["samples"]
+    boundary = log.t[0] + 0.8 * (log.t[-1] - log.t[0])
+    before, after = int(np.sum(log.t < boundary)), int(np.sum(log.t >= boundary))
+    assert samples["rows"] == len(log.t) == before + after
+    assert 0.9 * before <= samples["fit"] <= before and 0.85 * after <= samples["holdout"] <= after
+    assert samples["estimate"] <= samples["rows"] and samples["fit"] + samples["holdout"] <= samples["rows"]

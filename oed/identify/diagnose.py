@@ -138,6 +138,7 @@ class Diagnosis:
     before_final: Fit | None = None  # the rigid body alone, refitted on every usable sample
     before_final_pi: np.ndarray | None = None
     rows_in_log: int = 0
+    log_t: np.ndarray | None = None  # the log's own time stamps (the motion is on a uniform grid)
     flexible_vs_delay: dict | None = None
     static_labels: np.ndarray | None = None  # a static-pose log: the pose of each row
     modes: dict | None = None  # how many modes the flexible fit has, and the evidence (modes.py)
@@ -358,7 +359,7 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
                           before_final=before_final,
                           before_final_pi=_consistent(before_final, options.mass, None, stops, "before"),
                           projection_notes=projection_notes(stops),
-                          rows_in_log=len(log.t), flexible_vs_delay=comparison,
+                          rows_in_log=len(log.t), log_t=np.asarray(log.t), flexible_vs_delay=comparison,
                           static_labels=static_labels,
                           modes=selections.get("flexible") if "flexible" in after.effects else None,
                           mode_fits=(selections.get("flexible_fits", []) if "flexible" in after.effects

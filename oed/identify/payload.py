@@ -261,6 +261,18 @@ def effect_parameters(result: Fit, name: str) -> tuple[dict, dict]:
                         for k, v in parameters.items()}
 
 
+def _log_rows(d, mask: np.ndarray) -> int:
+    """How many of the log's rows lie behind the grid samples ``mask`` (M,) bool selects: each row
+    counts where its nearest grid time is selected. The motion is on a uniform grid, which fills
+    the gaps of dropped rows, so the grid's own count may exceed the log's rows."""
+    t = d.motion.t
+    if d.log_t is None or len(t) < 2:
+        return int(mask.sum())
+    right = np.clip(np.searchsorted(t, d.log_t), 1, len(t) - 1)
+    nearest = np.where(np.abs(d.log_t - t[right - 1]) <= np.abs(t[right] - d.log_t), right - 1, right)
+    return int(mask[nearest].sum())
+
+
 def report_payload(d: Diagnosis) -> dict:
     """``report.json`` as ``docs/outputs.md`` says, with more keys for people."""
     effects = []
@@ -286,9 +298,9 @@ def report_payload(d: Diagnosis) -> dict:
         **estimates,
         "identifiable": identifiability(d.final_pi if d.final is not None else d.after_pi,
                                         d.final or d.after, d.options.mass is not None),
-        "samples": {"rows": d.rows_in_log or int(len(d.motion.t)), "fit": int(d.fit_rows.sum()),
-                    "holdout": int(d.holdout_rows.sum()),
-                    "estimate": int(d.motion.valid.sum() if d.final is not None else d.fit_rows.sum())},
+        "samples": {"rows": d.rows_in_log or int(len(d.motion.t)), "fit": _log_rows(d, d.fit_rows),
+                    "holdout": _log_rows(d, d.holdout_rows),
+                    "estimate": _log_rows(d, d.motion.valid if d.final is not None else d.fit_rows)},
         "static_poses": d.static,
         "not_determinable": dict(static.NOT_DETERMINABLE) if d.static else {},
         "orientations": None if not d.static else int(len(np.unique(d.static_labels))),
