@@ -34,6 +34,7 @@ from oed.identify.residuals import (
     motion_band,
 )
 from oed.model.effects import EFFECTS
+from oed.model.effects.flexible import modes_of
 
 #: A damping ratio this close to its bound of 1 is at the bound: the mode acts as a filter.
 DAMPING_BOUND = 0.99
@@ -106,6 +107,15 @@ def free_response_excess(problem: Regression, result: Fit) -> float:
     return float(np.max(np.abs(response).max(axis=0) / np.maximum(span, 1e-300)))
 
 
+def _resolvable_band(problem: Regression) -> tuple[float, float]:
+    """(lowest, highest) frequency (Hz) a mode fitted to ``problem``'s rows can be told at: one period
+    over the time the rows span (a slower "mode" is a trend, a drift's or a bias's), and the Nyquist
+    frequency of the grid (a faster one aliases)."""
+    t = problem.ctx.t[problem.rows]
+    span = float(t[-1] - t[0]) if len(t) > 1 else 0.0
+    return (1.0 / span if span > 0 else np.inf), 0.5 * problem.ctx.rate
+
+
 def undetermined(result: Fit, name: str, problem: Regression | None = None) -> str | None:
     """Why the fit does not determine effect ``name`` (None when it does).
 
@@ -133,6 +143,14 @@ def undetermined(result: Fit, name: str, problem: Regression | None = None) -> s
             if not std_log_f < 1.0:
                 which = "its frequency" if len(theta) == 2 else f"mode {k // step + 1}'s frequency"
                 return f"{which} is not determined (σ of ln f = {std_log_f:.3g} ≥ 1: σ_f > f)"
+        if problem is not None:
+            resolvable = _resolvable_band(problem)
+            for k, (frequency, _, _) in enumerate(modes_of(theta)):
+                if not resolvable[0] < frequency < resolvable[1]:
+                    which = "its frequency" if len(theta) == 2 else f"mode {k + 1}'s frequency"
+                    return (f"{which} ({frequency:.3g} Hz) lies outside what the samples resolve "
+                            f"({resolvable[0]:.3g} Hz, one period over the fitted time, to "
+                            f"{resolvable[1]:.3g} Hz, half the sampling rate)")
         excess = 0.0 if problem is None else free_response_excess(problem, result)
         if excess > 1.0:  # a transient larger than everything measured is not a fit of the data
             return (f"its free response from the fitted initial state is {excess:.3g}× the measured "

@@ -133,3 +133,23 @@ def test_near_copies_of_a_noise_free_source_do_not_hide_the_inertial_terms(empty
     assert payload["kinematics"]["inertial_terms"]
     after = payload["after"]
     assert np.all(np.abs(np.subtract(after["com"], com)) <= 3 * np.asarray(after["std"]["com"]))
+
+
+@pytest.mark.parametrize("frequency, outside", [(0.04, True), (12.0, True), (2.0, False)])
+def test_a_mode_the_samples_cannot_resolve_is_not_added(frequency, outside):
+    """A log of 20 s at 20 Hz resolves modes between one period over its span (0.05 Hz) and its
+    Nyquist frequency (10 Hz): a 0.04 Hz "mode" is a trend, a 12 Hz one aliases; a 2 Hz mode with a
+    determined frequency stands."""
+    from types import SimpleNamespace
+
+    from oed.model.effects.flexible import theta_of
+
+    theta = theta_of([(frequency, 0.05, np.ones(6))])
+    fake = SimpleNamespace(layout={"flexible": slice(0, 8)}, linear={}, transforms={"flexible": theta},
+                           covariance=np.eye(8) * 1e-6)
+    t = np.arange(0.0, 20.0 + 1e-9, 0.05)  # 401 samples at 20 Hz, 20 s
+    problem = SimpleNamespace(ctx=SimpleNamespace(t=t, rate=20.0, t0=0.0), rows=np.ones(len(t), bool))
+    if outside:
+        assert "outside what the samples resolve" in undetermined(fake, "flexible", problem)
+    else:
+        assert undetermined(fake, "flexible") is None
