@@ -219,3 +219,22 @@ def test_samples_count_the_logs_rows_when_rows_were_dropped(tmp_path, empty_robo
     assert samples["rows"] == len(log.t) == before + after
     assert 0.9 * before <= samples["fit"] <= before and 0.85 * after <= samples["holdout"] <= after
     assert samples["estimate"] <= samples["rows"] and samples["fit"] + samples["holdout"] <= samples["rows"]
+
+
+@pytest.mark.parametrize("content, pattern", [
+    (None, "cannot read the --prior file (No such file or directory)"),
+    ("{not json", "not JSON"),
+    ("[1, 2]", "expected a JSON object"),
+])
+def test_a_bad_prior_file_is_one_line_naming_it(tmp_path, capsys, empty_robot, content, pattern):
+    motion = sinusoid_motion(empty_robot, seed=1, duration=4.0, rate=100.0)
+    log = simulate_measurements(motion, GroundTruth(0.8, (0.0, 0.01, 0.05), (1e-3, 1e-3, 1e-3)),
+                                np.random.default_rng(0), None, Acquisition())
+    csv_path, _ = write_log(tmp_path / "run", log)
+    prior = tmp_path / "result.json"
+    if content is not None:
+        prior.write_text(content)
+    assert main(["diagnose", str(csv_path), "--out", str(tmp_path / "out"), "--prior", str(prior)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(prior) in err and pattern in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()

@@ -167,8 +167,18 @@ def shape_prior(text: str | None, result_path: str | None):
             raise SpecError("--shape", "shape", f"not YAML flow syntax: {error}") from None
         return parse_shape(data, "--shape")
     if result_path is not None:
-        with open(result_path, encoding="utf-8") as f:
-            result = json.load(f)
+        try:
+            with open(result_path, encoding="utf-8") as f:
+                result = json.load(f)
+        except OSError as error:
+            raise SpecError(result_path, "", f"cannot read the --prior file ({error.strerror or error}); "
+                            "expected the result.json of an oed design") from None
+        except ValueError as error:  # json.JSONDecodeError, or bytes that are not UTF-8
+            raise SpecError(result_path, "", f"not JSON ({error}); expected the result.json of an oed "
+                            "design") from None
+        if not isinstance(result, dict):
+            raise SpecError(result_path, "", f"expected a JSON object (an oed design's result.json), got a "
+                            f"{type(result).__name__}")
         for holder in (result, result.get("spec") or {}):
             shape = (holder.get("object") or {}).get("shape")
             if shape is not None:
