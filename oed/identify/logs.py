@@ -131,6 +131,12 @@ def read_table(path: Path, error: type[Exception] = LogError) -> tuple[list[str]
     if not rows:
         raise error(f"{path}: empty file; expected a header row and samples")
     header = [name.strip() for name in rows[0]]
+    if len(header) == 1:  # another separator: the whole header read as one column name
+        found = [sep for sep in (";", "\t", "|", " ") if sep in header[0].strip()]
+        if found:
+            name = header[0] if len(header[0]) <= 40 else header[0][:40] + "…"
+            raise error(f"{path}: row 1: one column {name!r}; expected comma-separated "
+                        f"columns (the header looks separated by {found[0]!r})")
     body = rows[1:]
     if not body:
         raise error(f"{path}: no samples after the header row")

@@ -116,3 +116,19 @@ def test_missing_metadata_and_extra_columns(tmp_path):
     path = _write(tmp_path, f"{POSE_HEADER},temperature\n{GOOD_ROW},21.5\n", "kinematics: pose\noperator: x\n")
     log = read_log(path)
     assert log.force.tolist() == [[1.0, 2.0, 3.0]] and log.omega is None
+
+
+def test_a_log_with_another_separator_says_so(tmp_path):
+    """A semicolon-separated log (a spreadsheet's export): the header reads as one column; the error
+    says which separator it looks like rather than listing every column as missing or not a number."""
+    from oed.errors import LogError
+    from oed.identify.logs import read_table
+
+    path = tmp_path / "semicolon.csv"
+    path.write_text("t;fx;fy;fz;tx;ty;tz\n0;1;2;3;4;5;6\n")
+    with pytest.raises(LogError, match=r"row 1: one column 't;fx;fy;fz;tx;ty;tz'; expected comma-separated "
+                                       r"columns \(the header looks separated by ';'\)"):
+        read_table(path)
+    single = tmp_path / "single.csv"  # one column and no other separator: read as it is
+    single.write_text("t\n0\n1\n")
+    assert read_table(single)[0] == ["t"]
