@@ -174,3 +174,67 @@ def test_a_tared_log_before_its_bias_reads_not_determined(tmp_path, capsys, capl
     assert "omega: neglected" in markdown and "differentiated pose" not in markdown
     stops = [r for r in caplog.records if "did not converge" in r.getMessage()]
     assert len(stops) == 1 and "'before'" in stops[0].getMessage()
+
+
+
+def test_a_log_that_never_moves_with_a_dead_torque_channel_writes_its_report(tmp_path):
+    """A robot standing still, its torque channels stuck at one value: the kinematic sources' held-out
+    losses are ~0 against ~0 (rounding), so their ratios are not finite. The report.json holds null
+    there (the contract) and report.md says n/a, rather than the command dying while writing it."""
+    import dataclasses
+
+    from oed.identify.logs import read_log
+
+    source = tmp_path / "moving"
+    assert main(["simulate", "stop-and-go", "--out", str(source), "--form", "pose", "--noise-force", "0.05",
+                 "--noise-torque", "0.005", "--effect", "bias=0.4,-0.2,0.1,0.01,0,0", "--seed", "3"]) == 0
+    log = read_log(str(source) + ".csv")
+    streams = ("position", "quaternion", "omega", "acc", "domega", "torque")
+    still = {name: np.repeat(getattr(log, name)[:1], len(log.t), axis=0) for name in streams}
+    force = log.force[:1] + np.random.default_rng(0).normal(0.0, 0.05, log.force.shape)
+    csv_path, _ = write_log(tmp_path / "still", dataclasses.replace(log, force=force, **still))
+    out = tmp_path / "out"
+    assert main(["diagnose", str(csv_path), "--out", str(out), "--no-plots", "-q"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    _check_contract(report)
+    assert report["identifiable"]["mass"] is False  # one orientation: m g and a bias are one number
+    relative = [c["heldout_loss_relative"] for c in report["kinematics_selection"]["candidates"]]
+    assert None in relative and all(r is None or np.isfinite(r) for r in relative)
+    assert (out / "report.md").read_text().count("| n/a |") == relative.count(None)
+
+
+def test_samples_count_the_logs_rows_when_rows_were_dropped(tmp_path, empty_robot):
+    """A log with 5% of its rows dropped: the motion is on a uniform grid that fills the gaps, but
+    report.json's samples count the log's rows (the contract: never more than the log has). The
+    reference is the log's own time stamps against the hold-out boundary."""
+    motion = sinusoid_motion(empty_robot, seed=1, duration=6.0, rate=200.0)
+    log = simulate_measurements(motion, GroundTruth(0.8, (0.0, 0.01, 0.05), (1e-3, 1e-3, 1e-3)),
+                                np.random.default_rng(0), None, Acquisition(drop=0.05))
+    csv_path, _ = write_log(tmp_path / "dropped", log)
+    out = tmp_path / "out"
+    assert main(["diagnose", str(csv_path), "--out", str(out), "--no-plots", "-q", "--effects", "none"]) == 0
+    samples = json.loads((out / "report.json").read_text())["samples"]
+    boundary = log.t[0] + 0.8 * (log.t[-1] - log.t[0])
+    before, after = int(np.sum(log.t < boundary)), int(np.sum(log.t >= boundary))
+    assert samples["rows"] == len(log.t) == before + after
+    assert 0.9 * before <= samples["fit"] <= before and 0.85 * after <= samples["holdout"] <= after
+    assert samples["estimate"] <= samples["rows"] and samples["fit"] + samples["holdout"] <= samples["rows"]
+
+
+@pytest.mark.parametrize("content, pattern", [
+    (None, "cannot read the --prior file (No such file or directory)"),
+    ("{not json", "not JSON"),
+    ("[1, 2]", "expected a JSON object"),
+])
+def test_a_bad_prior_file_is_one_line_naming_it(tmp_path, capsys, empty_robot, content, pattern):
+    motion = sinusoid_motion(empty_robot, seed=1, duration=4.0, rate=100.0)
+    log = simulate_measurements(motion, GroundTruth(0.8, (0.0, 0.01, 0.05), (1e-3, 1e-3, 1e-3)),
+                                np.random.default_rng(0), None, Acquisition())
+    csv_path, _ = write_log(tmp_path / "run", log)
+    prior = tmp_path / "result.json"
+    if content is not None:
+        prior.write_text(content)
+    assert main(["diagnose", str(csv_path), "--out", str(tmp_path / "out"), "--prior", str(prior)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(prior) in err and pattern in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
