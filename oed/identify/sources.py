@@ -13,15 +13,18 @@ rigid body + bias model:
    body + bias (a − g quasi-static, ω and ω̇ neglected), the baseline a person would fit first.
 2. For a − g, then for ω with ω̇, each alternative is tried with the others held (passes repeat
    until nothing changes, so an a − g chosen without the inertial terms is judged again with
-   them); an alternative counts when its per-block log loss ratios against the current choice
-   pass the one-sided t-test (the same test as an effect's) at its share of ``ALPHA``, and the
-   one that counts with the smallest held-out loss over all blocks replaces the current choice.
-   The shares are a weighted Bonferroni split, so the chance of any false switch stays below
-   ``ALPHA``: the alternative each source's noise floor prefers (log_motion's first guess, fixed
-   before any held-out loss is seen) gets half, the others the other half in equal parts (all
-   equal parts when the first guess is not among them). Splitting equally among near-copies
-   (a noise-free gyroscope and the differentiated pose give the same ω) would test the first
-   guess at a fraction of ``ALPHA`` that only reflects how many copies the log offers.
+   them), and the one with the smallest held-out loss over all blocks replaces the current
+   choice when it is lower than the current one's. No significance test guards the switch:
+   choosing the kinematics is choosing how to predict, not a claim that an effect exists, and
+   the held-out loss already charges a model for its parameters (the inertial terms' six are
+   paid for in the blocks they do not help). A test there kept the gravity-only model on a
+   50 Hz stop-and-go log (8 blocks, half of them at rest; the accelerometer 85 % better held
+   out, p 0.006) that then predicted its hold-out 13× worse than plain least squares with the
+   accelerometer. Each alternative's one-sided t-test p-value against the current choice (the
+   same test as an effect's) is still reported, and it breaks ties: among the alternatives as
+   good as the best (not significantly worse at ``ALPHA`` over their number), the one each
+   source's noise floor prefers (log_motion's first guess, fixed before any held-out loss is
+   seen) is taken.
 3. Every choice is fitted with the same channel weights (those of the gravity-only fit), and two
    choices are compared on the grid times valid for both, so the losses compare.
 
@@ -90,8 +93,9 @@ class SourceChoice:
     improvement: float  # 1 − L_chosen / L_baseline over all blocks
 
     def as_dict(self) -> dict:
-        return {"test": "blocked cross-validation of the rigid body + bias, one-sided t-test on per-block "
-                        "log held-out loss ratios against the current choice",
+        return {"test": "blocked cross-validation of the rigid body + bias: the lower held-out loss over all "
+                        "blocks decides; each candidate's one-sided t-test p-value on per-block log held-out "
+                        "loss ratios against the current choice is reported",
                 "baseline": self.baseline.label(), "chosen": self.chosen.label(),
                 "heldout_loss_reduction_vs_baseline": self.improvement, "candidates": self.scores}
 
@@ -166,15 +170,6 @@ def _pairs(config: Configuration) -> list[tuple[str, str]]:
     return [("omega", config.omega), ("domega", domega), ("specific_force", config.specific_force)]
 
 
-def _thresholds(options: list[Configuration], preferred: list[Configuration]) -> dict:
-    """Each option's level (weighted Bonferroni, summing to ALPHA): half for the first guess
-    (``preferred``, at most one), the other half shared equally; equal parts without one."""
-    first = preferred[0] if preferred and len(options) > 1 else None
-    if first is None:
-        return {c: ALPHA / len(options) for c in options}
-    return {c: ALPHA / 2 if c == first else ALPHA / (2 * (len(options) - 1)) for c in options}
-
-
 def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds: int, ctx) -> SourceChoice:
     """The sources that predict held-out blocks of ``rows`` best (module doc). σ (6,) channel weights.
 
@@ -226,11 +221,10 @@ def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds
             if not options:
                 continue
             tried.update(options)
-            thresholds = _thresholds(options, [c for c in options if _agrees(c, default, stage)])
             passing = []
             for c in options:
-                counts, p_values[c] = significant(current, c, thresholds[c])
-                if counts:
+                p_values[c] = significant(current, c, ALPHA)[1]
+                if reduction(current, c) > 0:
                     passing.append(c)
             if not passing:
                 continue

@@ -281,7 +281,7 @@ def test_a_noisy_accelerometer_does_not_bias_the_mass(motions):
     noisy = dataclasses.replace(log, acc=log.acc + 1.0 * rng.standard_normal(log.acc.shape),
                                 position=log.position + 0.01 * rng.standard_normal(log.position.shape))
     d = diagnose(noisy, DiagnoseOptions(candidates=()))
-    assert d.motion.sources["specific_force"] == "accelerometer, smoothed"
+    assert d.motion.sources["specific_force"].startswith("accelerometer, smoothed")
     truth = OBJECTS["A"].mass
     # the same fit with the raw accelerometer in the regressor
     Y = regressor_samples(noisy.omega, noisy.domega, noisy.acc, np.zeros_like(noisy.omega))

@@ -103,16 +103,50 @@ def test_the_source_comparison_is_scipys_one_sided_t_test_on_the_log_loss_ratios
     assert significant == bool(candidate.sum() < current.sum() and reference < 0.5)
 
 
-def test_the_levels_of_the_alternatives_sum_to_alpha_with_half_for_the_first_guess():
-    """Weighted Bonferroni: any false switch has probability ≤ Σ levels = ALPHA (union bound)."""
-    from oed.identify.residuals import ALPHA
-    from oed.identify.sources import Configuration, _thresholds
+def test_neglected_signals_are_named_so_and_no_source_is_claimed_for_them():
+    """The gravity-only configuration (ω and ω̇ neglected): the contract's words leave out the
+    sources of ω and ω̇ and list them as neglected, and the sources people read say so."""
+    from oed.identify.sources import NEGLECTED, Configuration, described_sources
 
-    options = [Configuration(o, d, "position") for o in ("gyro", "pose") for d in ("differentiated", "logged")]
-    levels = _thresholds(options, [options[0]])
-    assert sum(levels.values()) == pytest.approx(ALPHA, rel=1e-12)
-    assert levels[options[0]] == pytest.approx(ALPHA / 2) and levels[options[3]] == pytest.approx(ALPHA / 6)
-    assert set(_thresholds(options, []).values()) == {ALPHA / 4}
+    config = Configuration(NEGLECTED, NEGLECTED, "quasi-static")
+    words = config.as_dict()
+    assert "omega" not in words and "domega" not in words
+    assert words["neglected"] == ["omega", "domega"] and words["inertial_terms"] is False
+    sources = described_sources({"omega": "gyroscope", "domega": "logged", "specific_force": "accelerometer"},
+                                config)
+    assert sources["omega"] == sources["domega"] == "neglected (taken as 0)"
+    assert sources["specific_force"].startswith("neglected (quasi-static")
+    moving = Configuration("gyro", "logged", "accelerometer 4.5").as_dict()
+    assert moving["omega"] == "gyro" and moving["accelerometer_cutoff_hz"] == 4.5 and moving["inertial_terms"]
+
+
+def test_sparse_motion_is_predicted_as_well_as_plain_least_squares(tmp_path):
+    """A stop-and-go log at 50 Hz: 8 blocks, half of them at rest, so no per-block test has power.
+    The loop's held-out force RMS is no worse than plain least squares of the rigid body + bias
+    with the logged gyroscope, angular acceleration and accelerometer, fitted on the same first
+    80 % (the reference, by numpy's lstsq); a significance test on the sources had kept the
+    gravity-only model there, 13× worse."""
+    import json
+
+    from oed.cli import main
+    from oed.identify.logs import read_log
+    from oed.model.wrench import regressor_samples
+
+    log_path = tmp_path / "sparse"
+    assert main(["simulate", "stop-and-go", "--form", "pose", "--noise-force", "0.05", "--noise-torque",
+                 "0.005", "--rate", "50", "--seed", "1", "--out", str(log_path)]) == 0
+    assert main(["diagnose", f"{log_path}.csv", "--out", str(tmp_path / "out"), "--no-plots", "-q"]) == 0
+    loop = json.loads((tmp_path / "out" / "report.json").read_text())["after"]["residual_rms_holdout"]
+    log = read_log(f"{log_path}.csv")
+    Y = regressor_samples(log.omega, log.domega, log.acc, np.zeros_like(log.omega))
+    X = np.concatenate([Y, np.broadcast_to(np.eye(6), (len(Y), 6, 6))], axis=2)
+    split = int(0.8 * len(Y))
+    weights = np.r_[np.full(3, 1 / 0.05), np.full(3, 1 / 0.005)]
+    theta = np.linalg.lstsq((X[:split] * weights[None, :, None]).reshape(-1, 16),
+                            (log.wrench[:split] * weights).reshape(-1), rcond=None)[0]
+    error = log.wrench[split:] - X[split:] @ theta
+    baseline = float(np.sqrt(np.mean(error[:, :3] ** 2)))
+    assert loop["force"] <= 1.1 * baseline
 
 
 def test_near_copies_of_a_noise_free_source_do_not_hide_the_inertial_terms(empty_robot):

@@ -460,12 +460,6 @@
   find: "p_line = -np.expm1(bands.motion_bins * np.log1p(-stats.f.sf(bands.peak / reference, 2, dof_reference)))"
   replace: "p_line = stats.f.sf(bands.peak / reference, 2, dof_reference)"
   tests: [tests/identify/test_residuals.py]
-- name: sources-threshold-without-bonferroni
-  class: family-wise
-  file: oed/identify/sources.py
-  find: "return {c: ALPHA / 2 if c == first else ALPHA / (2 * (len(options) - 1)) for c in options}"
-  replace: "return {c: ALPHA for c in options}"
-  tests: [tests/identify/test_sources.py]
 - name: spectral-peaks-per-bin-level
   class: family-wise
   file: oed/identify/residuals.py
@@ -533,6 +527,12 @@
   find: "return float(t_stat), float(stats.t.sf(t_stat, len(ratios) - 1))"
   replace: "return float(t_stat), float(stats.t.sf(t_stat, len(ratios)))"
   tests: [tests/identify/test_evidence.py, tests/identify/test_sources.py]
+- name: sources-switch-only-when-significant
+  class: cross-validation
+  file: oed/identify/sources.py
+  find: "if reduction(current, c) > 0:"
+  replace: "if significant(current, c, ALPHA / len(options))[0]:"
+  tests: [tests/identify/test_sources.py]
 - name: heldout-t-test-population-spread
   class: cross-validation
   file: oed/identify/evidence.py
