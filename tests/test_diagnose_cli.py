@@ -77,6 +77,8 @@ def test_effects_none_and_no_plots(tmp_path, empty_robot):
 
 @pytest.mark.parametrize("extra, pattern", [
     (["--effects", "bias,wobble"], "unknown effect 'wobble'"),
+    (["--effects", "bias,,delay"], "an empty effect name in 'bias,,delay'"),
+    (["--effects", "bias,delay,bias"], "effect 'bias' given twice"),
     (["--holdout", "0.95"], "expected a fraction"),
     (["--mass", "-1"], "expected a number > 0"),
 ])

@@ -45,18 +45,23 @@ __all__ = ["ADDITIVE_ORDER", "CHAIN", "EFFECTS", "GAIN_PRIOR_STD", "MARGINALISAB
 def parse_effect_names(text: str) -> tuple[str, ...]:
     """``"bias,delay"`` → ("bias", "delay"); ``"none"`` → (); ``"all"`` → every effect.
 
-    Raises ValueError naming an unknown effect.
+    Raises ValueError naming an unknown effect, an empty name (``"bias,,delay"``) or one given twice.
     """
     text = text.strip()
     if text == "none":
         return ()
     if text == "all":
         return tuple(EFFECTS)
-    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    expected = f"expected a comma-separated list of {', '.join(EFFECTS)}, or none, or all"
+    names = tuple(n.strip() for n in text.split(","))
+    if not any(names) or "" in names:
+        raise ValueError(f"an empty effect name in {text!r}; {expected}")
     unknown = [n for n in names if n not in EFFECTS]
-    if unknown or not names:
-        raise ValueError(f"unknown effect {unknown[0] if unknown else text!r}; "
-                         f"expected a comma-separated list of {', '.join(EFFECTS)}, or none, or all")
+    if unknown:
+        raise ValueError(f"unknown effect {unknown[0]!r}; {expected}")
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise ValueError(f"effect {repeated[0]!r} given twice in {text!r}; {expected}")
     return names
 
 
