@@ -145,20 +145,30 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
             return "not determined"
         return _vector(value, std, scale)
 
+    def seen_before(group):
+        return b.get("determined", {}).get(group, True)
+
+    def after_cell(group, value, std, scale=1.0):
+        # identifiability is the reported (after) object's; the rigid body alone has its own
+        if ident.get(group, True):
+            return cell(a, group, value, std, scale)
+        return "not identifiable with the effects found" if seen_before(group) else \
+            "not identifiable from this motion"
+
     def row(name, key, scale, unit, group):
-        if not ident.get(group, True):
+        if not ident.get(group, True) and not seen_before(group):
             missing = "not identifiable from this motion"
             return f"| {name} [{unit}] | {missing} | {missing} |"
         return (f"| {name} [{unit}] | {cell(b, group, b[key], b['std'][key], scale)} | "
-                f"{cell(a, group, a[key], a['std'][key], scale)} |")
+                f"{after_cell(group, a[key], a['std'][key], scale)} |")
 
     lines += [row("mass", "mass", 1.0, "kg", "mass"), row("COM", "com", 1000.0, "mm", "com")]
-    if ident.get("inertia", False):
+    if ident.get("inertia", False) or (seen_before("inertia") and "inertia" in b.get("determined", {})):
         for label, (i, j) in (("Ixx", (0, 0)), ("Iyy", (1, 1)), ("Izz", (2, 2)),
                               ("Ixy", (0, 1)), ("Ixz", (0, 2)), ("Iyz", (1, 2))):
             lines.append(f"| {label} [kg·m²] | "
                          f"{cell(b, 'inertia', b['inertia'][i][j], b['std']['inertia'][i][j])} | "
-                         f"{cell(a, 'inertia', a['inertia'][i][j], a['std']['inertia'][i][j])} |")
+                         f"{after_cell('inertia', a['inertia'][i][j], a['std']['inertia'][i][j])} |")
     else:
         lines.append("| inertia | not identifiable from this motion (a principal moment not determined) | "
                      "not identifiable from this motion |")
