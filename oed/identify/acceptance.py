@@ -120,8 +120,8 @@ def undetermined(result: Fit, name: str, problem: Regression | None = None) -> s
     """Why the fit does not determine effect ``name`` (None when it does).
 
     An effect is kept only when every standard deviation of its parameters is finite and its size
-    stands out of its own uncertainty: the norm of θ (its distance from "no effect") is larger
-    than the standard deviation of θ along that direction. A flexible mode also needs its
+    stands out of its own uncertainty: the Wald statistic θᵀ Σ⁻¹ θ of its distance from "no
+    effect" exceeds its number of parameters (for one parameter, |θ| > σ). A flexible mode also needs its
     frequency determined (σ of ln f below 1, i.e. σ_f < f) and, given ``problem``, its free
     response from the fitted initial state within the measured wrench's range
     (:func:`free_response_excess`). A scale whose gains leave three
@@ -163,10 +163,16 @@ def undetermined(result: Fit, name: str, problem: Regression | None = None) -> s
     size = float(np.linalg.norm(theta))
     if size == 0.0:
         return "its parameters are zero"
-    direction = theta / size
-    std = float(np.sqrt(max(direction @ covariance @ direction, 0.0)))
-    if not std < size:
-        return f"its size ({size:.3g}) is within its standard deviation ({std:.3g})"
+    # The Wald statistic θᵀ Σ⁺ θ against its number of parameters k, what noise alone gives on
+    # average (χ²_k has mean k); for one parameter, |θ| > σ. Measured in θ's own covariance, a
+    # direction the data hardly see (a common torque gain against the COM's size) weighs by what
+    # the data say of it, rather than spreading its variance over the effect's whole size.
+    wald = float(theta @ np.linalg.pinv(covariance, rcond=1e-12, hermitian=True) @ theta)
+    if not wald > len(theta):
+        direction = theta / size
+        std = float(np.sqrt(max(direction @ covariance @ direction, 0.0)))
+        return (f"its size ({size:.3g}) is within its standard deviation ({std:.3g} along it; "
+                f"θᵀ Σ⁻¹ θ = {wald:.3g}, not above its {len(theta)} parameters)")
     return None
 
 

@@ -69,6 +69,23 @@ def test_an_effect_within_its_standard_deviation_is_not_added():
     assert "infinite" in undetermined(FakeFit(0.01, np.inf), "delay")
 
 
+def test_an_effect_is_judged_in_its_own_covariance():
+    """Two gains, one the data fix (σ 1e-3) and one they hardly see (σ 1): θ = (0.05, 0.05) stands
+    out (θᵀ Σ⁻¹ θ = 2500 + 0.0025 > 2, closed form) although the standard deviation along θ
+    (0.707) exceeds its size (0.0707); θ = (0.009, 0.009) with σ 0.01 each does not (1.62 < 2: each
+    component within its σ, as two pure-noise gains would be, though ‖θ‖ = 0.0127 > σ)."""
+    class FakeFit:
+        def __init__(self, theta, covariance):
+            self.layout = {"scale": slice(0, 2)}
+            self.linear: dict = {}
+            self.transforms = {"scale": np.asarray(theta, dtype=float)}
+            self.covariance = np.asarray(covariance, dtype=float)
+
+    assert undetermined(FakeFit([0.05, 0.05], np.diag([1e-6, 1.0])), "scale") is None
+    reason = undetermined(FakeFit([0.009, 0.009], np.diag([1e-4, 1e-4])), "scale")
+    assert "θᵀ Σ⁻¹ θ = 1.62, not above its 2 parameters" in reason
+
+
 def test_a_gain_beyond_its_prior_or_an_undetermined_mode_is_not_added():
     """The issue's 4× torque gains are refused (3σ of the ln s ~ N(0, 0.1²) prior: a gain of 1.35),
     and so is a mode whose frequency's σ exceeds the frequency (σ of ln f ≥ 1)."""

@@ -533,6 +533,12 @@
   find: "if reduction(current, c) > 0:"
   replace: "if significant(current, c, ALPHA / len(options))[0]:"
   tests: [tests/identify/test_sources.py]
+- name: wald-against-one
+  class: identifiability
+  file: oed/identify/acceptance.py
+  find: "if not wald > len(theta):"
+  replace: "if not wald > 1:"
+  tests: [tests/identify/test_sources.py]
 - name: heldout-t-test-population-spread
   class: cross-validation
   file: oed/identify/evidence.py
