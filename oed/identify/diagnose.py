@@ -198,7 +198,7 @@ def _refit(problem: Regression, current: Fit, candidate: Candidate, folds=None,
 
 
 def _prune(problem: Regression, current: Fit, added: list, folds: int, removed: list,
-           report: Callable[[str], None]) -> tuple[Fit, list]:
+           report: Callable[[str], None], included: tuple[str, ...] = ()) -> tuple[Fit, list]:
     """The backward step: an effect added earlier that no longer counts, now that others are in, goes.
 
     Each earlier effect is tested as a candidate against the current model without it (the same
@@ -206,6 +206,8 @@ def _prune(problem: Regression, current: Fit, added: list, folds: int, removed: 
     good (it does not return to the candidates, so the loop cannot cycle).
     """
     for name, _ in list(added[:-1]):
+        if name in included:  # in the model by construction (a static-pose log's bias)
+            continue
         effects = tuple(e for e in current.effects if e != name)
         transforms = {k: v for k, v in current.transforms.items() if k != name}
         reduced = fit(problem, effects, current.sigma, transforms)
@@ -287,13 +289,14 @@ def _diagnose_static(log: MeasuredLog, options: DiagnoseOptions, rest: np.ndarra
     poses = [np.nonzero(labels == k)[0] for k in np.unique(labels[fit_rows])]
     candidates = [n for n in EFFECTS if n in options.candidates and n not in static.NOT_DETERMINABLE]
     return _search(log, options, motion, fit_rows, holdout_rows, ctx, poses, candidates, report,
-                   static_labels=labels)
+                   static_labels=labels, included=tuple(n for n in static.STATIC_MODEL if n in candidates))
 
 
 def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates, report,
-            sources=None, static_labels=None) -> Diagnosis:
+            sources=None, static_labels=None, included: tuple[str, ...] = ()) -> Diagnosis:
     """Steps 2–6 of the module doc on a motion whose sources are chosen. ``folds``: a number of
-    contiguous blocks, or the blocks themselves (row indices; the poses of a static-pose log)."""
+    contiguous blocks, or the blocks themselves (row indices; the poses of a static-pose log).
+    ``included``: effects in the model from the start (their evidence reported, never pruned)."""
     Y = regressor_of(motion.omega, motion.domega, motion.specific_force)
     problem = Regression(Y=Y, wrench=motion.wrench, rows=fit_rows, ctx=ctx, mass=options.mass)
     report("rigid-body fit")
@@ -301,6 +304,13 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
     current, added, rounds, removed, rejected = before, [], [], [], []
     selections: dict = {}
     remaining = list(candidates)
+    if included:
+        report(f"in the model from the start: {', '.join(included)}")
+        evidence = screen(problem, before, list(included), folds)
+        current = fit(problem, ordered(included), noise_sigma(before, problem))
+        why = "in a static-pose log's model from the start: mass, COM and bias are what static poses give"
+        added = [(c.name, dataclasses.replace(c, included=why)) for c in evidence]
+        remaining = [n for n in remaining if n not in included]
     while remaining:
         report(f"testing {', '.join(remaining)}")
         results = screen(problem, current, remaining, folds)
@@ -319,7 +329,7 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
                 current = refitted
                 added.append((best.name, best))
                 remaining.remove(best.name)
-                current, added = _prune(problem, current, added, folds, removed, report)
+                current, added = _prune(problem, current, added, folds, removed, report, included)
                 break
         else:
             break

@@ -50,15 +50,19 @@ class Candidate:
     p_value: float
     threshold: float
     coefficients: np.ndarray
+    included: str = ""  # why it is in the model from the start, whatever its evidence ('' if not)
 
     @property
     def supported(self) -> bool:
         return self.loss_reduction > 0 and self.p_value < self.threshold
 
     def evidence(self) -> dict:
-        return {"test": "blocked cross-validation, one-sided t-test on per-block log held-out loss ratios",
-                "heldout_loss_reduction": self.loss_reduction, "t_statistic": self.t_statistic,
-                "p_value": self.p_value, "p_threshold": self.threshold}
+        out = {"test": "blocked cross-validation, one-sided t-test on per-block log held-out loss ratios",
+               "heldout_loss_reduction": self.loss_reduction, "t_statistic": self.t_statistic,
+               "p_value": self.p_value, "p_threshold": self.threshold}
+        if self.included:
+            out["included"] = self.included
+        return out
 
 
 def base_columns(problem: Regression, current: Fit) -> tuple[np.ndarray, np.ndarray]:

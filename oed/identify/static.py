@@ -9,6 +9,10 @@ dynamics. So a static-pose log is read row by row (no grid, no derivatives):
 * rows whose gravity directions lie within :data:`SAME_ORIENTATION_DEG` of each other are one
   pose (a hold logged over several rows); the evidence for bias, misalignment and scale is
   leave-one-pose-out cross-validation over those poses;
+* the model includes the bias from the start (:data:`STATIC_MODEL`): mass, COM and bias are
+  what a static payload calibration estimates, and with a few poses a leave-one-pose-out test
+  has little power (7 poses, 5 before the hold-out: a 0.4 N bias gave t = 1.2 while the χ² test
+  of the residual gave p = 2e-69); its leave-one-pose-out evidence is still reported;
 * delay, drift and a flexible mode cannot be told from static poses, and the report says so;
 * at least :data:`MIN_ORIENTATIONS` distinct orientations are needed (the torque needs two
   gravity directions to fix the COM, a third to separate it from the torque bias).
@@ -33,6 +37,8 @@ SAME_ORIENTATION_DEG = 2.0
 MIN_ORIENTATIONS = 3
 #: A log whose median rotation between consecutive rows exceeds this (degrees) is read as holds.
 HOLD_STEP_DEG = 10.0
+#: The effects a static-pose log's model holds from the start (the others are candidates).
+STATIC_MODEL = ("bias",)
 #: What static poses cannot tell, for the report.
 NOT_DETERMINABLE = {
     "delay": "static poses carry no timing: the wrench does not change while a pose is held",

@@ -47,6 +47,34 @@ def test_seven_holds_give_mass_com_and_bias(empty_robot, form):
     assert payload["samples"]["estimate"] == 7
 
 
+def test_a_bias_is_in_the_model_of_a_few_holds_whatever_its_test(empty_robot):
+    """Seven holds, five before the hold-out: a leave-one-pose-out t-test of a 0.4 N bias has four
+    degrees of freedom and cannot pass, yet mass, COM and bias are what static poses give. The
+    bias is in the model from the start (its evidence reported, marked so), within 3σ of the
+    injected one, and the hold-out is predicted as well as by plain least squares of the rigid
+    body + bias on the same poses (numpy's lstsq, the reference)."""
+    from oed.model.rotations import quaternion_to_rotation
+
+    bias = InjectedBias((0.4, -0.2, 0.1), (0.01, 0.0, 0.0))
+    log = _holds(empty_robot, 7, Effects(bias=bias), seed=16)
+    d = diagnose(log)
+    payload = report_payload(d)
+    (found,) = payload["effects"]
+    assert found["name"] == "bias" and "static-pose" in found["evidence"]["included"]
+    assert found["evidence"]["p_value"] > found["evidence"]["p_threshold"]  # the test alone: no bias
+    np.testing.assert_array_less(np.abs(np.subtract(found["parameters"]["force"], bias.force)),
+                                 3 * np.asarray(found["std"]["force"]))
+    rotations = np.array([quaternion_to_rotation(q) for q in log.quaternion])
+    g_s = np.einsum("nji,j->ni", rotations, np.asarray(log.metadata.gravity, dtype=float))
+    rows = np.zeros((len(g_s), 3, 4))
+    rows[:, :, 0] = -g_s  # f = −m g_s + b_f (the torque rows give the COM; the force rows suffice here)
+    X = np.concatenate([rows, np.broadcast_to(np.eye(3), (len(g_s), 3, 3))], axis=2)
+    fit_rows, held = np.asarray(d.fit_rows), np.asarray(d.holdout_rows)
+    theta = np.linalg.lstsq(X[fit_rows].reshape(-1, 7), log.force[fit_rows].reshape(-1), rcond=None)[0]
+    baseline = float(np.sqrt(np.mean((log.force[held] - X[held] @ theta) ** 2)))
+    assert payload["after"]["residual_rms_holdout"]["force"] <= 1.1 * baseline
+
+
 def test_a_hundred_holds_find_a_misalignment(empty_robot):
     true = np.array([0.03, -0.02, 0.01])
     log = _holds(empty_robot, 100, Effects(bias=BIAS, misalignment=InjectedMisalignment(tuple(true))), seed=1)
