@@ -443,7 +443,10 @@ def real(directory: Path) -> None:
                           for k in ("mass", "com", "inertia")))
         for label in ("before", "after"):
             e = payload[label]
-            print(f"- {label}: mass {e['mass']:.4g} kg, COM {vector(np.asarray(e['com']) * 1e3, 3)} mm; "
+            seen = e.get("determined", {})
+            mass = f"{e['mass']:.4g} kg" if seen.get("mass", True) else "not determined"
+            com = f"{vector(np.asarray(e['com']) * 1e3, 3)} mm" if seen.get("com", True) else "not determined"
+            print(f"- {label}: mass {mass}, COM {com}; "
                   f"residual RMS in-sample {e['residual_rms']['force']:.4g} N, "
                   f"{e['residual_rms']['torque']:.4g} N·m; "
                   f"hold-out {e['residual_rms_holdout']['force']:.4g} N, "
