@@ -220,6 +220,26 @@ def _prune(problem: Regression, current: Fit, added: list, folds: int, removed: 
     return current, added
 
 
+def _undetermined_out(problem: Regression, current: Fit, added: list, rejected: list,
+                      report: Callable[[str], None], included: tuple[str, ...] = ()) -> tuple[Fit, list]:
+    """The final model holds only effects its data determine: an effect that the backward step left
+    undetermined (a mode whose frequency the data no longer fix once the scale it leaned on was
+    taken out) goes too, the rest refitted, until every effect left is determined."""
+    while True:
+        reasons = {name: undetermined(current, name, problem) for name, _ in added if name not in included}
+        name = next((n for n, r in reasons.items() if r), None)
+        if name is None:
+            return current, added
+        report(f"removing {name}: with the model as it ended, {reasons[name]}")
+        entry = next(c for n, c in added if n == name)
+        rejected.append({"name": name, "reason": f"no longer determined in the final model: {reasons[name]}",
+                         **entry.evidence()})
+        added = [(n, c) for n, c in added if n != name]
+        effects = tuple(e for e in current.effects if e != name)
+        transforms = {k: v for k, v in current.transforms.items() if k != name}
+        current = fit(problem, effects, current.sigma, transforms)
+
+
 def _rigid_fit(problem: Regression, sigma: np.ndarray) -> Fit:
     first = fit(problem, (), sigma)
     return fit(problem, (), noise_sigma(first, problem))
@@ -333,6 +353,7 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
                 break
         else:
             break
+    current, added = _undetermined_out(problem, current, added, rejected, report, included)
     comparison = None
     if "flexible" in current.effects and "delay" not in current.effects:
         current, comparison = flexible_or_delay(problem, current, folds)

@@ -343,3 +343,31 @@ def test_a_mode_whose_free_response_dwarfs_the_wrench_is_not_a_fit(motions):
     mode = fit(problem, ("flexible",), sigma, {"flexible": np.array([np.log(4.0), np.log(0.05 / 0.95)])})
     assert 0.0 <= free_response_excess(problem, mode) < 1.0
     assert free_response_excess(problem, fit(problem, (), sigma)) == 0.0
+
+
+def test_an_effect_the_final_model_does_not_determine_is_taken_out():
+    """The end of the search keeps only determined effects: on a log with a bias and no drift, a
+    model holding both whose drift does not stand out of its covariance (a seed chosen so) ends
+    as the bias alone, refitted (reference: the direct fit with the bias alone), and the drift is
+    listed as rejected with the reason."""
+    from support import linear_problem
+
+    from oed.identify.diagnose import _undetermined_out, undetermined
+    from oed.identify.estimate import fit
+    from oed.identify.evidence import Candidate
+
+    sigma = np.r_[np.full(3, 0.1), np.full(3, 0.01)]
+    for seed in range(20):
+        problem, _ = linear_problem(seed, bias=20.0)
+        both = fit(problem, ("bias", "drift"), sigma)
+        if undetermined(both, "drift", problem) and not undetermined(both, "bias", problem):
+            break
+    else:
+        pytest.fail("no seed with an undetermined drift")
+    entries = [(n, Candidate(n, 0.1, 5.0, 1e-4, 0.01, np.zeros(6))) for n in ("bias", "drift")]
+    rejected: list = []
+    kept, added = _undetermined_out(problem, both, entries, rejected, lambda message: None)
+    assert [n for n, _ in added] == ["bias"] and kept.effects == ("bias",)
+    alone = fit(problem, ("bias",), sigma)
+    np.testing.assert_allclose(kept.linear["bias"], alone.linear["bias"], rtol=1e-9)
+    assert rejected[0]["name"] == "drift" and "no longer determined" in rejected[0]["reason"]
