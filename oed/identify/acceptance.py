@@ -167,12 +167,28 @@ def undetermined(result: Fit, name: str, problem: Regression | None = None) -> s
     # average (χ²_k has mean k); for one parameter, |θ| > σ. Measured in θ's own covariance, a
     # direction the data hardly see (a common torque gain against the COM's size) weighs by what
     # the data say of it, rather than spreading its variance over the effect's whole size.
-    wald = float(theta @ np.linalg.pinv(covariance, rcond=1e-12, hermitian=True) @ theta)
+    wald = wald_per_parameter(result, name) * len(theta)
     if not wald > len(theta):
         direction = theta / size
         std = float(np.sqrt(max(direction @ covariance @ direction, 0.0)))
         return (f"its size ({size:.3g}) is within its standard deviation ({std:.3g} along it; "
-                f"θᵀ Σ⁻¹ θ = {wald:.3g}, not above its {len(theta)} parameters)")
+                f"θᵀ Σ⁺ θ = {wald:.3g}, not above its {len(theta)} parameters)")
     return None
+
+
+def wald_per_parameter(result: Fit, name: str) -> float:
+    """θᵀ Σ⁺ θ / k of effect ``name``'s k parameters θ in the fit's covariance Σ (data only): how far
+    the effect stands from "none" in its own uncertainty, per parameter (about 1 for pure noise).
+    Σ⁺ keeps every direction with positive variance, down to rounding (a direction the log does
+    not see has none in the pseudo-inverse covariance, and no say here)."""
+    layout = result.layout[name]
+    covariance = result.covariance[layout, layout]
+    theta = np.asarray(result.linear[name] if EFFECTS[name].linear else result.transforms[name], dtype=float)
+    if not (np.all(np.isfinite(covariance)) and np.all(np.isfinite(theta))):
+        return 0.0
+    values, vectors = np.linalg.eigh(0.5 * (covariance + covariance.T))
+    keep = values > len(theta) * np.finfo(float).eps * max(float(values.max()), 0.0)
+    projections = vectors[:, keep].T @ theta
+    return float(np.sum(projections**2 / values[keep]) / len(theta))
 
 

@@ -47,6 +47,7 @@ from oed.identify.acceptance import (  # noqa: F401 (re-exported)
     flexible_or_delay,
     free_response_excess,
     undetermined,
+    wald_per_parameter,
 )
 from oed.identify.consistent import is_physical, physically_consistent, projection_notes
 from oed.identify.estimate import Fit, Regression, evaluate_loss, fit, noise_sigma, regressor_of
@@ -227,13 +228,15 @@ def _undetermined_out(problem: Regression, current: Fit, added: list, rejected: 
     taken out) goes too, the rest refitted, until every effect left is determined."""
     while True:
         reasons = {name: undetermined(current, name, problem) for name, _ in added if name not in included}
-        name = next((n for n, r in reasons.items() if r), None)
-        if name is None:
+        failing = [n for n, r in reasons.items() if r]
+        if not failing:
             return current, added
+        # the least determined first: taking it out may leave the others determined
+        name = min(failing, key=lambda n: wald_per_parameter(current, n))
         report(f"removing {name}: with the model as it ended, {reasons[name]}")
         entry = next(c for n, c in added if n == name)
         rejected.append({"name": name, "reason": f"no longer determined in the final model: {reasons[name]}",
-                         **entry.evidence()})
+                         "stage": "final", **entry.evidence()})
         added = [(n, c) for n, c in added if n != name]
         effects = tuple(e for e in current.effects if e != name)
         transforms = {k: v for k, v in current.transforms.items() if k != name}
@@ -353,7 +356,6 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
                 break
         else:
             break
-    current, added = _undetermined_out(problem, current, added, rejected, report, included)
     comparison = None
     if "flexible" in current.effects and "delay" not in current.effects:
         current, comparison = flexible_or_delay(problem, current, folds)
@@ -362,6 +364,7 @@ def _search(log, options, motion, fit_rows, holdout_rows, ctx, folds, candidates
             entry = next(c for n, c in added if n == "flexible")
             added = [(n, c) if n != "flexible" else ("delay", dataclasses.replace(entry, name="delay"))
                      for n, c in added]
+    current, added = _undetermined_out(problem, current, added, rejected, report, included)
     # the last weights follow the last model (no effect added: the rigid fit as it is)
     after = before
     if added:

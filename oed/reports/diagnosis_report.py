@@ -111,6 +111,8 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
                          f"{_fmt(ev['heldout_loss_reduction'], '.1%')} | "
                          f"{_fmt(ev['t_statistic'], '.3g')} | {_fmt(ev['p_value'], '.2g')} |")
         lines += [""] + [f"Note on `{e['name']}`: {e['note']}." for e in p["effects"] if e.get("note")]
+        lines += [f"`{e['name']}` is in the model whatever its test: {e['evidence']['included']}."
+                  for e in p["effects"] if e["evidence"].get("included")]
         for removed in p.get("removed", []):
             lines.append(f"`{removed['name']}` was added, then taken out: with the later effects in, it no "
                          f"longer counted (t = {removed['t_statistic']:.2g}).")
@@ -222,8 +224,11 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
                   for c in selection["candidates"]]
         lines.append("")
     for rejected in p.get("rejected", []):
-        lines += [f"`{rejected['name']}` counted in the screening but was not added: "
-                  f"{rejected['reason']}.", ""]
+        if rejected.get("stage") == "final":
+            lines += [f"`{rejected['name']}` was added, then taken out at the end: {rejected['reason']}.", ""]
+        else:
+            lines += [f"`{rejected['name']}` counted in the screening but was not added: "
+                      f"{rejected['reason']}.", ""]
     for name in figures:
         lines += [f"![{name[:-4]}]({name})", ""]
     return "\n".join(lines)

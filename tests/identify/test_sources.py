@@ -83,7 +83,11 @@ def test_an_effect_is_judged_in_its_own_covariance():
 
     assert undetermined(FakeFit([0.05, 0.05], np.diag([1e-6, 1.0])), "scale") is None
     reason = undetermined(FakeFit([0.009, 0.009], np.diag([1e-4, 1e-4])), "scale")
-    assert "θᵀ Σ⁻¹ θ = 1.62, not above its 2 parameters" in reason
+    assert "θᵀ Σ⁺ θ = 1.62, not above its 2 parameters" in reason
+    # a best-determined direction is not a rounding zero: σ² 1e-13 beside 1 (θᵀ Σ⁻¹ θ = 1000)
+    assert undetermined(FakeFit([0.0, 1e-5], np.diag([1.0, 1e-13])), "scale") is None
+    # a direction the pseudo-inverse covariance gives no variance (unseen) has no say
+    assert "not above" in undetermined(FakeFit([1e-3, 0.2], np.diag([1.0, 0.0])), "scale")
 
 
 def test_a_gain_beyond_its_prior_or_an_undetermined_mode_is_not_added():
