@@ -313,10 +313,11 @@ def jobs_against_one(spec_path: Path, starts: int, jobs: int) -> dict:
     came out the same."""
     spec = load_spec(spec_path)
     spec = dataclasses.replace(spec, multistart=dataclasses.replace(spec.multistart, starts=starts))
-    problem = DesignProblem(spec)
-    problem.build_solver()
+    DesignProblem(spec).build_solver()  # the compilation, once (cached), outside both timings
     timed = {}
     for count in (1, jobs):
+        problem = DesignProblem(spec)  # fresh: nothing built by one run is inherited by the other
+        problem.build_solver()
         started = time.perf_counter()
         result = design(spec, problem=problem, jobs=count)
         timed[count] = (time.perf_counter() - started, result)

@@ -5,9 +5,11 @@
 workers ignore Ctrl-C: it reaches the caller (as :class:`KeyboardInterrupt`), which terminates
 the pool at once, as it does on any error, so no worker runs on after the command has stopped.
 
-Where the default context forks (Linux), the workers inherit the caller's memory: anything built
-before the call (a design problem, its compiled functions) is theirs without pickling. Where it
-spawns, ``function`` must be able to build what it needs from its task.
+On POSIX the workers are forked (whatever Python's default start method, which is
+``forkserver`` on Linux from 3.14), so they inherit the caller's memory: anything built before
+the call (a design problem, its compiled functions) is theirs without pickling. Where there is no
+fork (Windows), they are spawned, and ``function`` must be able to build what it needs from its
+task.
 """
 
 from __future__ import annotations
@@ -18,15 +20,28 @@ import signal
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-__all__ = ["process_map", "worker_count"]
+__all__ = ["cores", "process_map", "worker_count"]
+
+
+def cores() -> int:
+    """The cores this process may run on (its CPU affinity where the system tells it)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 
 def worker_count(jobs: int, tasks: int) -> int:
     """Processes to use for ``tasks`` tasks: ``jobs`` (0: one per core), at most one per task."""
     if jobs < 0:
         raise ValueError(f"jobs: expected 0 (one per core) or a positive count, got {jobs}")
-    wanted = (os.cpu_count() or 1) if jobs == 0 else jobs
+    wanted = cores() if jobs == 0 else jobs
     return max(1, min(wanted, tasks))
+
+
+def _context():
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else None)
 
 
 def _ignore_interrupts() -> None:
@@ -50,7 +65,7 @@ def process_map(function: Callable[[Any], Any], tasks: Sequence[Any], jobs: int)
         for index, task in enumerate(tasks):
             yield index, function(task)
         return
-    pool = multiprocessing.get_context().Pool(processes, initializer=_ignore_interrupts)
+    pool = _context().Pool(processes, initializer=_ignore_interrupts)
     try:
         yield from pool.imap_unordered(_indexed, [(function, k, task) for k, task in enumerate(tasks)])
         pool.close()

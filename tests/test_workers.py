@@ -7,11 +7,11 @@ import time
 
 import pytest
 
-from oed.workers import process_map, worker_count
+from oed.workers import cores, process_map, worker_count
 
 
 def _square_and_pid(task: int) -> tuple[int, int]:
-    time.sleep(0.1)  # long enough that the second worker takes tasks too
+    time.sleep(0.2)  # long enough that the second worker takes tasks too
     return task * task, os.getpid()
 
 
@@ -42,7 +42,7 @@ def test_an_error_in_a_worker_reaches_the_caller():
 
 
 def test_worker_count():
-    assert worker_count(0, 100) == (os.cpu_count() or 1)
+    assert worker_count(0, 100) == cores() == len(os.sched_getaffinity(0))
     assert worker_count(4, 2) == 2  # no more processes than tasks
     assert worker_count(3, 0) == 1
     with pytest.raises(ValueError, match="jobs"):

@@ -59,6 +59,8 @@ def add_parser(commands) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    tqdm.monitor_interval = 0  # no monitor thread: the starts' workers are forked from here
+
     from oed.reports import plots
     from oed.reports.output import write_atomically, write_json
     from oed.simulate.compare import run_campaign, summary

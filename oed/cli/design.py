@@ -123,6 +123,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"prior: {note}", file=sys.stderr)
     from tqdm import tqdm
 
+    tqdm.monitor_interval = 0  # no monitor thread: the starts' workers are forked from here
+
     from oed.design.multistart import design
     from oed.design.problem import DesignProblem
     from oed.execute.retime import retimed_criteria

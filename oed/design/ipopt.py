@@ -58,6 +58,10 @@ class Ipopt:
             self._warm = ca.nlpsol(f"{self.name}_warm", "ipopt", self.nlp, options)
         return self._warm
 
+    def build_warm(self) -> ca.Function:
+        """Build the warm-start twin now (it is otherwise built on first use)."""
+        return self.warm_solver
+
     def run(self, w0: np.ndarray, bounds: dict, previous: dict | None = None):
         """One run from ``w0`` (cold) or from a previous solution's primal and dual values
         (warm): (solution, Ipopt's stats, wall time s). ``bounds``: p, lbx, ubx, lbg, ubg."""

@@ -34,7 +34,10 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
            jobs: int = 1) -> DesignResult:
     """Build the problem (unless given) and solve it from ``spec.multistart.starts`` random starts,
     on ``jobs`` worker processes (0: one per core; 1: here, one start after another). The result
-    is the same for any ``jobs``: start k depends only on (seed, k), and Ipopt is deterministic.
+    is the same for any ``jobs``: start k depends only on (seed, k), and Ipopt is deterministic
+    (unless a start reaches ``solver.max_cpu_time``, which the machine's load decides). The
+    torque-rate twin a start may need (:meth:`DesignProblem.solve`) is built by each worker that
+    needs it.
 
     The best start is the one with the best criterion among those that satisfy the margined
     limits at the nodes (to FEASIBILITY_TOLERANCE), those that also keep every margined limit
@@ -96,7 +99,7 @@ def _solved_starts(problem: DesignProblem, starts: list[np.ndarray], scale: floa
         for k, x0 in enumerate(starts):
             yield k, problem.solve(x0, scale, k)
         return
-    problem.build_solver()  # compiled once here; forked workers inherit it
+    problem.build_solver().build_warm()  # compiled once here, warm twin too; forked workers inherit them
     _WORKER.update(spec=problem.spec, problem=problem)
     try:
         tasks = [(problem.spec, k, x0, scale) for k, x0 in enumerate(starts)]
