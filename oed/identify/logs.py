@@ -132,7 +132,8 @@ def read_table(path: Path, error: type[Exception] = LogError) -> tuple[list[str]
         raise error(f"{path}: empty file; expected a header row and samples")
     header = [name.strip() for name in rows[0]]
     if len(header) == 1:  # another separator: the whole header read as one column name
-        found = [sep for sep in (";", "\t", "|", " ") if sep in header[0].strip()]
+        found = [sep for sep in (";", "\t", "|", " ")  # one that splits it into several names
+                 if sum(1 for part in header[0].split(sep) if part.strip()) > 1]
         if found:
             name = header[0] if len(header[0]) <= 40 else header[0][:40] + "…"
             raise error(f"{path}: row 1: one column {name!r}; expected comma-separated "
