@@ -191,7 +191,7 @@ def test_near_copies_of_a_noise_free_source_do_not_hide_the_inertial_terms(empty
 
 
 @pytest.mark.parametrize("frequency, outside", [(0.04, True), (12.0, True), (2.0, False)])
-def test_a_mode_the_samples_cannot_resolve_is_not_added(frequency, outside):
+def test_a_mode_the_samples_cannot_resolve_is_not_added(frequency, outside, monkeypatch):
     """A log of 20 s at 20 Hz resolves modes between one period over its span (0.05 Hz) and its
     Nyquist frequency (10 Hz): a 0.04 Hz "mode" is a trend, a 12 Hz one aliases; a 2 Hz mode with a
     determined frequency stands."""
@@ -204,7 +204,10 @@ def test_a_mode_the_samples_cannot_resolve_is_not_added(frequency, outside):
                            covariance=np.eye(8) * 1e-6)
     t = np.arange(0.0, 20.0 + 1e-9, 0.05)  # 401 samples at 20 Hz, 20 s
     problem = SimpleNamespace(ctx=SimpleNamespace(t=t, rate=20.0, t0=0.0), rows=np.ones(len(t), bool))
+    import oed.identify.acceptance as acceptance
+
+    monkeypatch.setattr(acceptance, "free_response_excess", lambda problem, result: 0.0)  # no transient
     if outside:
         assert "outside what the samples resolve" in undetermined(fake, "flexible", problem)
     else:
-        assert undetermined(fake, "flexible") is None
+        assert undetermined(fake, "flexible", problem) is None  # the band's check passes it
