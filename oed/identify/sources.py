@@ -14,20 +14,23 @@ rigid body + bias model:
 2. For a − g, then for ω with ω̇, each alternative is tried with the others held (passes repeat
    until nothing changes, so an a − g chosen without the inertial terms is judged again with
    them), and the one with the smallest held-out loss over all blocks replaces the current
-   choice when it predicts better by more than the blocks' own spread: its mean per-block log
-   loss ratio against the current choice exceeds one standard error (t > 1, the one-standard-
-   error rule of cross-validation), a margin against noise, not a significance test. Choosing
-   the kinematics is choosing how to predict, not a claim that an effect exists, and the
-   held-out loss already charges a model for its parameters (the inertial terms' six are paid
-   for in the blocks they do not help). A test at a Bonferroni share of 1 % kept the
-   gravity-only model on a 50 Hz stop-and-go log (8 blocks, half of them at rest; the
-   accelerometer 85 % better held out, p 0.006 above its share) that then predicted its hold-out
-   13× worse than plain least squares with the accelerometer; with no margin at all, the
-   inertial terms of a hand that barely moves were taken on 0.1 % (p 0.2). Each alternative's
-   one-sided t-test p-value against the current choice (the same test as an effect's) is
-   reported, and ties go to what each source's noise floor prefers (log_motion's first guess,
-   fixed before any held-out loss is seen): among the current choice and the alternatives that
-   count, those as good as the best (not significantly worse at ``ALPHA`` over their number).
+   choice when that loss is lower than the current choice's. Choosing the kinematics is
+   choosing how to predict, not a claim that an effect exists, and the held-out loss already
+   charges a model for its parameters (the inertial terms' six are paid for in the blocks they
+   do not help), so no test or margin guards the switch. Each was tried on the logs of a
+   robustness sweep: a test at a Bonferroni share of 1 % kept the gravity-only model on a 50 Hz
+   stop-and-go log (8 blocks, half at rest; the accelerometer 85 % better held out, p 0.006) that
+   then predicted its hold-out 13× worse than plain least squares with the accelerometer; a
+   one-standard-error margin (t > 1) kept the inertial terms out of a log whose unmodelled
+   delay and gains swamped them in the fitting part (0.6 % lower held-out loss, p 0.37), so the
+   loop found neither effect and predicted its hold-out 2.8× worse than that baseline. Without a
+   margin, the inertial terms of a hand that barely moves are taken on a 0.1 % lower loss: no
+   harm to the prediction, and the report then calls the inertia not identifiable. Each
+   alternative's one-sided t-test p-value against the current choice (the same test as an
+   effect's) is reported, and ties go to what each source's noise floor prefers (log_motion's
+   first guess, fixed before any held-out loss is seen): among the current choice and the
+   alternatives with a lower loss, those as good as the best (not significantly worse at
+   ``ALPHA`` over their number).
 3. Every choice is fitted with the same channel weights (those of the gravity-only fit), and two
    choices are compared on the grid times valid for both, so the losses compare.
 
@@ -80,7 +83,7 @@ class Configuration:
             del out["omega"], out["domega"]
             out.update(neglected=["omega", "domega"],
                        note="ω and ω̇ neglected (taken as 0): no source of them predicted held-out "
-                            "blocks better by more than one standard error")
+                            "blocks better")
         if self.specific_force != source:
             out["accelerometer_cutoff_hz"] = float(self.specific_force.split(" ")[1])
         return out
@@ -96,10 +99,10 @@ class SourceChoice:
     improvement: float  # 1 − L_chosen / L_baseline over all blocks
 
     def as_dict(self) -> dict:
-        return {"test": "blocked cross-validation of the rigid body + bias: a source replaces the current "
-                        "choice when it predicts held-out blocks better by more than one standard error of "
-                        "the mean per-block log loss ratio; each candidate's one-sided t-test p-value on "
-                        "those ratios against the current choice is reported",
+        return {"test": "blocked cross-validation of the rigid body + bias: the lower held-out loss over all "
+                        "blocks decides, ties going to the noise floor's first guess; each candidate's "
+                        "one-sided t-test p-value on per-block log held-out loss ratios against the current "
+                        "choice is reported",
                 "baseline": self.baseline.label(), "chosen": self.chosen.label(),
                 "heldout_loss_reduction_vs_baseline": self.improvement, "candidates": self.scores}
 
@@ -205,13 +208,6 @@ def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds
         """Whether b predicts significantly better than a (and the p-value)."""
         return _significant(*compare(a, b), threshold)
 
-    def beyond_one_standard_error(a: Configuration, b: Configuration) -> tuple[bool, float]:
-        """Whether b predicts held-out blocks better than a by more than one standard error of the
-        mean per-block log loss ratio (t > 1, the one-standard-error rule), and the p-value."""
-        la, lb = compare(a, b)
-        t_stat, p_value = heldout_t_test(la, lb)
-        return bool(lb.sum() < la.sum() and t_stat > 1.0), p_value
-
     guess = motion.chosen or {}
     default = Configuration(guess.get("omega", ""), guess.get("domega", ""), guess.get("specific_force", ""))
     current = baseline
@@ -234,8 +230,8 @@ def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds
             tried.update(options)
             passing = []
             for c in options:
-                counts, p_values[c] = beyond_one_standard_error(current, c)
-                if counts:
+                p_values[c] = significant(current, c, ALPHA)[1]
+                if reduction(current, c) > 0:
                     passing.append(c)
             if not passing:
                 continue

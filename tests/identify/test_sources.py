@@ -141,21 +141,31 @@ def test_neglected_signals_are_named_so_and_no_source_is_claimed_for_them():
     assert moving["omega"] == "gyro" and moving["accelerometer_cutoff_hz"] == 4.5 and moving["inertial_terms"]
 
 
-def test_sparse_motion_is_predicted_as_well_as_plain_least_squares(tmp_path):
-    """A stop-and-go log at 50 Hz: 8 blocks, half of them at rest, so no per-block test has power.
-    The loop's held-out force RMS is no worse than plain least squares of the rigid body + bias
+@pytest.mark.parametrize("source, extra", [
+    # 8 blocks, half of them at rest: no per-block test has power (a test kept gravity only, 13× worse)
+    ("stop-and-go", ["--rate", "50", "--seed", "1"]),
+    # an unmodelled delay and gains swamp the inertial terms in the fitting part (0.6 % lower loss):
+    # a margin kept them out, and the loop then found neither effect (2.8× worse)
+    ("panda_inertia.yaml", ["--start", "2", "--rate", "250", "--effect", "delay=0.008",
+                            "--effect", "scale=1.05,0.97,1,1,1,1.04", "--seed", "4"]),
+])
+def test_the_loop_predicts_as_well_as_plain_least_squares(tmp_path, source, extra):
+    """The loop's held-out force RMS is no worse than plain least squares of the rigid body + bias
     with the logged gyroscope, angular acceleration and accelerometer, fitted on the same first
-    80 % (the reference, by numpy's lstsq); a significance test on the sources had kept the
-    gravity-only model there, 13× worse."""
+    80 % (the reference, by numpy's lstsq), on two logs where choosing the kinematic sources by a
+    test or a margin made it lose."""
     import json
+
+    from support import PROBLEMS
 
     from oed.cli import main
     from oed.identify.logs import read_log
     from oed.model.wrench import regressor_samples
 
-    log_path = tmp_path / "sparse"
-    assert main(["simulate", "stop-and-go", "--form", "pose", "--noise-force", "0.05", "--noise-torque",
-                 "0.005", "--rate", "50", "--seed", "1", "--out", str(log_path)]) == 0
+    source = str(PROBLEMS / source) if source.endswith(".yaml") else source
+    log_path = tmp_path / "log"
+    assert main(["simulate", source, "--form", "pose", "--noise-force", "0.05", "--noise-torque",
+                 "0.005", *extra, "--out", str(log_path)]) == 0
     assert main(["diagnose", f"{log_path}.csv", "--out", str(tmp_path / "out"), "--no-plots", "-q"]) == 0
     loop = json.loads((tmp_path / "out" / "report.json").read_text())["after"]["residual_rms_holdout"]
     log = read_log(f"{log_path}.csv")

@@ -539,6 +539,12 @@
   find: "if not wald > len(theta):"
   replace: "if not wald > 1:"
   tests: [tests/identify/test_sources.py]
+- name: sources-switch-beyond-one-standard-error
+  class: cross-validation
+  file: oed/identify/sources.py
+  find: "if reduction(current, c) > 0:"
+  replace: "if reduction(current, c) > 0 and heldout_t_test(*compare(current, c))[0] > 1.0:"
+  tests: [tests/identify/test_sources.py]
 - name: heldout-t-test-population-spread
   class: cross-validation
   file: oed/identify/evidence.py
