@@ -202,7 +202,8 @@ def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds
     def reduction(a: Configuration, b: Configuration) -> float:
         """1 − L_b / L_a over all blocks: how much better b predicts than a."""
         la, lb = compare(a, b)
-        return float(1.0 - lb.sum() / max(la.sum(), np.finfo(float).tiny))
+        with np.errstate(over="ignore"):  # ~0 against ~0 (a log that never moves): not finite, said so
+            return float(1.0 - lb.sum() / max(la.sum(), np.finfo(float).tiny))
 
     def significant(a: Configuration, b: Configuration, threshold: float) -> tuple[bool, float]:
         """Whether b predicts significantly better than a (and the p-value)."""

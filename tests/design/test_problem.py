@@ -300,12 +300,13 @@ def test_the_best_start_is_chosen_on_what_will_be_written():
     assert all(r.criteria_written is None for r in plain.starts)
 
 
-def test_starts_on_worker_processes_give_the_same_design(joint_result):
+def test_starts_on_worker_processes_give_the_same_design(task_result):
     """Two worker processes solve the same starts to the same bits as one after another, and the
-    same best start; a worker that must build its own problem (a spawned one) solves it alike."""
+    same best start; a worker that must build its own problem (a spawned one) solves it alike.
+    (The small task-space problem: the mechanism is the same for every space.)"""
     import oed.design.multistart as multistart
 
-    problem, serial = joint_result
+    problem, serial = task_result
     parallel = design(problem.spec, problem=problem, jobs=2)
     assert [r.index for r in parallel.starts] == [r.index for r in serial.starts]
     for one, other in zip(serial.starts, parallel.starts, strict=True):
