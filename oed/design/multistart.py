@@ -89,17 +89,15 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
                         gramian=problem.gramian(best.x))
 
 
-_WORKER: dict = {}  # per worker process: the problem its starts are solved with
+_WORKER: dict = {}  # per process: the problem its starts are solved with
 
 
 def _solved_starts(problem: DesignProblem, starts: list[np.ndarray], scale: float,
                    jobs: int) -> Iterator[tuple[int, StartResult]]:
-    """``(k, start k solved)`` in the order they finish, on ``jobs`` processes (:func:`process_map`)."""
-    if worker_count(jobs, len(starts)) == 1:
-        for k, x0 in enumerate(starts):
-            yield k, problem.solve(x0, scale, k)
-        return
-    problem.build_solver().build_warm()  # compiled once here, warm twin too; forked workers inherit them
+    """``(k, start k solved)`` in the order they finish, on ``jobs`` processes (:func:`process_map`;
+    with one, here, in order, by the same :func:`_solve_start`)."""
+    if worker_count(jobs, len(starts)) > 1:
+        problem.build_solver().build_warm()  # compiled once here, warm twin too; forked workers inherit them
     _WORKER.update(spec=problem.spec, problem=problem)
     try:
         tasks = [(problem.spec, k, x0, scale) for k, x0 in enumerate(starts)]

@@ -120,7 +120,7 @@ def undetermined(result: Fit, name: str, problem: Regression | None = None) -> s
     """Why the fit does not determine effect ``name`` (None when it does).
 
     An effect is kept only when every standard deviation of its parameters is finite and its size
-    stands out of its own uncertainty: the Wald statistic θᵀ Σ⁻¹ θ of its distance from "no
+    stands out of its own uncertainty: the Wald statistic θᵀ Σ⁺ θ of its distance from "no
     effect" exceeds its number of parameters (for one parameter, |θ| > σ). A flexible mode also needs its
     frequency determined (σ of ln f below 1, i.e. σ_f < f) and, given ``problem``, its free
     response from the fitted initial state within the measured wrench's range
@@ -130,10 +130,7 @@ def undetermined(result: Fit, name: str, problem: Regression | None = None) -> s
     """
     from oed.model.effects import GAIN_PRIOR_STD
 
-    layout = result.layout[name]
-    covariance = result.covariance[layout, layout]
-    theta = result.linear[name] if EFFECTS[name].linear else result.transforms[name]
-    theta = np.asarray(theta, dtype=float)
+    theta, covariance = _parameters_and_covariance(result, name)
     if not (np.all(np.isfinite(covariance)) and np.all(np.isfinite(theta))):
         return "a standard deviation of its parameters is infinite or undefined"
     if name == "flexible":
@@ -167,7 +164,7 @@ def undetermined(result: Fit, name: str, problem: Regression | None = None) -> s
     # average (χ²_k has mean k); for one parameter, |θ| > σ. Measured in θ's own covariance, a
     # direction the data hardly see (a common torque gain against the COM's size) weighs by what
     # the data say of it, rather than spreading its variance over the effect's whole size.
-    wald = wald_per_parameter(result, name) * len(theta)
+    wald = _wald(theta, covariance)
     if not wald > len(theta):
         direction = theta / size
         std = float(np.sqrt(max(direction @ covariance @ direction, 0.0)))
@@ -181,14 +178,24 @@ def wald_per_parameter(result: Fit, name: str) -> float:
     the effect stands from "none" in its own uncertainty, per parameter (about 1 for pure noise).
     Σ⁺ keeps every direction with positive variance, down to rounding (a direction the log does
     not see has none in the pseudo-inverse covariance, and no say here)."""
-    layout = result.layout[name]
-    covariance = result.covariance[layout, layout]
-    theta = np.asarray(result.linear[name] if EFFECTS[name].linear else result.transforms[name], dtype=float)
+    theta, covariance = _parameters_and_covariance(result, name)
     if not (np.all(np.isfinite(covariance)) and np.all(np.isfinite(theta))):
         return 0.0
+    return _wald(theta, covariance) / len(theta)
+
+
+def _parameters_and_covariance(result: Fit, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Effect ``name``'s θ (k,) and its data-only covariance (k, k) in ``result``."""
+    layout = result.layout[name]
+    theta = result.linear[name] if EFFECTS[name].linear else result.transforms[name]
+    return np.asarray(theta, dtype=float), result.covariance[layout, layout]
+
+
+def _wald(theta: np.ndarray, covariance: np.ndarray) -> float:
+    """θᵀ Σ⁺ θ over the directions of Σ with positive variance, down to rounding (finite inputs)."""
     values, vectors = np.linalg.eigh(0.5 * (covariance + covariance.T))
     keep = values > len(theta) * np.finfo(float).eps * max(float(values.max()), 0.0)
     projections = vectors[:, keep].T @ theta
-    return float(np.sum(projections**2 / values[keep]) / len(theta))
+    return float(np.sum(projections**2 / values[keep]))
 
 

@@ -209,9 +209,7 @@ def _prune(problem: Regression, current: Fit, added: list, folds: int, removed: 
     for name, _ in list(added[:-1]):
         if name in included:  # in the model by construction (a static-pose log's bias)
             continue
-        effects = tuple(e for e in current.effects if e != name)
-        transforms = {k: v for k, v in current.transforms.items() if k != name}
-        reduced = fit(problem, effects, current.sigma, transforms)
+        reduced = _without(problem, current, name)
         (evidence,) = screen(problem, reduced, [name], folds)
         if not evidence.supported:
             report(f"removing {name}: with the others in, it no longer counts")
@@ -238,9 +236,14 @@ def _undetermined_out(problem: Regression, current: Fit, added: list, rejected: 
         rejected.append({"name": name, "reason": f"no longer determined in the final model: {reasons[name]}",
                          "stage": "final", **entry.evidence()})
         added = [(n, c) for n, c in added if n != name]
-        effects = tuple(e for e in current.effects if e != name)
-        transforms = {k: v for k, v in current.transforms.items() if k != name}
-        current = fit(problem, effects, current.sigma, transforms)
+        current = _without(problem, current, name)
+
+
+def _without(problem: Regression, current: Fit, name: str) -> Fit:
+    """``current`` refitted without effect ``name`` (the others' θ as the start, the same weights)."""
+    effects = tuple(e for e in current.effects if e != name)
+    transforms = {k: v for k, v in current.transforms.items() if k != name}
+    return fit(problem, effects, current.sigma, transforms)
 
 
 def _rigid_fit(problem: Regression, sigma: np.ndarray) -> Fit:

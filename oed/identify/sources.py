@@ -231,7 +231,7 @@ def choose_sources(motion: LogMotion, rows: np.ndarray, sigma: np.ndarray, folds
             tried.update(options)
             passing = []
             for c in options:
-                p_values[c] = significant(current, c, ALPHA)[1]
+                p_values[c] = heldout_t_test(*compare(current, c))[1]
                 if reduction(current, c) > 0:
                     passing.append(c)
             if not passing:
