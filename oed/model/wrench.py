@@ -21,8 +21,8 @@ with ``c`` the centre of mass and ``I_o`` the inertia about the sensor origin,
 both in sensor axes; units kg, kg·m, kg·m².
 
 The functions here build CasADi expressions; they accept CasADi symbols or
-numbers alike. Numeric arrays of samples go through :func:`regressor_function`,
-a compiled ``casadi.Function`` that is mapped over samples.
+numbers alike (:func:`regressor_function` is them as a ``casadi.Function``); numeric arrays
+of samples go through :func:`regressor_samples`, the same rows in numpy (the tests compare both).
 """
 
 from __future__ import annotations
@@ -90,13 +90,42 @@ def regressor_function() -> ca.Function:
 
 def regressor_samples(omega: np.ndarray, domega: np.ndarray, acc: np.ndarray,
                       gravity: np.ndarray) -> np.ndarray:
-    """Regressors of N samples; each input (N, 3), sensor frame; returns (N, 6, 10)."""
-    omega = np.atleast_2d(omega)
+    """Regressors of N samples; each input (N, 3) (or (3,), one sample), sensor frame; returns
+    (N, 6, 10).
+
+    The same rows as :func:`body_regressor`, written out in numpy: the loop of ``oed diagnose``
+    builds the regressor of every configuration it compares, and CasADi's map over the samples
+    (with its copy back to numpy) cost that loop more than its least squares.
+    """
+    omega, domega, acc, gravity = (np.atleast_2d(np.asarray(a, dtype=float))
+                                   for a in (omega, domega, acc, gravity))
     n = omega.shape[0]
-    mapped = regressor_function().map(n)
-    stacked = np.asarray(mapped(omega.T, np.atleast_2d(domega).T,
-                                np.atleast_2d(acc).T, np.atleast_2d(gravity).T))
-    return stacked.reshape(6, n, 10).transpose(1, 0, 2)
+    omega, domega, acc, gravity = np.broadcast_arrays(omega, domega, acc, gravity)
+    specific_force = acc - gravity
+    Y = np.zeros((n, 6, N_PARAMETERS))
+    Y[:, :3, 0] = specific_force
+    omega_skew = _skew_samples(omega)
+    Y[:, :3, COM_SLICE] = _skew_samples(domega) + omega_skew @ omega_skew
+    Y[:, 3:, COM_SLICE] = -_skew_samples(specific_force)
+    Y[:, 3:, INERTIA_SLICE] = _inertia_map_samples(domega) + omega_skew @ _inertia_map_samples(omega)
+    return Y
+
+
+def _skew_samples(v: np.ndarray) -> np.ndarray:
+    """(N, 3, 3): :func:`skew` of each row of v (N, 3)."""
+    out = np.zeros((len(v), 3, 3))
+    out[:, 0, 1], out[:, 0, 2], out[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    out[:, 1, 0], out[:, 2, 0], out[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    return out
+
+
+def _inertia_map_samples(w: np.ndarray) -> np.ndarray:
+    """(N, 3, 6): :func:`inertia_map` of each row of w (N, 3)."""
+    out = np.zeros((len(w), 3, 6))
+    out[:, 0, 0], out[:, 0, 1], out[:, 0, 3] = w[:, 0], w[:, 1], w[:, 2]
+    out[:, 1, 1], out[:, 1, 2], out[:, 1, 4] = w[:, 0], w[:, 1], w[:, 2]
+    out[:, 2, 3], out[:, 2, 4], out[:, 2, 5] = w[:, 0], w[:, 1], w[:, 2]
+    return out
 
 
 def parameters_from_physical(mass: float, com, inertia_com) -> np.ndarray:
