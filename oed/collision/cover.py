@@ -86,38 +86,13 @@ def _directions(count: int) -> np.ndarray:
     return np.c_[np.sqrt(1 - z**2) * np.cos(angle), np.sqrt(1 - z**2) * np.sin(angle), z]
 
 
-def _capsules_along(points: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The capsule along each unit axis (D, 3) that holds the points (P, 3): its line through the
-    centre of the least circle of their projections (Bădoiu–Clarkson, every axis at once), its
-    radius their largest distance from that line, and its segment the shortest that keeps every
-    point within that radius: starts (D, 3), ends (D, 3), radii (D,)."""
-    helper = np.where(np.abs(axes[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
-    u = np.cross(axes, helper)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    v = np.cross(axes, u)
-    plane = np.stack([points @ u.T, points @ v.T], axis=2).transpose(1, 0, 2)  # (D, P, 2)
-    centre = 0.5 * (plane.min(axis=1) + plane.max(axis=1))
-    rows = np.arange(len(axes))
-    for step in range(1, ENCLOSING_STEPS):
-        farthest = plane[rows, np.argmax(np.linalg.norm(plane - centre[:, None], axis=2), axis=1)]
-        centre = centre + (farthest - centre) / (step + 1)
-    across = np.linalg.norm(plane - centre[:, None], axis=2)  # (D, P)
-    radius = across.max(axis=1)
-    along = points @ axes.T  # (P, D)
-    reach = np.sqrt(np.maximum(radius[:, None] ** 2 - across**2, 0.0)).T
-    # a point at s along the axis is within the radius of a segment end e with |s − e| ≤ reach
-    low, high = np.min(along + reach, axis=0), np.max(along - reach, axis=0)
-    low, high = np.minimum(low, 0.5 * (low + high)), np.maximum(high, 0.5 * (low + high))
-    origin = centre[:, :1] * u + centre[:, 1:] * v
-    return origin + low[:, None] * axes, origin + high[:, None] * axes, radius
-
-
-def _capsules_along_each(points: np.ndarray, axes: np.ndarray,
-                         steps: int = ENCLOSING_STEPS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_capsules_along` for the cuts' sides, all fitted at once: each unit axis (D, 3) with
-    its own points (D, P, 3) (or the same (P, 3)), ``steps`` Bădoiu–Clarkson steps, and the
-    projections on contiguous coordinates (it agrees with :func:`_capsules_along` to rounding,
-    which keeps the one-capsule cover as it was): starts (D, 3), ends (D, 3), radii (D,)."""
+def _capsules_along(points: np.ndarray, axes: np.ndarray,
+                    steps: int = ENCLOSING_STEPS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The capsule along each unit axis (D, 3) that holds its points (D, P, 3) (or the same
+    (P, 3) for every axis): its line through the centre of the least circle of the points'
+    projections (``steps`` Bădoiu–Clarkson steps, every axis at once), its radius their largest
+    distance from that line, and its segment the shortest that keeps every point within that
+    radius: starts (D, 3), ends (D, 3), radii (D,)."""
     points = np.broadcast_to(points, (len(axes), *np.shape(points)[-2:]))
     helper = np.where(np.abs(axes[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
     u = np.cross(axes, helper)
@@ -270,7 +245,7 @@ def split_capsules(corners: np.ndarray, start: np.ndarray, end: np.ndarray, samp
     padded = np.stack([np.vstack([side, np.repeat(side[:1], size - len(side), axis=0)]) for side in sides])
     principal = np.array([np.linalg.svd(side - side.mean(axis=0), full_matrices=False)[2][0]
                           for side in sides])
-    starts, ends, _ = _capsules_along_each(np.concatenate([padded, padded]),
+    starts, ends, _ = _capsules_along(np.concatenate([padded, padded]),
                                       np.vstack([np.repeat(axis[None], len(sides), axis=0), principal]),
                                       SEARCH_STEPS)
     radii = _segment_distances(starts, ends, np.concatenate([padded, padded])).max(axis=1)
