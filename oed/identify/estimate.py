@@ -137,9 +137,12 @@ def whitened(X: np.ndarray, y: np.ndarray, rows, sigma: np.ndarray) -> tuple[np.
     """Columns X (M, 6, p) and target y (M, 6) at ``rows``, whitened by σ (6,) per channel and
     flattened: (A (n·6, p), b (n·6,))."""
     w = 1.0 / sigma
-    A = (X[rows] * w[None, :, None]).reshape(-1, X.shape[2])
+    A = X[rows]
+    if np.may_share_memory(A, X):  # a slice of rows is a view: weigh a copy
+        A = A.copy()
+    A *= w[:, None]  # in place: the rows taken are already a copy of X's
     b = (y[rows] * w[None, :]).reshape(-1)
-    return A, b
+    return A.reshape(-1, X.shape[2]), b
 
 
 def _weighted(problem: Regression, X: np.ndarray, y: np.ndarray, sigma: np.ndarray):

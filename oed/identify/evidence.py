@@ -97,13 +97,13 @@ def block_statistics(problem: Regression, X: np.ndarray, y: np.ndarray, sigma: n
 
 def normal_equations_by_block(X: np.ndarray, y: np.ndarray, blocks: list[np.ndarray], sigma: np.ndarray):
     """Per block (row-index arrays): normal matrix (K, p, p), right side (K, p), ‖y‖² (K,), whitened."""
-    N, v, s = [], [], []
-    for block in blocks:
-        A, b = whitened(X, y, block, sigma)
-        N.append(A.T @ A)
-        v.append(A.T @ b)
-        s.append(b @ b)
-    return np.array(N), np.array(v), np.array(s)
+    return _from_whitened([whitened(X, y, block, sigma) for block in blocks])
+
+
+def _from_whitened(whitened_blocks: list[tuple[np.ndarray, np.ndarray]]):
+    """Normal matrices (K, p, p), right sides (K, p) and ‖b‖² (K,) of whitened blocks (A_k, b_k)."""
+    return (np.array([A.T @ A for A, _ in whitened_blocks]), np.array([A.T @ b for A, b in whitened_blocks]),
+            np.array([b @ b for _, b in whitened_blocks]))
 
 
 def heldout_losses(N, v, s, columns: np.ndarray | None = None) -> np.ndarray:
@@ -175,17 +175,27 @@ def delay_losses(problem: Regression, current: Fit, base: np.ndarray, y: np.ndar
     """
     from oed.model.signals import shift
 
-    grid = delay_grid(problem.ctx.rate, int(problem.rows.sum()), len(blocks_of(problem, folds)))
-    prediction = current.prediction
     blocks = blocks_of(problem, folds)
+    grid = delay_grid(problem.ctx.rate, int(problem.rows.sum()), len(blocks))
+    prediction = current.prediction
+    # the base columns' normal equations once; each delay adds one column, so only its products
+    weighted_blocks = [whitened(base, y, block, sigma) for block in blocks]
+    N_base, v_base, s = _from_whitened(weighted_blocks)
+    p = N_base.shape[1]
+    N, v = np.zeros((len(blocks), p + 1, p + 1)), np.zeros((len(blocks), p + 1))
+    N[:, :p, :p], v[:, :p] = N_base, v_base
+    total_s = s.sum()
     train = np.empty((len(grid), len(blocks)))
     held = np.empty((len(grid), len(blocks)))
     whole = np.empty(len(grid))
     coefficient = np.empty(len(grid))
     for i, d in enumerate(grid):
-        column = (shift(prediction, d * problem.ctx.rate) - prediction)[:, :, None]
-        N, v, s = block_statistics(problem, np.concatenate([base, column], axis=2), y, sigma, folds)
-        total_N, total_v, total_s = N.sum(axis=0), v.sum(axis=0), s.sum()
+        column = shift(prediction, d * problem.ctx.rate) - prediction  # (M, 6)
+        for k, (block, (A, b)) in enumerate(zip(blocks, weighted_blocks, strict=True)):
+            c = (column[block] / sigma).reshape(-1)
+            N[k, :p, p] = N[k, p, :p] = A.T @ c
+            N[k, p, p], v[k, p] = c @ c, c @ b
+        total_N, total_v = N.sum(axis=0), v.sum(axis=0)
         beta_all = solve_normal_matrix(total_N, total_v)[0]
         whole[i] = total_s - beta_all @ total_v
         coefficient[i] = beta_all[-1]

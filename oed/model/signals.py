@@ -160,10 +160,12 @@ def shift(x: np.ndarray, delay_samples: float) -> np.ndarray:
         return x[np.clip(index, 0, n - 1)].copy()
     taps = np.arange(-SHIFT_TAPS + 1, SHIFT_TAPS + 1)
     weights = np.array([np.prod([(u - k) / (j - k) for k in taps if k != j]) for j in taps])
+    # the samples every tap reads, ends repeated, taken once: tap t of y[i] is extended[i + t]
+    extended = x[np.clip(np.arange(n + len(taps) - 1) + whole + taps[0], 0, n - 1)]
     result = np.zeros_like(x)
-    for j, weight in zip(taps, weights, strict=True):
+    for t, weight in enumerate(weights):
         if weight != 0.0:
-            result += weight * x[np.clip(index + j, 0, n - 1)]
+            result += weight * extended[t:t + n]
     return result
 
 
