@@ -9,7 +9,7 @@ On POSIX the workers are forked (whatever Python's default start method, which i
 ``forkserver`` on Linux from 3.14), so they inherit the caller's memory: anything built before
 the call (a design problem, its compiled functions) is theirs without pickling. Where there is no
 fork (Windows), they are spawned, and ``function`` must be able to build what it needs from its
-task.
+task: :func:`built_once` keeps what a worker builds for a key (a spec) for its later tasks.
 """
 
 from __future__ import annotations
@@ -18,9 +18,14 @@ import multiprocessing
 import os
 import signal
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any
+from typing import Any, TypeVar
 
-__all__ = ["cores", "process_map", "worker_count"]
+__all__ = ["built_once", "cores", "forget", "process_map", "worker_count"]
+
+T = TypeVar("T")
+
+#: Per process: name → (key, value) of :func:`built_once`.
+_BUILT: dict[str, tuple[Any, Any]] = {}
 
 
 def cores() -> int:
@@ -37,6 +42,21 @@ def worker_count(jobs: int, tasks: int) -> int:
         raise ValueError(f"jobs: expected 0 (one per core) or a positive count, got {jobs}")
     wanted = cores() if jobs == 0 else jobs
     return max(1, min(wanted, tasks))
+
+
+def built_once(name: str, key: Any, build: Callable[[], T]) -> T:
+    """What ``build()`` gave in this process for ``key`` under ``name``, built at the first call
+    with that key (a task's spec arrives as its own pickled copy, so keys are compared by
+    equality). A forked worker inherits what its parent built before :func:`process_map`."""
+    entry = _BUILT.get(name)
+    if entry is None or entry[0] != key:
+        entry = _BUILT[name] = (key, build())
+    return entry[1]
+
+
+def forget(name: str) -> None:
+    """Drop what :func:`built_once` keeps under ``name`` in this process."""
+    _BUILT.pop(name, None)
 
 
 def _context():

@@ -21,7 +21,7 @@ from oed.design.starts import random_starts
 from oed.errors import InfeasibleDesignError, SolverFailureError
 from oed.spec import Spec
 from oed.spec.enums import Criterion
-from oed.workers import process_map, worker_count
+from oed.workers import built_once, forget, process_map, worker_count
 
 __all__ = ["PINNED_SPREAD", "design", "pinned_parameter"]
 
@@ -89,7 +89,8 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
                         gramian=problem.gramian(best.x))
 
 
-_WORKER: dict = {}  # per process: the problem its starts are solved with
+#: The name under which a process keeps the problem its starts are solved with (:func:`built_once`).
+_PROBLEM = "design problem"
 
 
 def _solved_starts(problem: DesignProblem, starts: list[np.ndarray], scale: float,
@@ -98,20 +99,19 @@ def _solved_starts(problem: DesignProblem, starts: list[np.ndarray], scale: floa
     with one, here, in order, by the same :func:`_solve_start`)."""
     if worker_count(jobs, len(starts)) > 1:
         problem.build_solver().build_warm()  # compiled once here, warm twin too; forked workers inherit them
-    _WORKER.update(spec=problem.spec, problem=problem)
+    forget(_PROBLEM)  # this problem, not one an earlier design of an equal spec left
+    built_once(_PROBLEM, problem.spec, lambda: problem)
     try:
         tasks = [(problem.spec, k, x0, scale) for k, x0 in enumerate(starts)]
         yield from process_map(_solve_start, tasks, jobs)
     finally:
-        _WORKER.clear()
+        forget(_PROBLEM)
 
 
 def _solve_start(task: tuple[Spec, int, np.ndarray, float]) -> StartResult:
     """A worker's start: with the problem it inherited, or one it builds (spawned workers)."""
     spec, k, x0, scale = task
-    if _WORKER.get("spec") != spec:
-        _WORKER.update(spec=spec, problem=DesignProblem(spec))
-    return _WORKER["problem"].solve(x0, scale, k)
+    return built_once(_PROBLEM, spec, lambda: DesignProblem(spec)).solve(x0, scale, k)
 
 
 #: λ_min counts as pinned when it spreads less than this (relative) over every start and optimum.

@@ -138,8 +138,8 @@ def whitened(X: np.ndarray, y: np.ndarray, rows, sigma: np.ndarray) -> tuple[np.
     flattened: (A (n·6, p), b (n·6,))."""
     w = 1.0 / sigma
     A = X[rows]
-    if np.may_share_memory(A, X):  # a slice of rows is a view: weigh a copy
-        A = A.copy()
+    if np.may_share_memory(A, X) or A.dtype != np.float64:  # a slice of rows is a view: weigh a copy
+        A = A.astype(np.float64)
     A *= w[:, None]  # in place: the rows taken are already a copy of X's
     b = (y[rows] * w[None, :]).reshape(-1)
     return A.reshape(-1, X.shape[2]), b

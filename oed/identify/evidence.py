@@ -97,13 +97,18 @@ def block_statistics(problem: Regression, X: np.ndarray, y: np.ndarray, sigma: n
 
 def normal_equations_by_block(X: np.ndarray, y: np.ndarray, blocks: list[np.ndarray], sigma: np.ndarray):
     """Per block (row-index arrays): normal matrix (K, p, p), right side (K, p), ‖y‖² (K,), whitened."""
-    return _from_whitened([whitened(X, y, block, sigma) for block in blocks])
+    return _from_whitened(whitened(X, y, block, sigma) for block in blocks)
 
 
-def _from_whitened(whitened_blocks: list[tuple[np.ndarray, np.ndarray]]):
-    """Normal matrices (K, p, p), right sides (K, p) and ‖b‖² (K,) of whitened blocks (A_k, b_k)."""
-    return (np.array([A.T @ A for A, _ in whitened_blocks]), np.array([A.T @ b for A, b in whitened_blocks]),
-            np.array([b @ b for _, b in whitened_blocks]))
+def _from_whitened(whitened_blocks):
+    """Normal matrices (K, p, p), right sides (K, p) and ‖b‖² (K,) of whitened blocks (A_k, b_k),
+    an iterable (a generator holds one block's copy at a time)."""
+    N, v, s = [], [], []
+    for A, b in whitened_blocks:
+        N.append(A.T @ A)
+        v.append(A.T @ b)
+        s.append(b @ b)
+    return np.array(N), np.array(v), np.array(s)
 
 
 def heldout_losses(N, v, s, columns: np.ndarray | None = None) -> np.ndarray:
@@ -181,7 +186,7 @@ def delay_losses(problem: Regression, current: Fit, base: np.ndarray, y: np.ndar
     # the base columns' normal equations once; each delay adds one column, so only its products
     weighted_blocks = [whitened(base, y, block, sigma) for block in blocks]
     N_base, v_base, s = _from_whitened(weighted_blocks)
-    p = N_base.shape[1]
+    p = base.shape[2]
     N, v = np.zeros((len(blocks), p + 1, p + 1)), np.zeros((len(blocks), p + 1))
     N[:, :p, :p], v[:, :p] = N_base, v_base
     total_s = s.sum()
@@ -192,7 +197,7 @@ def delay_losses(problem: Regression, current: Fit, base: np.ndarray, y: np.ndar
     for i, d in enumerate(grid):
         column = shift(prediction, d * problem.ctx.rate) - prediction  # (M, 6)
         for k, (block, (A, b)) in enumerate(zip(blocks, weighted_blocks, strict=True)):
-            c = (column[block] / sigma).reshape(-1)
+            c = (column[block] * (1.0 / sigma)).reshape(-1)  # as whitened() weighs
             N[k, :p, p] = N[k, p, :p] = A.T @ c
             N[k, p, p], v[k, p] = c @ c, c @ b
         total_N, total_v = N.sum(axis=0), v.sum(axis=0)

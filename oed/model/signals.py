@@ -151,7 +151,7 @@ def shift(x: np.ndarray, delay_samples: float) -> np.ndarray:
     """
     x = np.asarray(x, dtype=float)
     n = len(x)
-    if n == 1:
+    if n <= 1:
         return x.copy()
     whole = int(np.floor(-delay_samples))  # y[i] = x(i + whole + u), 0 ≤ u < 1
     u = -delay_samples - whole

@@ -21,7 +21,7 @@ with ``c`` the centre of mass and ``I_o`` the inertia about the sensor origin,
 both in sensor axes; units kg, kg·m, kg·m².
 
 The functions here build CasADi expressions; they accept CasADi symbols or
-numbers alike (:func:`regressor_function` is them as a ``casadi.Function``); numeric arrays
+numbers alike (:func:`regressor_function` wraps them as a ``casadi.Function``); numeric arrays
 of samples go through :func:`regressor_samples`, the same rows in numpy (the tests compare both).
 """
 
@@ -90,17 +90,16 @@ def regressor_function() -> ca.Function:
 
 def regressor_samples(omega: np.ndarray, domega: np.ndarray, acc: np.ndarray,
                       gravity: np.ndarray) -> np.ndarray:
-    """Regressors of N samples; each input (N, 3) (or (3,), one sample), sensor frame; returns
-    (N, 6, 10).
+    """Regressors of N samples; each input (N, 3), or (3,) for one sample or a value every sample
+    shares (a gravity), sensor frame; returns (N, 6, 10).
 
     The same rows as :func:`body_regressor`, written out in numpy: the loop of ``oed diagnose``
     builds the regressor of every configuration it compares, and CasADi's map over the samples
     (with its copy back to numpy) cost that loop more than its least squares.
     """
-    omega, domega, acc, gravity = (np.atleast_2d(np.asarray(a, dtype=float))
-                                   for a in (omega, domega, acc, gravity))
+    omega, domega, acc, gravity = np.broadcast_arrays(*(np.atleast_2d(np.asarray(a, dtype=float))
+                                                        for a in (omega, domega, acc, gravity)))
     n = omega.shape[0]
-    omega, domega, acc, gravity = np.broadcast_arrays(omega, domega, acc, gravity)
     specific_force = acc - gravity
     Y = np.zeros((n, 6, N_PARAMETERS))
     Y[:, :3, 0] = specific_force

@@ -99,9 +99,9 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
     lines = [f"# oed diagnose: {log_name}", "",
              f"{log['samples']} samples at {log['rate_hz']:.4g} Hz ({log['duration_s']:.4g} s); the first "
              f"{log['fit_samples']} fit the model, the last {log['holdout_samples']} "
-             f"({log['holdout_fraction']:.0%} of the duration) only score it. The motion's bandwidth, "
-             f"below which the pose or joint streams are smoothed: {log['motion_bandwidth_hz']:.3g} Hz. "
-             "Kinematics (a source smoothed otherwise says so): "
+             f"({log['holdout_fraction']:.0%} of the duration) only score it. The motion's bandwidth "
+             "(the smoothing cutoff of the stream ω comes from; every other stream is smoothed at its "
+             f"own bandwidth): {log['motion_bandwidth_hz']:.3g} Hz. Kinematics: "
              + "; ".join(f"{k}: {v}" for k, v in log["sources"].items()) + ".", "", "## Effects found", ""]
     if p["effects"]:
         lines += ["| effect | parameters (± 1σ) | held-out loss reduction | t | p |",

@@ -26,7 +26,7 @@ from oed.model.wrench import parameters_from_physical
 from oed.simulate.measurements import body_signals, simulate_log
 from oed.spec import Spec
 from oed.spec.enums import Phase
-from oed.workers import process_map
+from oed.workers import built_once, process_map
 
 #: Prior standard deviations of the EKF, per quantity (units of θ).
 PRIOR_STD = {
@@ -109,21 +109,21 @@ def campaign_ekf(spec: Spec) -> Ekf:
     return Ekf(output_model(quantity, spec.object.mass, spec.object.com, spec.noise.force, spec.noise.torque))
 
 
-_WORKER: dict = {}  # per process: the problem and EKF of the spec, built once
+#: The name under which a process keeps its campaign's problem and EKF (:func:`built_once`).
+_CAMPAIGN = "campaign problem and EKF"
 
 
-def _worker_problem(spec: Spec) -> DesignProblem:
-    if _WORKER.get("spec") != spec:  # each task brings its own (pickled) copy of the spec
-        _WORKER.update(spec=spec, problem=DesignProblem(spec), ekf=campaign_ekf(spec))
-    return _WORKER["problem"]
+def _worker_problem(spec: Spec) -> tuple[DesignProblem, Ekf]:
+    """This process's problem and EKF of the spec, built once (:func:`built_once`)."""
+    return built_once(_CAMPAIGN, spec, lambda: (DesignProblem(spec), campaign_ekf(spec)))
 
 
 def _pair(spec: Spec, index: int, x0: np.ndarray, scale: float, threshold: float):
     """Movement ``index``: its random start and the optimum reached from it, both replayed."""
-    problem = _worker_problem(spec)
+    problem, ekf = _worker_problem(spec)
     solved = problem.solve(x0, scale, index)
-    random = replay(problem, x0, "random", index, threshold, _WORKER["ekf"])
-    optimal = replay(problem, solved.x, "optimal", index, threshold, _WORKER["ekf"])
+    random = replay(problem, x0, "random", index, threshold, ekf)
+    optimal = replay(problem, solved.x, "optimal", index, threshold, ekf)
     return random, dataclasses.replace(optimal, status=solved.status)
 
 
@@ -139,7 +139,7 @@ def run_campaign(spec: Spec, count: int, threshold: float = 0.005, jobs: int = 1
     Runs on ``jobs`` local worker processes (0: one per core), or, with ``scheduler``
     (a Dask scheduler address, or a ``distributed.Client``), on that Dask cluster.
     """
-    problem = _worker_problem(spec)
+    problem, _ = _worker_problem(spec)
     starts = random_starts(problem, count, spec.multistart.seed)
     scale = problem.gramian_scale(starts)
     pairs: list = [None] * count

@@ -305,6 +305,7 @@ def test_starts_on_worker_processes_give_the_same_design(task_result):
     same best start; a worker that must build its own problem (a spawned one) solves it alike.
     (The small task-space problem: the mechanism is the same for every space.)"""
     import oed.design.multistart as multistart
+    import oed.workers
 
     problem, serial = task_result
     parallel = design(problem.spec, problem=problem, jobs=2)
@@ -313,11 +314,11 @@ def test_starts_on_worker_processes_give_the_same_design(task_result):
         np.testing.assert_array_equal(one.x, other.x)
         assert (one.status, one.iterations) == (other.status, other.iterations)
     assert parallel.best.index == serial.best.index
-    assert multistart._WORKER == {}  # nothing of the pool is left behind
+    assert multistart._PROBLEM not in oed.workers._BUILT  # nothing of the pool is left behind
     x0 = random_starts(problem, 1, problem.spec.multistart.seed)[0]
     scale = problem.gramian_scale(random_starts(problem, problem.spec.multistart.starts,
                                                 problem.spec.multistart.seed))
     built = multistart._solve_start((problem.spec, 0, x0, scale))
-    multistart._WORKER.clear()
+    oed.workers.forget(multistart._PROBLEM)
     np.testing.assert_array_equal(built.x, serial.starts[0].x)
 
