@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from oed.spec.shapes import Shape
+from oed.spec.shapes import Shape, rpy_matrix
 
 
 def coal_geometry(shape: Shape):
@@ -33,7 +33,7 @@ def placement(shape: Shape) -> pin.SE3:
 
 def frame(shape: Shape) -> tuple[np.ndarray, np.ndarray]:
     """The shape's rotation (3, 3) (shape → parent) and translation (3,) m."""
-    return pin.rpy.rpyToMatrix(*shape.rpy), np.asarray(shape.position, dtype=float)
+    return rpy_matrix(*shape.rpy), np.asarray(shape.position, dtype=float)
 
 
 def half_extents(shape: Shape) -> tuple[float, ...]:
