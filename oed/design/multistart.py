@@ -34,7 +34,8 @@ def design(spec: Spec, progress: Callable[[StartResult], None] | None = None,
            jobs: int = 1) -> DesignResult:
     """Build the problem (unless given) and solve it from ``spec.multistart.starts`` random starts,
     on ``jobs`` worker processes (0: one per core; 1: here, one start after another). The result
-    is the same for any ``jobs``: start k depends only on (seed, k), and Ipopt is deterministic
+    is the same for any ``jobs``: start k's initial guess depends only on (seed, k), the Gramian
+    scale on the starts asked for (not on ``jobs``), and Ipopt is deterministic
     (unless a start reaches ``solver.max_cpu_time``, which the machine's load decides). The
     torque-rate twin a start may need (:meth:`DesignProblem.solve`) is built by each worker that
     needs it.

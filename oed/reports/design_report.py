@@ -43,7 +43,10 @@ class DesignReport:
     def summary(self) -> str:
         p = self.payload
         ratio = p["lambda_min"] / p["lambda_min_initial"] if p["lambda_min_initial"] > 0 else float("inf")
-        violations = ", ".join(f"{k} {v:.3g}" for k, v in p["max_violation"].items() if v > 0) or "none"
+        units = p.get("max_violation_units", {})
+        broken_real = {k: v for k, v in p["max_violation"].items() if v > 0}
+        violations = ", ".join(f"{k} {v:.3g} {units.get(k, '')}".rstrip()
+                               for k, v in broken_real.items()) or "none"
         lines = [
             f"{p['name']}: phase {p['phase']}, criterion {p['criterion']}, solver {p['status']} "
             f"after {p['iterations']} iterations",
@@ -56,6 +59,12 @@ class DesignReport:
             _timing_line(p),
             f"  limit violations on the {p['output_rate']:g} Hz trajectory: {violations}",
         ]
+        if not p["success"]:
+            lines.append(f"  the best start did not converge (Ipopt: {p['status']}): it may lie far from an "
+                         "optimum; add starts (--starts, multistart.starts) or raise solver.max_iter")
+        if broken_real:
+            lines.append("  WARNING: the written trajectory breaks a real limit (above): do not run it "
+                         "on the arm; add starts or raise solver.max_iter (the best start ended outside it)")
         if p.get("limit_use"):
             margin = p["spec"]["limits"]["margin"]
             lines.append("  largest share of each limit used: "

@@ -68,6 +68,28 @@ def test_a_proxy_under_its_margin_is_named_with_its_pair_and_time(report):
     assert "6.5 mm (panda_link5–panda_leftfinger at 9.25 s) — UNDER the 10 mm margin" in summary
 
 
+def test_a_design_that_did_not_converge_or_breaks_a_real_limit_says_so(report):
+    """The console summary names a real limit broken with its unit and warns not to run it, and
+    says when the best start did not converge; a converged design inside its limits says neither."""
+    _, made = report
+
+    def summary_of(payload: dict) -> str:
+        return type(made)(made.trajectory, made.trajectory_initial, made.gramian, payload).summary()
+
+    inside = copy.deepcopy(made.payload)  # the start may leave a real limit between its nodes
+    inside["max_violation"] = dict.fromkeys(inside["max_violation"], 0.0)
+    clean = summary_of(inside)
+    assert "WARNING" not in clean and "did not converge" not in clean and "violations on the" in clean
+    payload = copy.deepcopy(made.payload)
+    payload.update(success=False, status="Maximum_Iterations_Exceeded")
+    payload["max_violation"] = {**payload["max_violation"], "table": 0.0346}
+    payload["max_violation_units"] = {**payload["max_violation_units"], "table": "m"}
+    summary = summary_of(payload)
+    assert "table 0.0346 m" in summary
+    assert "the best start did not converge (Ipopt: Maximum_Iterations_Exceeded)" in summary
+    assert "WARNING: the written trajectory breaks a real limit" in summary
+
+
 def test_joints_png_draws_the_limits_and_the_margined_limits_the_design_keeps(report, monkeypatch):
     """What joints.png is given: per row, the URDF's limit (Pinocchio's model) dashed, and, but for
     the table height, the margined limit dotted (the joint range shrunk by margin/2 at each end,
