@@ -84,7 +84,8 @@ def test_bad_option_is_one_line_naming_it_exit_2(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, pattern", [
     (["design"], "the following arguments are required: SPEC, --out"),
-    (["design", "s.yaml", "--out", "o", "--wobble"], "unrecognized arguments: --wobble"),
+    (["design", "s.yaml", "--out", "o", "--wobble"], "unrecognized arguments: --wobble (see oed design --help)"),
+    (["diagnose", "l.csv", "--out", "o", "--wat", "1"], "unrecognized arguments: --wat 1 (see oed diagnose --help)"),
     (["nonsense"], "invalid choice: 'nonsense'"),
     (["simulate", "t.csv", "--out", "o", "--form", "legs"], "argument --form: invalid choice: 'legs'"),
 ])

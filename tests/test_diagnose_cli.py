@@ -126,7 +126,12 @@ def test_static_holds_through_the_cli(tmp_path, capsys):
     assert main(["simulate", "static-holds", "--poses", "8", "--out", str(log), "--form", "pose",
                  "--no-derivatives", "--mass", "0.7", "--effect", "bias=0.3,-0.2,0.1,0.01,0,0"]) == 0
     out = tmp_path / "diagnosis"
+    capsys.readouterr()
     assert main(["diagnose", str(log) + ".csv", "--out", str(out), "-q"]) == 0
+    printed = capsys.readouterr().out
+    # the robot files the log cannot give are named on the console, with why
+    assert "object.urdf not written: the log does not identify the inertia" in printed
+    assert "franka_load.json not written: " in printed
     text = (out / "report.json").read_text()
     assert "NaN" not in text and "Infinity" not in text
     report = json.loads(text)
@@ -134,6 +139,12 @@ def test_static_holds_through_the_cli(tmp_path, capsys):
     assert report["static_poses"] and report["samples"] == {"rows": 8, "fit": 6, "holdout": 2, "estimate": 8}
     assert report["after"]["std"]["inertia"][0][0] is None and abs(report["after"]["mass"] - 0.7) < 0.01
     assert (out / "residual.png").is_file() and not (out / "spectrum.png").exists()
+    # a diagnosis's own report.json is not a shape prior: one line says what --prior takes
+    assert main(["diagnose", str(log) + ".csv", "--out", str(tmp_path / "again"), "-q",
+                 "--prior", str(out / "report.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "diagnose --prior takes an oed design's result.json" in err
+    assert not (tmp_path / "again").exists()
     two = tmp_path / "two"
     assert main(["simulate", "static-holds", "--poses", "2", "--out", str(two), "--form", "pose",
                  "--no-derivatives"]) == 0

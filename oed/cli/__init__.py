@@ -55,7 +55,9 @@ def main(argv: list[str] | None = None) -> int:
     # at the first solver; the command line decides it, not the library. Set it to override.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
-        args = build_parser().parse_args(argv)
+        args, extras = build_parser().parse_known_args(argv)
+        if extras:  # named with the command they were given to, whose --help lists its options
+            raise UsageError(f"unrecognized arguments: {' '.join(extras)} (see oed {args.command} --help)")
     except UsageError as exc:
         print(f"oed: error: {exc}", file=sys.stderr)
         return 2

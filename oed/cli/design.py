@@ -47,9 +47,10 @@ Writes into DIR:
                    nuisance effects also nuisance and lambda_min_marginal
   execute.yaml     with --export ros2: execute.csv as a trajectory_msgs/JointTrajectory
                    (the model's joint names; positions, velocities, accelerations,
-                   time_from_start) for a joint_trajectory_controller:
-                   ros2 topic pub --once /joint_trajectory_controller/joint_trajectory \\
-                       trajectory_msgs/msg/JointTrajectory "$(cat DIR/execute.yaml)"
+                   time_from_start) for a joint_trajectory_controller; at 1 kHz it is
+                   megabytes, beyond a shell argument's 128 KiB, so publish it from a
+                   node (rosidl_runtime_py's set_message_fields fills the message from
+                   the YAML), not with ros2 topic pub "$(cat DIR/execute.yaml)"
   spectrum.png     eigenvalues of G, optimal vs initial, and λ_min of every start
   joints.png       joint space: q, dq, ddq, dddq, τ, dτ/dt and the sensor height
                    against their limits (dashed) and the design's margin (dotted)

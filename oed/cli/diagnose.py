@@ -42,7 +42,7 @@ Candidate effects (what each stands for physically; parameters [units], sensor f
 
 Writes into DIR:
   report.json        effects found, before/after estimates, residual RMS in-sample
-                     and on the hold-out, identifiable, unexplained (see cli-contract.md)
+                     and on the hold-out, identifiable, unexplained (docs/outputs.md)
   report.md          the same for a person, with the evidence round by round
   residual.png       residual wrench over time, before and after
   spectrum.png       residual spectrum, before and after
@@ -53,8 +53,9 @@ Writes into DIR:
                      load_inertia (about the COM, flange axes, 9 numbers column-major; null
                      when the inertia is not identified), as libfranka's Robot::setLoad and
                      the SetLoad services of franka_ros and franka_ros2 take them
-  object.urdf        when mass and COM are identified: a <link> with the object's
-                     <inertial> in the sensor frame, to attach with a fixed joint
+  object.urdf        when mass, COM and inertia are identified (a URDF <inertial> needs
+                     all three): a <link> with the object's <inertial> in the sensor frame,
+                     to attach with a fixed joint
   (report.json's robot_files says which were written, in which frame, or why not)
 
 example:
@@ -137,6 +138,9 @@ def run(args: argparse.Namespace) -> int:
           f"{before['residual_rms_holdout']['force']:.3g} → {after['residual_rms_holdout']['force']:.3g} N, "
           f"torque {before['residual_rms_holdout']['torque']:.3g} → "
           f"{after['residual_rms_holdout']['torque']:.3g} N·m")
+    for name, entry in payload.get("robot_files", {}).items():
+        if not entry.get("written"):
+            print(f"{name} not written: {entry['why']}")
     wrote(args, replacing)
     return 0
 
@@ -179,6 +183,10 @@ def shape_prior(text: str | None, result_path: str | None):
         if not isinstance(result, dict):
             raise SpecError(result_path, "", f"expected a JSON object (an oed design's result.json), got a "
                             f"{type(result).__name__}")
+        if "effects" in result and "after" in result:
+            raise SpecError(result_path, "", "this is an oed diagnose report.json; diagnose --prior takes "
+                            "an oed design's result.json (its object.shape); a diagnosis feeds the next "
+                            "design with oed design --prior")
         for holder in (result, result.get("spec") or {}):
             shape = (holder.get("object") or {}).get("shape")
             if shape is not None:

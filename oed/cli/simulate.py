@@ -193,6 +193,9 @@ def _simulation_source(args: argparse.Namespace):
         return motion, ObjectSpec(), (NoiseSpec.force, NoiseSpec.torque)
     source = Path(args.source)
     designed = None  # the spec of an oed design folder: its object, noise, robot and frame
+    if not source.exists():
+        raise OedError(f"{source}: no such file or folder; SOURCE is an oed design folder, its "
+                       f"trajectory.csv, a problem spec .yaml, or one of {', '.join(BUILT_IN)}")
     if source.is_dir():
         if not (source / "trajectory.csv").is_file():
             raise OedError(f"{source}: a folder SOURCE must be an oed design output (with trajectory.csv)")

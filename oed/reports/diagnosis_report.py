@@ -177,9 +177,10 @@ def report_markdown(payload: dict, log_name: str, figures: tuple[str, ...]) -> s
                      "not identifiable from this motion |")
     rel = ident["relative_std"]
     shown = {k: "unbounded" if v is None else f"{v:.2g}" for k, v in rel.items()}
+    unbounded = "; unbounded: the motion does not see it at all" if None in rel.values() else ""
     lines += ["", f"Relative standard errors after: mass {shown['mass']}, COM {shown['com']}, inertia "
-              f"{shown['inertia']} (its least determined principal moment; identifiable when below 1/3; "
-              "unbounded: the motion does not see it at all).", ""]
+              f"{shown['inertia']} (its least determined principal moment; identifiable when below 1/3"
+              f"{unbounded}).", ""]
     if p.get("notes"):  # why a quantity is not determined, a projection that did not converge, ...
         lines += ["Notes:", ""] + [f"- {note}" for note in p["notes"]] + [""]
     if a["physically_consistent_projection"]:

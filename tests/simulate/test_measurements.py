@@ -343,6 +343,8 @@ def test_cli_same_seed_same_files(tmp_path, sources):
 
 @pytest.mark.parametrize("source, extra, pattern", [
     ("missing.csv", [], r"missing\.csv: no such file"),
+    ("desgn", [], r"desgn: no such file or folder; SOURCE is an oed design folder, its trajectory\.csv, "
+                  r"a problem spec \.yaml, or one of stop-and-go, static-holds"),
     ("bad.csv", [], r"bad\.csv: header: expected t, q1\.\.q7"),
     ("joints.csv", ["--effect", "wobble=1"], r"--effect: unknown effect 'wobble'; expected one of"),
     ("joints.csv", ["--effect", "bias=1,2,3"], r"--effect: bias: expected 6 finite number"),
