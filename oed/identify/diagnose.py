@@ -434,7 +434,11 @@ def _consistent(result: Fit, mass: float | None, shape: Shape | None = None, sto
     rows = None if shape is None else constraint_rows(shape)
     if is_physical(result.pi) and (rows is None or np.all(rows @ result.pi >= 0)):
         return result.pi
-    information = np.linalg.pinv(result.pi_covariance)
+    # the metric of π alone, the effects held: the report predicts with the projected π and the
+    # effects' values as fitted (payload.prediction_with), so the projection keeps that prediction
+    # closest to the fit's. π's marginal covariance would let π slide, cheaply, along directions
+    # the data fix only jointly with an effect (a mass against a mode's gains) and wreck it.
+    information = result.pi_information.copy()
     if mass is not None:
         information[0, 0] = 1.0
     interior = None if shape is None else uniform_solid(shape, mass or max(float(result.pi[0]), 1e-6))

@@ -73,8 +73,11 @@ class Fit:
     ``covariance`` of ``[π (or π without m), additive θ, transform θ]`` in that order (the
     pseudo-inverse: directions the log does not see get no variance there, and are listed in
     ``pi_null``, (10, k), the π part of those directions);
-    ``pi_covariance`` (10, 10) (zero row/column for a known mass); ``kappa`` the
-    autocorrelation inflation; ``loss`` Σ r²/σ² over the rows used.
+    ``pi_covariance`` (10, 10) (zero row/column for a known mass); ``pi_information`` (10, 10) the
+    information of π with every effect's parameters held at their values (the π block of the
+    κ-deflated normal matrix; zero row/column for a known mass): (π − π̂)ᵀ I (π − π̂) is how much
+    the loss grows when π alone moves, the effects kept, as the report's prediction of a projected
+    π keeps them; ``kappa`` the autocorrelation inflation; ``loss`` Σ r²/σ² over the rows used.
     """
 
     effects: tuple[str, ...]
@@ -93,6 +96,7 @@ class Fit:
     #: ``covariance`` with the transforms' priors (:meth:`Effect.prior_std`) combined: the inverse of
     #: the data's information plus the priors' (None: no prior, the same as ``covariance``)
     posterior_covariance: np.ndarray | None = None
+    pi_information: np.ndarray | None = None
 
     def parameter_std(self, name: str) -> np.ndarray:
         """Standard deviations of the parameters θ of an effect (or of π without a known mass), from
@@ -397,6 +401,8 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
     pi_cov = np.zeros((N_PARAMETERS, N_PARAMETERS))
     index = np.arange(N_PARAMETERS) if problem.mass is None else np.arange(1, N_PARAMETERS)
     pi_cov[np.ix_(index, index)] = covariance[:n_pi, :n_pi]
+    pi_information = np.zeros((N_PARAMETERS, N_PARAMETERS))
+    pi_information[np.ix_(index, index)] = normal[:n_pi, :n_pi] / kappa
     pi_null = np.zeros((N_PARAMETERS, unseen.shape[1]))
     pi_null[index] = unseen
     linear, layout, i = {}, {"pi": slice(0, n_pi)}, n_pi
@@ -409,7 +415,7 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
     return Fit(effects=tuple(effects), pi=pi, linear=linear, transforms=transforms, prediction=prediction,
                sigma=np.asarray(sigma, dtype=float), covariance=covariance, pi_covariance=pi_cov,
                pi_null=pi_null, kappa=kappa, loss=loss, iterations=iterations, layout=layout,
-               posterior_covariance=posterior)
+               posterior_covariance=posterior, pi_information=pi_information)
 
 
 def channel_rms(residual: np.ndarray, rows: np.ndarray) -> np.ndarray:

@@ -207,3 +207,55 @@ def test_a_gain_held_by_its_prior_reports_the_posterior_spread(motion, empty_rob
     gains = np.exp(result.transforms["scale"])
     _, reported = effect_parameters(result, "scale")
     np.testing.assert_allclose(reported["torque"], gains[3:] * np.expm1(posterior_std[3:]), rtol=1e-9)
+
+
+def test_pi_information_is_how_the_loss_grows_when_pi_alone_moves():
+    """``Fit.pi_information`` (the projection's metric): moving π by Δ with the effects' fitted
+    values kept (as the report predicts a projected π, :func:`oed.identify.payload.prediction_with`)
+    raises the weighted loss by exactly κ Δᵀ I Δ, measured on the prediction itself; π's marginal
+    covariance, which lets the effects follow, would not."""
+    from oed.identify.estimate import rigid_prediction
+    from oed.model.effects import apply_transforms
+
+    sigma = np.r_[np.full(3, 0.1), np.full(3, 0.01)]
+    problem, _ = linear_problem(seed=3, sigma=sigma, bias=2.0, delay_samples=0.6)
+    result = fit(problem, ("bias", "delay"), sigma, {"delay": np.array([0.004])})
+    assert set(result.transforms) == {"delay"}
+
+    def loss(prediction: np.ndarray) -> float:
+        return float(np.sum(((problem.wrench - prediction)[problem.rows] / sigma) ** 2))
+
+    rng = np.random.default_rng(5)
+    marginal = np.linalg.pinv(result.pi_covariance) * result.kappa
+    for _ in range(5):
+        delta = rng.normal(scale=0.01, size=10)
+        moved = result.prediction + apply_transforms(rigid_prediction(problem, delta), result.transforms,
+                                                     problem.ctx)
+        growth = loss(moved) - loss(result.prediction)
+        assert growth == pytest.approx(result.kappa * delta @ result.pi_information @ delta, rel=1e-6)
+        assert growth >= delta @ marginal @ delta * (1 - 1e-9)  # the marginal metric never more
+
+
+def test_the_projection_keeps_the_reported_prediction_closest_to_the_fit():
+    """The physically consistent π of a non-physical fit (random π) with a scale effect, whose gains
+    the data fix only jointly with π: the report predicts it with the effects' fitted values, and
+    the projection (in π's information with the effects held) raises that prediction's loss least.
+    Projected in π's marginal covariance instead, the loss grows by about a fifth more."""
+    from oed.identify.diagnose import _consistent
+    from oed.identify.estimate import rigid_prediction
+    from oed.model.effects import apply_transforms
+
+    sigma = np.r_[np.full(3, 0.1), np.full(3, 0.01)]
+    problem, _ = linear_problem(seed=3, sigma=sigma, bias=2.0)
+    result = fit(problem, ("bias", "scale"), sigma, {"scale": np.zeros(6)})
+    assert not is_physical(result.pi)
+
+    def growth(pi: np.ndarray) -> float:
+        moved = result.prediction + apply_transforms(rigid_prediction(problem, pi - result.pi),
+                                                     result.transforms, problem.ctx)
+        return float(np.sum(((problem.wrench - moved)[problem.rows] / sigma) ** 2)) - result.loss
+
+    projected = _consistent(result, None)
+    assert projected[0] > 0 and np.linalg.eigvalsh(pseudo_inertia(projected)).min() >= -1e-9 * projected[0]
+    marginal = physically_consistent(result.pi, np.linalg.pinv(result.pi_covariance), None, None, None)
+    assert growth(projected) < 0.9 * growth(marginal)

@@ -569,6 +569,18 @@
   find: "if not mass_known and fit_mass is not None and fit_mass[0] <= 0:"
   replace: "if not mass_known and fit_mass is not None and fit_mass[0] < -1e300:"
   tests: [tests/test_diagnose_cli.py::test_a_tared_log_before_its_bias_reads_not_determined]
+- name: projection-in-the-marginal-metric
+  class: reporting
+  file: oed/identify/diagnose.py
+  find: "information = result.pi_information.copy()"
+  replace: "information = np.linalg.pinv(result.pi_covariance)"
+  tests: [tests/identify/test_estimate.py::test_the_projection_keeps_the_reported_prediction_closest_to_the_fit]
+- name: pi-information-without-kappa
+  class: reporting
+  file: oed/identify/estimate.py
+  find: "pi_information[np.ix_(index, index)] = normal[:n_pi, :n_pi] / kappa"
+  replace: "pi_information[np.ix_(index, index)] = normal[:n_pi, :n_pi]"
+  tests: [tests/identify/test_estimate.py::test_pi_information_is_how_the_loss_grows_when_pi_alone_moves]
 # the report's identifiability rule
 - name: principal-moment-gradient-without-the-off-diagonal-twos
   class: identifiability
