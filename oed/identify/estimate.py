@@ -405,13 +405,19 @@ def _finish(problem, effects, transforms, names, z, X, y, beta, loss, sigma, ite
     pi_information[np.ix_(index, index)] = normal[:n_pi, :n_pi] / kappa
     pi_null = np.zeros((N_PARAMETERS, unseen.shape[1]))
     pi_null[index] = unseen
+    # covariance's order is design_columns' then the sensitivities': π, the additive effects, the
+    # transforms' free-response columns (a mode already ringing), then each transform's θ
     linear, layout, i = {}, {"pi": slice(0, n_pi)}, n_pi
-    for n in [n for n in ADDITIVE_ORDER if n in effects] + names:
-        size = EFFECTS[n].size if n in ADDITIVE_ORDER else len(transforms[n])
-        layout[n] = slice(i, i + size)
-        if n in ADDITIVE_ORDER:
-            linear[n] = beta[layout[n]]
-        i += size
+    for n in [n for n in ADDITIVE_ORDER if n in effects]:
+        layout[n] = slice(i, i + EFFECTS[n].size)
+        linear[n] = beta[layout[n]]
+        i += EFFECTS[n].size
+    if X.shape[2] > i:
+        layout["free"] = slice(i, X.shape[2])
+    i = X.shape[2]
+    for n in names:
+        layout[n] = slice(i, i + len(transforms[n]))
+        i += len(transforms[n])
     return Fit(effects=tuple(effects), pi=pi, linear=linear, transforms=transforms, prediction=prediction,
                sigma=np.asarray(sigma, dtype=float), covariance=covariance, pi_covariance=pi_cov,
                pi_null=pi_null, kappa=kappa, loss=loss, iterations=iterations, layout=layout,

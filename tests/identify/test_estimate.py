@@ -259,3 +259,19 @@ def test_the_projection_keeps_the_reported_prediction_closest_to_the_fit():
     assert projected[0] > 0 and np.linalg.eigvalsh(pseudo_inertia(projected)).min() >= -1e-9 * projected[0]
     marginal = physically_consistent(result.pi, np.linalg.pinv(result.pi_covariance), None, None, None)
     assert growth(projected) < 0.9 * growth(marginal)
+
+
+def test_each_effects_slice_of_the_covariance_is_its_own_with_a_ringing_mode():
+    """With a flexible mode the fit has its free-response columns (12 per mode) between the additive
+    effects and the transforms' θ; each layout slice must address its own block: the mode's θ is the
+    covariance's last two entries, its standard deviations theirs, and the slices tile it."""
+    sigma = np.r_[np.full(3, 0.1), np.full(3, 0.01)]
+    problem, _ = linear_problem(seed=3, sigma=sigma, bias=2.0)
+    result = fit(problem, ("bias", "flexible"), sigma, {"flexible": np.array([np.log(2.0), np.log(0.2 / 0.8)])})
+    n = len(result.covariance)
+    assert result.layout["flexible"] == slice(n - 2, n)
+    np.testing.assert_array_equal(result.parameter_std("flexible"),
+                                  np.sqrt(np.maximum(np.diag(result.covariance)[-2:], 0.0)))
+    covered = np.concatenate([np.arange(n)[s] for s in result.layout.values()])
+    np.testing.assert_array_equal(np.sort(covered), np.arange(n))  # every entry once
+    assert result.layout["free"].stop - result.layout["free"].start == 12

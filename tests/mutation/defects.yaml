@@ -581,6 +581,12 @@
   find: "pi_information[np.ix_(index, index)] = normal[:n_pi, :n_pi] / kappa"
   replace: "pi_information[np.ix_(index, index)] = normal[:n_pi, :n_pi]"
   tests: [tests/identify/test_estimate.py::test_pi_information_is_how_the_loss_grows_when_pi_alone_moves]
+- name: transform-slices-over-the-free-columns
+  class: reporting
+  file: oed/identify/estimate.py
+  find: "    i = X.shape[2]"
+  replace: "    pass"
+  tests: [tests/identify/test_estimate.py::test_each_effects_slice_of_the_covariance_is_its_own_with_a_ringing_mode]
 # the report's identifiability rule
 - name: principal-moment-gradient-without-the-off-diagonal-twos
   class: identifiability
