@@ -59,12 +59,18 @@ class DesignReport:
             _timing_line(p),
             f"  limit violations on the {p['output_rate']:g} Hz trajectory: {violations}",
         ]
+        budget = "solver.max_cpu_time" if "CpuTime" in p["status"] else "solver.max_iter"
         if not p["success"]:
             lines.append(f"  the best start did not converge (Ipopt: {p['status']}): it may lie far from an "
-                         "optimum; add starts (--starts, multistart.starts) or raise solver.max_iter")
+                         f"optimum; add starts (--starts, multistart.starts) or raise {budget}")
         if broken_real:
+            constrained = (p["spec"].get("collision") or {}).get("constrain", True)
+            collision_off = "collision" in broken_real and not constrained
+            advice = ("set collision.constrain: true to design clear of it" if collision_off
+                      else f"add starts or raise {budget}" if not p["success"]
+                      else "raise quadrature.nodes or the margins (limits.margin), or retime: slow")
             lines.append("  WARNING: the written trajectory breaks a real limit (above): do not run it "
-                         "on the arm; add starts or raise solver.max_iter (the best start ended outside it)")
+                         f"on the arm; {advice}")
         if p.get("limit_use"):
             margin = p["spec"]["limits"]["margin"]
             lines.append("  largest share of each limit used: "

@@ -82,12 +82,19 @@ def test_a_design_that_did_not_converge_or_breaks_a_real_limit_says_so(report):
     assert "WARNING" not in clean and "did not converge" not in clean and "violations on the" in clean
     payload = copy.deepcopy(made.payload)
     payload.update(success=False, status="Maximum_Iterations_Exceeded")
-    payload["max_violation"] = {**payload["max_violation"], "table": 0.0346}
+    payload["max_violation"] = {**dict.fromkeys(payload["max_violation"], 0.0), "table": 0.0346}
     payload["max_violation_units"] = {**payload["max_violation_units"], "table": "m"}
     summary = summary_of(payload)
     assert "table 0.0346 m" in summary
     assert "the best start did not converge (Ipopt: Maximum_Iterations_Exceeded)" in summary
     assert "WARNING: the written trajectory breaks a real limit" in summary
+    assert "add starts or raise solver.max_iter" in summary
+    # out of CPU time: its own budget; a collision with the constraints off: turn them on
+    payload.update(status="Maximum_CpuTime_Exceeded")
+    payload["max_violation"] = {**payload["max_violation"], "collision": 0.02}
+    payload["spec"] = {**payload["spec"], "collision": {**payload["spec"]["collision"], "constrain": False}}
+    summary = summary_of(payload)
+    assert "or raise solver.max_cpu_time" in summary and "set collision.constrain: true" in summary
 
 
 def test_joints_png_draws_the_limits_and_the_margined_limits_the_design_keeps(report, monkeypatch):
