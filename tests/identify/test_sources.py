@@ -141,19 +141,21 @@ def test_neglected_signals_are_named_so_and_no_source_is_claimed_for_them():
     assert moving["omega"] == "gyro" and moving["accelerometer_cutoff_hz"] == 4.5 and moving["inertial_terms"]
 
 
-@pytest.mark.parametrize("source, extra", [
+@pytest.mark.parametrize("source, extra, hidden", [
     # 8 blocks, half of them at rest: no per-block test has power (a test kept gravity only, 13× worse)
-    ("stop-and-go", ["--rate", "50", "--seed", "1"]),
+    ("stop-and-go", ["--rate", "50", "--seed", "1"], set()),
     # an unmodelled delay and gains swamp the inertial terms in the fitting part (0.6 % lower loss):
-    # a margin kept them out, and the loop then found neither effect (2.8× worse)
+    # a margin kept them out, and the loop then found neither effect (2.8× worse); since the
+    # projection keeps the effects' prediction it no longer loses, but it still missed the delay
     ("panda_inertia.yaml", ["--start", "2", "--rate", "250", "--effect", "delay=0.008",
-                            "--effect", "scale=1.05,0.97,1,1,1,1.04", "--seed", "4"]),
+                            "--effect", "scale=1.05,0.97,1,1,1,1.04", "--seed", "4"], {"delay", "scale"}),
 ])
-def test_the_loop_predicts_as_well_as_plain_least_squares(tmp_path, source, extra):
+def test_the_loop_predicts_as_well_as_plain_least_squares(tmp_path, source, extra, hidden):
     """The loop's held-out force RMS is no worse than plain least squares of the rigid body + bias
     with the logged gyroscope, angular acceleration and accelerometer, fitted on the same first
     80 % (the reference, by numpy's lstsq), on two logs where choosing the kinematic sources by a
-    test or a margin made it lose."""
+    test or a margin made it lose; and it finds the effects hidden in the log (an inertia design
+    rotates the object briskly: the inertial terms it keeps are what let the delay show)."""
     import json
 
     from support import PROBLEMS
@@ -167,7 +169,9 @@ def test_the_loop_predicts_as_well_as_plain_least_squares(tmp_path, source, extr
     assert main(["simulate", source, "--form", "pose", "--noise-force", "0.05", "--noise-torque",
                  "0.005", *extra, "--out", str(log_path)]) == 0
     assert main(["diagnose", f"{log_path}.csv", "--out", str(tmp_path / "out"), "--no-plots", "-q"]) == 0
-    loop = json.loads((tmp_path / "out" / "report.json").read_text())["after"]["residual_rms_holdout"]
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert hidden <= {effect["name"] for effect in report["effects"]}
+    loop = report["after"]["residual_rms_holdout"]
     log = read_log(f"{log_path}.csv")
     Y = regressor_samples(log.omega, log.domega, log.acc, np.zeros_like(log.omega))
     X = np.concatenate([Y, np.broadcast_to(np.eye(6), (len(Y), 6, 6))], axis=2)
