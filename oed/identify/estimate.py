@@ -164,9 +164,16 @@ def solve_normal(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return solve_normal_matrix(A.T @ A, A.T @ b)
 
 
-def solve_normal_matrix(N: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``N x = v`` for a normal matrix N = AᵀA (p, p) and v = Aᵀb, as :func:`solve_normal`: (x, N⁺)."""
-    d = np.sqrt(np.maximum(np.diag(N), 0.0))
+def solve_normal_matrix(N: np.ndarray, v: np.ndarray,
+                        column_norms: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``N x = v`` for a normal matrix N = AᵀA (p, p) and v = Aᵀb, as :func:`solve_normal`: (x, N⁺).
+
+    ``column_norms`` (p,): the norms the columns are normalised by (default their own, √diag N).
+    A fit to some blocks of a log passes those of every block, so that a column the fitted blocks
+    barely hold (a mode's free response, which lives at the log's start, in a fit that leaves
+    the start out) counts as the direction they do not determine, not as one to scale up.
+    """
+    d = np.sqrt(np.maximum(np.diag(N), 0.0)) if column_norms is None else np.array(column_norms, dtype=float)
     d[d == 0] = 1.0
     Nn = N / np.outer(d, d)
     values, vectors = np.linalg.eigh(Nn)

@@ -117,9 +117,10 @@ def heldout_losses(N, v, s, columns: np.ndarray | None = None) -> np.ndarray:
     if columns is not None:
         N, v = N[:, columns][:, :, columns], v[:, columns]
     total_N, total_v = N.sum(axis=0), v.sum(axis=0)
+    norms = np.sqrt(np.maximum(np.diag(total_N), 0.0))  # every block's: see solve_normal_matrix
     losses = np.empty(len(s))
     for k in range(len(s)):
-        beta = solve_normal_matrix(total_N - N[k], total_v - v[k])[0]
+        beta = solve_normal_matrix(total_N - N[k], total_v - v[k], norms)[0]
         losses[k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta
     return losses
 
@@ -204,9 +205,10 @@ def delay_losses(problem: Regression, current: Fit, base: np.ndarray, y: np.ndar
         beta_all = solve_normal_matrix(total_N, total_v)[0]
         whole[i] = total_s - beta_all @ total_v
         coefficient[i] = beta_all[-1]
+        norms = np.sqrt(np.maximum(np.diag(total_N), 0.0))
         for k in range(len(blocks)):
             Nk, vk = total_N - N[k], total_v - v[k]
-            beta = solve_normal_matrix(Nk, vk)[0]
+            beta = solve_normal_matrix(Nk, vk, norms)[0]
             train[i, k] = (total_s - s[k]) - 2 * beta @ vk + beta @ Nk @ beta
             held[i, k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta
     chosen = np.argmin(train, axis=0)

@@ -60,6 +60,27 @@ def test_heldout_losses_are_those_of_an_explicit_leave_one_block_out_fit():
         np.testing.assert_allclose(heldout_losses(N, v, s, columns), reference, rtol=1e-8)
 
 
+def test_a_column_only_the_held_out_block_holds_is_not_estimated_from_the_others():
+    """A mode's free response lives at the log's start: a column that decays within the first
+    block to 3e-7 of its size. Held out with that block, the other blocks do not determine its
+    coefficient, which is then 0 (the block is predicted as by numpy's lstsq on the other blocks
+    without the column); normalised by the other blocks' traces of it alone, it had been scaled
+    up and predicted that block 1e9 times worse (on panda_optoforce's two-mode fit, 4e18 times).
+    Every other block, whose fit sees the start, keeps it."""
+    problem = _problem(bias=0.5)
+    t = problem.ctx.t - problem.ctx.t[0]
+    ringing = np.exp(-t / 0.06)[:, None] * np.sin(2 * np.pi * 15 * t)[:, None] * np.ones(6)  # (M, 6)
+    X = np.concatenate([problem.Y, np.broadcast_to(np.eye(6), (M, 6, 6)), ringing[:, :, None]], axis=2)
+    y = problem.wrench + 3.0 * ringing
+    blocks = blocks_of(problem, FOLDS)
+    assert np.abs(ringing[blocks[1][0]:]).max() < 1e-6  # next to nothing past the first block
+    N, v, s = block_statistics(problem, X, y, SIGMA, FOLDS)
+    losses = heldout_losses(N, v, s)
+    first = _leave_one_block_out(problem, X[:, :, :16], y, blocks)[0]
+    np.testing.assert_allclose(losses[0], first, rtol=1e-6)
+    np.testing.assert_allclose(losses[1:], _leave_one_block_out(problem, X, y, blocks)[1:], rtol=1e-8)
+
+
 def test_the_evidence_is_scipys_one_sided_t_test_on_the_log_loss_ratios():
     rng = np.random.default_rng(4)
     base = rng.uniform(1.0, 2.0, 12)

@@ -501,8 +501,8 @@
 - name: heldout-block-scored-with-its-neighbours-fit
   class: cross-validation
   file: oed/identify/evidence.py
-  find: "beta = solve_normal_matrix(total_N - N[k], total_v - v[k])[0]"
-  replace: "beta = solve_normal_matrix(total_N - N[k - 1], total_v - v[k - 1])[0]"
+  find: "beta = solve_normal_matrix(total_N - N[k], total_v - v[k], norms)[0]"
+  replace: "beta = solve_normal_matrix(total_N - N[k - 1], total_v - v[k - 1], norms)[0]"
   tests: [tests/identify/test_evidence.py]
 - name: heldout-loss-in-sample-formula
   class: cross-validation
@@ -587,6 +587,12 @@
   find: "    i = X.shape[2]"
   replace: "    pass"
   tests: [tests/identify/test_estimate.py::test_each_effects_slice_of_the_covariance_is_its_own_with_a_ringing_mode]
+- name: fold-fits-normalised-by-their-own-blocks
+  class: cross-validation
+  file: oed/identify/evidence.py
+  find: "beta = solve_normal_matrix(total_N - N[k], total_v - v[k], norms)[0]"
+  replace: "beta = solve_normal_matrix(total_N - N[k], total_v - v[k])[0]"
+  tests: [tests/identify/test_evidence.py::test_a_column_only_the_held_out_block_holds_is_not_estimated_from_the_others]
 # the report's identifiability rule
 - name: principal-moment-gradient-without-the-off-diagonal-twos
   class: identifiability
