@@ -116,13 +116,22 @@ def heldout_losses(N, v, s, columns: np.ndarray | None = None) -> np.ndarray:
     each block predicted by the fit to the other blocks."""
     if columns is not None:
         N, v = N[:, columns][:, :, columns], v[:, columns]
-    total_N, total_v = N.sum(axis=0), v.sum(axis=0)
-    norms = np.sqrt(np.maximum(np.diag(total_N), 0.0))  # every block's: see solve_normal_matrix
-    losses = np.empty(len(s))
+    return _leave_one_block_out(N, v, s)[0]
+
+
+def _leave_one_block_out(N, v, s) -> tuple[np.ndarray, np.ndarray]:
+    """(held-out loss (K,), training loss (K,)) of each block's fit to the other blocks, from the
+    per-block normal matrices (K, p, p), right sides (K, p) and ‖y‖² (K,). The columns are
+    normalised by every block's norms (:func:`~oed.identify.estimate.solve_normal_matrix`)."""
+    total_N, total_v, total_s = N.sum(axis=0), v.sum(axis=0), s.sum()
+    norms = np.sqrt(np.maximum(np.diag(total_N), 0.0))
+    held, train = np.empty(len(s)), np.empty(len(s))
     for k in range(len(s)):
-        beta = solve_normal_matrix(total_N - N[k], total_v - v[k], norms)[0]
-        losses[k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta
-    return losses
+        Nk, vk = total_N - N[k], total_v - v[k]
+        beta = solve_normal_matrix(Nk, vk, norms)[0]
+        train[k] = (total_s - s[k]) - 2 * beta @ vk + beta @ Nk @ beta
+        held[k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta
+    return held, train
 
 
 def heldout_t_test(base_losses: np.ndarray, candidate_losses: np.ndarray) -> tuple[float, float]:
@@ -205,12 +214,7 @@ def delay_losses(problem: Regression, current: Fit, base: np.ndarray, y: np.ndar
         beta_all = solve_normal_matrix(total_N, total_v)[0]
         whole[i] = total_s - beta_all @ total_v
         coefficient[i] = beta_all[-1]
-        norms = np.sqrt(np.maximum(np.diag(total_N), 0.0))
-        for k in range(len(blocks)):
-            Nk, vk = total_N - N[k], total_v - v[k]
-            beta = solve_normal_matrix(Nk, vk, norms)[0]
-            train[i, k] = (total_s - s[k]) - 2 * beta @ vk + beta @ Nk @ beta
-            held[i, k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta
+        held[i], train[i] = _leave_one_block_out(N, v, s)
     chosen = np.argmin(train, axis=0)
     best = int(np.argmin(whole))
     return held[chosen, np.arange(len(blocks))], np.array([grid[best] * coefficient[best]])

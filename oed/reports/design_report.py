@@ -80,7 +80,6 @@ class DesignReport:
             broken = {k: v for k, v in p["margin_violation"].items() if v > 0 and k in p["limit_use"]
                       and p["limit_use"][k] > (1 - margin) * (1 + 1e-6)}
             if broken:
-                units = p["max_violation_units"]
                 lines.append("  over the margined limit: " + ", ".join(
                     f"{k} by {v:.3g} {units.get(k, '')}".rstrip() for k, v in broken.items()))
         if "collision" in p:

@@ -501,14 +501,14 @@
 - name: heldout-block-scored-with-its-neighbours-fit
   class: cross-validation
   file: oed/identify/evidence.py
-  find: "beta = solve_normal_matrix(total_N - N[k], total_v - v[k], norms)[0]"
-  replace: "beta = solve_normal_matrix(total_N - N[k - 1], total_v - v[k - 1], norms)[0]"
+  find: "Nk, vk = total_N - N[k], total_v - v[k]"
+  replace: "Nk, vk = total_N - N[k - 1], total_v - v[k - 1]"
   tests: [tests/identify/test_evidence.py]
 - name: heldout-loss-in-sample-formula
   class: cross-validation
   file: oed/identify/evidence.py
-  find: "losses[k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta"
-  replace: "losses[k] = s[k] - beta @ v[k]"
+  find: "held[k] = s[k] - 2 * beta @ v[k] + beta @ N[k] @ beta"
+  replace: "held[k] = s[k] - beta @ v[k]"
   tests: [tests/identify/test_evidence.py]
 - name: delay-chosen-on-the-heldout-block
   class: cross-validation
@@ -590,8 +590,8 @@
 - name: fold-fits-normalised-by-their-own-blocks
   class: cross-validation
   file: oed/identify/evidence.py
-  find: "beta = solve_normal_matrix(total_N - N[k], total_v - v[k], norms)[0]"
-  replace: "beta = solve_normal_matrix(total_N - N[k], total_v - v[k])[0]"
+  find: "beta = solve_normal_matrix(Nk, vk, norms)[0]"
+  replace: "beta = solve_normal_matrix(Nk, vk)[0]"
   tests: [tests/identify/test_evidence.py::test_a_column_only_the_held_out_block_holds_is_not_estimated_from_the_others]
 # the report's identifiability rule
 - name: principal-moment-gradient-without-the-off-diagonal-twos
