@@ -10,7 +10,7 @@ spec's time per start beside panda_com's, and, for panda_full, the same spec wit
 parameters in raw SI units (parameter_scales all 1: the criterion before issue 8). Then
 panda_com holding a 25 cm cylinder (--object-length), with collision constraints on and off:
 time per start, λ_min and the closest mesh approach of every optimum, side by side, the proxy
-covering each body with at most --capsules capsules (the spec's collision.capsules, default 1).
+covering each body with at most --capsules capsules (collision.capsules; default the spec's).
 With --compiled (or alone with --compiled-only): every spec designed with its derivatives
 compiled (oed.design.compiled, a cold cache, so the build includes the compilation) and in
 CasADi's virtual machine, from the same starts: build, time per start, iterations, and λ_min
@@ -45,7 +45,7 @@ from scipy.optimize import minimize  # noqa: E402
 from oed.collision.check import for_spec  # noqa: E402
 from oed.design.multistart import design  # noqa: E402
 from oed.design.problem import FEASIBILITY_TOLERANCE, DesignProblem, random_starts  # noqa: E402
-from oed.design.sampling import sample  # noqa: E402
+from oed.design.sampling import proxy_samples, sample  # noqa: E402
 from oed.reports.design_report import design_report  # noqa: E402
 from oed.spec import Shape, load_spec  # noqa: E402
 
@@ -215,19 +215,22 @@ def run(spec_path: Path, starts: int, baseline_starts: int, max_iter: int, repea
     return figures
 
 
-def collision_on_off(spec_path: Path, length: float, starts: int, repeats: int, capsules: int = 1) -> None:
+def collision_on_off(spec_path: Path, length: float, starts: int, repeats: int,
+                     capsules: int | None = None) -> None:
     """The spec holding a cylinder of ``length`` m (radius 3 cm) along the sensor's z axis, designed
     with collision constraints on and off from the same starts, the proxy with at most
     ``capsules`` per body (``collision.capsules``): the build (with any compilation), per start
     the solve time, λ_min and the closest approach of the meshes (coal, at the output rate),
     then the ratios."""
     base = load_spec(spec_path)
+    capsules = base.collision.capsules if capsules is None else capsules
     rod = Shape("cylinder", (0.03, length), (0.0, 0.0, length / 2))
     base = dataclasses.replace(base, object=dataclasses.replace(base.object, shape=rod),
                                multistart=dataclasses.replace(base.multistart, starts=starts),
                                collision=dataclasses.replace(base.collision, capsules=capsules))
     print(f"\n== {base.name} holding a {100 * length:.0f} cm cylinder: collision constraints on and off, "
-          f"collision.capsules: {capsules} (at most {capsules} capsule{'s' * (capsules > 1)} per body) ==")
+          f"collision.capsules: {capsules} (at most {capsules} capsule{'s' * (capsules > 1)} per body "
+          "and capsule pairs per row) ==")
     figures = {}
     for constrain in (True, False):
         spec = dataclasses.replace(base, collision=dataclasses.replace(base.collision, constrain=constrain))
@@ -247,11 +250,14 @@ def collision_on_off(spec_path: Path, length: float, starts: int, repeats: int, 
             result = best_of(repeats, solve_once)[0]
             trajectory = sample(problem, result.x, spec.output_rate)
             closest = meshes.closest(trajectory.t, trajectory.q)
+            proxy = proxy_samples(problem, trajectory).get("collision_proxy")
+            least = float(proxy[0].min()) if proxy else np.nan
             rows.append((result.solve_time_s, result.criteria["lambda_min"], closest.distance_m,
-                         result.node_violation <= FEASIBILITY_TOLERANCE))
+                         result.node_violation <= FEASIBILITY_TOLERANCE, least))
             print(f"constraints {'on ' if constrain else 'off'} start {k}: {result.solve_time_s:6.2f} s, "
                   f"λ_min {result.criteria['lambda_min']:10.4g}, closest {closest.distance_m * 1000:7.1f} mm "
-                  f"({'–'.join(closest.pair)} at {closest.time_s:.2f} s), {result.status}")
+                  f"({'–'.join(closest.pair)} at {closest.time_s:.2f} s), {result.status}"
+                  + (f", proxy's least {1000 * least:.1f} mm" if proxy else ""))
         figures[constrain] = np.array(rows)
     on, off = figures[True], figures[False]
     margin = base.collision.margin
@@ -261,13 +267,23 @@ def collision_on_off(spec_path: Path, length: float, starts: int, repeats: int, 
               f"{int(np.sum(f[:, 2] < margin))}/{starts}")
     print(f"on/off: time per start {np.median(on[:, 0]) / np.median(off[:, 0]):.2f}×, "
           f"λ_min best {on[:, 1].max() / off[:, 1].max():.2f}×")
+    # where the proxy reaches the margin (within 1 mm) the constraint binds: the meshes' clearance
+    # above the margin there is the proxy's conservatism
+    binding = on[:, 4] <= margin + 1e-3
+    excess = 1000 * (on[binding, 2] - margin)
+    print(f"constraints on: the proxy binds at {int(binding.sum())}/{starts} optima; there the meshes clear "
+          f"the margin by {', '.join(f'{e:.1f}' for e in excess)} mm, within 20 mm: "
+          f"{int(np.sum(excess <= 20))}/{int(binding.sum())}")
 
 
-def compiled_against_vm(spec_path: Path, starts: int) -> list[dict]:
+def compiled_against_vm(spec_path: Path, starts: int, capsules: int | None = None) -> list[dict]:
     """One spec designed from the same ``starts`` with compiled derivatives (a cold cache) and in
-    the virtual machine: its figures for the table, printed as they come."""
+    the virtual machine (``capsules``: its collision.capsules, None for the spec's): its figures
+    for the table, printed as they come."""
     base = load_spec(spec_path)
     spec = dataclasses.replace(base, multistart=dataclasses.replace(base.multistart, starts=starts))
+    if capsules is not None:
+        spec = dataclasses.replace(spec, collision=dataclasses.replace(spec.collision, capsules=capsules))
     rows = []
     with tempfile.TemporaryDirectory() as cache:
         os.environ["OED_CACHE_DIR"] = cache
@@ -356,8 +372,9 @@ def main() -> None:
     parser.add_argument("--object-length", type=float, default=0.25,
                         help="m, the cylinder panda_com holds for the collision on/off table (0: skip it)")
     parser.add_argument("--collision-only", action="store_true", help="only the collision on/off table")
-    parser.add_argument("--capsules", type=int, choices=(1, 2, 3), default=1,
-                        help="the collision on/off table's collision.capsules (capsules at most per body)")
+    parser.add_argument("--capsules", type=int, choices=(1, 2, 3), default=None,
+                        help="collision.capsules (capsules at most per body and capsule pairs per row) "
+                             "for the collision on/off and compiled tables (default: the spec's)")
     parser.add_argument("--compiled", action="store_true",
                         help="also the compiled-against-virtual-machine table for every spec")
     parser.add_argument("--compiled-only", action="store_true", help="only that table")
@@ -370,7 +387,7 @@ def main() -> None:
         jobs_table(rows, args.jobs_only)
         return
     if args.compiled or args.compiled_only:
-        rows = [row for spec in args.specs for row in compiled_against_vm(spec, args.starts)]
+        rows = [row for spec in args.specs for row in compiled_against_vm(spec, args.starts, args.capsules)]
         compiled_table(rows)
         if args.compiled_only:
             return

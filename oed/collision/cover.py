@@ -25,11 +25,16 @@ the polygon circumscribed about its caps.
 The Panda's links are rounded tubes between two joint housings set across each other, so one
 capsule hugs their sides but overhangs their housings and flat ends (link radii 4.7–7.6 cm,
 link 0 10.5 cm, fingers 1.7 cm). Their surfaces lie a mean 7.2–25.5 mm deep in that capsule;
-with ``capsules: 3``, in two or three they lie 4.9–19.0 mm deep (link 5 11.3 → 8.9 mm, link 6
-16.7 → 9.4 mm, the hand 12.7 → 5.5 mm), and a held rod stays one capsule. The rows then have up
-to nine capsule pairs instead of one (on panda_com about 4× the compilation and 2× the time per
-start of one capsule); their soft minimum (:func:`oed.collision.proxy.softmin`) may lie up to
-2 mm·ln 9 below the least, but the pairs are seldom within a few millimetres of each other.
+with ``capsules: 3`` (the default), in two or three they lie 4.9–19.0 mm deep (link 5 11.3 →
+8.9 mm, link 6 16.7 → 9.4 mm, the hand 12.7 → 5.5 mm), and a held rod stays one capsule. A body
+keeps every cover it passed through (:func:`body_covers`: one capsule, two, three), and a row
+of the proxy takes, for each of its two bodies, the covers whose depths sum least within
+``capsules`` capsule pairs (:func:`oed.collision.proxy.pair_sides`): three pairs where nine
+would hold every piece against every piece. A split cover is not inside the one capsule (its
+pieces' axes are their own), so the row is also kept no lower than the one-capsule pair's
+(:func:`oed.collision.proxy.smooth_max`). Their soft minimum
+(:func:`oed.collision.proxy.softmin`) may lie up to 2 mm·ln 3 below the least, but the pairs are
+seldom within a few millimetres of each other.
 A split fit takes about 0.5 s per body.
 Numeric only.
 """
@@ -76,6 +81,9 @@ class Cover:
     radii: np.ndarray  # (K,) m
     # (H, 3) m: the corners of the body's convex hull (a plane's exact distance), or None
     hull: np.ndarray | None = None
+    #: m: how deep the body's surface lies in the cover on average (:func:`surface_depth`);
+    #: 0 for spheres alone, NaN where not measured
+    depth: float = np.nan
 
 
 def _directions(count: int) -> np.ndarray:
@@ -265,17 +273,15 @@ def split_capsules(corners: np.ndarray, start: np.ndarray, end: np.ndarray, samp
     return min(searched, refitted, key=depth), tuple(sides[k:k + 2])
 
 
-def cover_points(triangles: np.ndarray, capsules: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Capsules (starts (K, 3), ends (K, 3), radii (K,), K ≤ ``capsules``) whose union holds the
-    convex hull of a surface (T, 3, 3) m: one :func:`enclosing_capsule`, then, again and again
-    while there are fewer than ``capsules`` (≥ 1), the piece whose split (:func:`split_capsules`)
-    leaves the surface least deep inside the cover (:func:`surface_depth`), while that lessens
-    the depth."""
+def nested_covers(triangles: np.ndarray,
+                  capsules: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float]]:
+    """The covers of a surface (T, 3, 3) m with one capsule, then two, … up to ``capsules`` (≥ 1):
+    one :func:`enclosing_capsule`, then, again and again, the previous cover with the piece whose
+    split (:func:`split_capsules`) leaves the surface least deep inside the cover
+    (:func:`surface_depth`), while that lessens the depth. Each is (starts (K, 3), ends (K, 3),
+    radii (K,), its surface depth m), K = 1, 2, …; fewer than ``capsules`` where no split pays."""
     if capsules < 1:
         raise ValueError(f"a cover has at least one capsule, not {capsules}")
-    if capsules == 1:
-        start, end, radius = enclosing_capsule(triangles.reshape(-1, 3))
-        return start[None], end[None], np.array([radius])
     corners = hull_corners(triangles.reshape(-1, 3))
     start, end, radius = enclosing_capsule(corners)
     samples = surface_samples(triangles)
@@ -288,6 +294,7 @@ def cover_points(triangles: np.ndarray, capsules: int) -> tuple[np.ndarray, np.n
     def depth(cover: list) -> float:
         return surface_depth(*arrays(cover), samples)
 
+    covers = [(*arrays(pieces), depth(pieces))]
     while len(pieces) < capsules:
         for k, piece in enumerate(pieces):
             if splits[k] is None:
@@ -304,10 +311,27 @@ def cover_points(triangles: np.ndarray, capsules: int) -> tuple[np.ndarray, np.n
             break
         best = min(candidates, key=lambda k: depth(pieces[:k] + splits[k] + pieces[k + 1:]))
         cover = pieces[:best] + splits[best] + pieces[best + 1:]
-        if depth(cover) >= depth(pieces):
+        if depth(cover) >= covers[-1][3]:
             break
         pieces, splits = cover, splits[:best] + [None, None] + splits[best + 1:]  # the halves are new
-    return arrays(pieces)
+        covers.append((*arrays(pieces), depth(pieces)))
+    return covers
+
+
+def cover_points(triangles: np.ndarray, capsules: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Capsules (starts (K, 3), ends (K, 3), radii (K,), K ≤ ``capsules``) whose union holds the
+    convex hull of a surface (T, 3, 3) m: the last of :func:`nested_covers` (one
+    :func:`enclosing_capsule` alone when ``capsules`` is 1)."""
+    if capsules < 1:
+        raise ValueError(f"a cover has at least one capsule, not {capsules}")
+    return _one_capsule(triangles) if capsules == 1 else nested_covers(triangles, capsules)[-1][:3]
+
+
+def _one_capsule(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The :func:`enclosing_capsule` of a surface's corners (T, 3, 3) m as a cover of one
+    (starts (1, 3), ends (1, 3), radii (1,)), without the depth's surface samples."""
+    start, end, radius = enclosing_capsule(triangles.reshape(-1, 3))
+    return start[None], end[None], np.array([radius])
 
 
 def cover_surface(name: str, triangles: np.ndarray, capsules: int) -> Cover:
@@ -363,26 +387,33 @@ def surface_triangles(shape) -> np.ndarray | None:
     return vertices[triangles]
 
 
-def body_cover(name: str, geometry_objects: list, capsules: int) -> Cover:
-    """The capsules of a body, in the frame of the joint its geometries move with: at most
-    ``capsules`` that hold the union of their surfaces (:func:`cover_surface`), and each sphere
-    geometry as itself."""
-    surfaces, starts, ends, radii = [], [], [], []
+def body_covers(name: str, geometry_objects: list, capsules: int) -> list[Cover]:
+    """A body's covers with one capsule, two, … up to ``capsules`` (:func:`nested_covers` of the
+    union of its surfaces), in the frame of the joint its geometries move with; each sphere
+    geometry is itself in every one. Each cover's ``depth`` is its surface depth, m (0 for a
+    body of spheres alone)."""
+    surfaces, spheres = [], []
     for geometry_object in geometry_objects:
         placement = geometry_object.placement
         triangles = surface_triangles(geometry_object.geometry)
         if triangles is None:
-            starts.append(placement.translation.copy())
-            ends.append(placement.translation.copy())
-            radii.append(float(geometry_object.geometry.radius))
+            spheres.append((placement.translation.copy(), float(geometry_object.geometry.radius)))
         else:
             surfaces.append(triangles @ placement.rotation.T + placement.translation)
-    hull = None
-    if surfaces:
-        cover = cover_surface(name, np.concatenate(surfaces), capsules)
-        if not radii:  # meshes only: their hull's corners are what a plane comes closest to
-            hull = hull_corners(np.concatenate(surfaces).reshape(-1, 3))
-        starts += list(cover.starts)
-        ends += list(cover.ends)
-        radii += list(cover.radii)
-    return Cover(name, np.array(starts), np.array(ends), np.array(radii), hull)
+    centres = np.array([c for c, _ in spheres]).reshape(-1, 3)
+    sphere_radii = np.array([r for _, r in spheres])
+    if not surfaces:
+        return [Cover(name, centres, centres.copy(), sphere_radii, depth=0.0)]
+    triangles = np.concatenate(surfaces)
+    hull = None if spheres else hull_corners(triangles.reshape(-1, 3))  # what a plane comes closest to
+    covers = [(*_one_capsule(triangles), np.nan)] if capsules == 1 else nested_covers(triangles, capsules)
+    return [Cover(name, np.vstack([centres, starts]), np.vstack([centres, ends]),
+                  np.concatenate([sphere_radii, radii]), hull, depth)
+            for starts, ends, radii, depth in covers]
+
+
+def body_cover(name: str, geometry_objects: list, capsules: int) -> Cover:
+    """The capsules of a body, in the frame of the joint its geometries move with: at most
+    ``capsules`` that hold the union of their surfaces (the last of :func:`body_covers`), and
+    each sphere geometry as itself."""
+    return body_covers(name, geometry_objects, capsules)[-1]

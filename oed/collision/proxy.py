@@ -2,9 +2,11 @@
 
 Mesh distances are neither smooth nor cheap, so the design keeps distances between capsules
 instead (a capsule: the points within r of a segment; a sphere when the segment is a point).
-Each body's surface is held by one capsule, or up to three (``collision.capsules``;
-:mod:`oed.collision.cover`). Two disjoint solids are at least as far apart as their capsule
-unions, ``min dist(segment_a, segment_b) − r_a − r_b``, because their closest points lie on
+Each body's surface is held by one capsule, or up to three (``collision.capsules``, 3 by
+default; :mod:`oed.collision.cover`), and a row between two bodies spends at most that many
+capsule pairs, on the body whose cover is the looser (:func:`pair_sides`). Two disjoint solids
+are at least as far apart as any capsule covers of theirs,
+``min dist(segment_a, segment_b) − r_a − r_b``, because their closest points lie on
 their surfaces, each inside some capsule. So the proxy never exceeds the mesh distance, and
 where the surfaces cross it is negative too.
 
@@ -30,13 +32,14 @@ the CasADi rows are in :mod:`oed.collision.rows`.
 
 from __future__ import annotations
 
+import operator
 import re
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
-from oed.collision.cover import body_cover
+from oed.collision.cover import body_covers
 from oed.collision.shapes import frame, half_extents
 from oed.errors import ModelError
 from oed.spec.shapes import Shape
@@ -98,6 +101,10 @@ class ProxyRow:
     first: Side
     second: Side | None
     obstacle: Shape | None = None
+    #: the two bodies' one-capsule covers, where the row's own are finer: the row is then the
+    #: smooth maximum (:func:`smooth_max`) of both soft minima, each a lower bound of the mesh
+    #: distance, since a split cover is not inside the one capsule and is at places the lower
+    coarse: tuple[Side, Side] | None = None
 
 
 def obstacle_side(side: Side, obstacle: Shape) -> tuple[Side, Side | None]:
@@ -130,6 +137,28 @@ def obstacle_side(side: Side, obstacle: Shape) -> tuple[Side, Side | None]:
     return Side(side.joint, points, points, np.array(radii)), None
 
 
+def pair_sides(first: list[tuple[Side, float]], second: list[tuple[Side, float]],
+               capsules: int) -> tuple[Side, Side]:
+    """The covers of two bodies that a row between them uses: of each body's covers with i and j
+    capsules (:func:`oed.collision.cover.body_covers`, their surface depths d_i, d_j m), the pair
+    with i·j ≤ ``capsules`` capsule pairs whose depths sum least (fewer pairs on a tie). Where
+    two surfaces touch, the proxy falls short of their distance by about the two depths there,
+    so the budget of pairs goes to the body whose cover is the looser: the tapering forearm
+    against a finger is the forearm split, the finger whole. Any cover of each body keeps the
+    proxy below the mesh distance."""
+    choices = [(d_i + d_j, (i + 1) * (j + 1), i, j)
+               for i, (_, d_i) in enumerate(first) for j, (_, d_j) in enumerate(second)
+               if (i + 1) * (j + 1) <= capsules]
+    _, _, i, j = min(choices)
+    return first[i][0], second[j][0]
+
+
+def smooth_max(a: float, b: float, length: float = SOFTMIN_LENGTH) -> float:
+    """``(a + b)/2 + (sqrt((a − b)² + ℓ²) − ℓ)/2``: smooth, never above max(a, b), and within ℓ/2
+    of it (at a = b it is a)."""
+    return 0.5 * (a + b) + 0.5 * (np.hypot(a - b, length) - length)
+
+
 def softmin(values: np.ndarray, length: float = SOFTMIN_LENGTH) -> float:
     """``−ℓ log Σ exp(−v/ℓ)``, shifted by the minimum for range: smooth, ≤ min v, > min v − ℓ ln n."""
     low = float(np.min(values))
@@ -158,7 +187,8 @@ class ProxyRows:
     """The proxy's rows for one :class:`oed.collision.check.CollisionModel` (see the module doc)."""
 
     def __init__(self, collision_model, capsules: int = 1) -> None:
-        """``capsules``: the most capsules per body (:func:`oed.collision.cover.body_cover`)."""
+        """``capsules``: the most capsules per body (:func:`oed.collision.cover.body_covers`) and
+        per row's pair of bodies (:func:`pair_sides`)."""
         geometry = collision_model.geometry
         objects = geometry.geometryObjects
         obstacles = collision_model.obstacles
@@ -176,12 +206,15 @@ class ProxyRows:
                     f"robot.model: the collision geometries of body {name} ({geometries}) move with "
                     f"different joints ({joint_names}), and the collision proxy covers a body with "
                     "capsules on one joint (collision.constrain: false designs without the proxy)")
-        #: body name → its capsules, in the frame of the joint it moves with
-        self.bodies = {}
+        #: body name → its covers with one capsule, two, … (their surface depths, m), in the
+        #: frame of the joint it moves with
+        self.covers: dict[str, list[tuple[Side, float]]] = {}
         for name, ks in members.items():
-            cover = body_cover(name, [objects[k] for k in ks], capsules)
-            self.bodies[name] = Side(int(objects[ks[0]].parentJoint), cover.starts, cover.ends, cover.radii,
-                                     cover.hull)
+            joint = int(objects[ks[0]].parentJoint)
+            self.covers[name] = [(Side(joint, c.starts, c.ends, c.radii, c.hull), c.depth)
+                                 for c in body_covers(name, [objects[k] for k in ks], capsules)]
+        #: body name → its finest cover (against an obstacle, the only other side's one capsule)
+        self.bodies = {name: covers[-1][0] for name, covers in self.covers.items()}
         rows: dict[tuple[str, str], ProxyRow] = {}
         for pair in geometry.collisionPairs:
             first, second = pair.first, pair.second
@@ -196,7 +229,12 @@ class ProxyRows:
                 continue
             b = body_name(objects[second].name)
             key = (b, a) if (b, a) in rows else (a, b)
-            rows.setdefault(key, ProxyRow(f"{key[0]}–{key[1]}", self.bodies[key[0]], self.bodies[key[1]]))
+            if key not in rows:
+                first_covers, second_covers = self.covers[key[0]], self.covers[key[1]]
+                sides = pair_sides(first_covers, second_covers, capsules)
+                coarse = (first_covers[0][0], second_covers[0][0])
+                rows[key] = ProxyRow(f"{key[0]}–{key[1]}", *sides,
+                                     coarse=None if all(map(operator.is_, sides, coarse)) else coarse)
         self.rows = list(rows.values())
 
     @property
@@ -215,22 +253,25 @@ class ProxyRows:
             placement = data.oMi[side.joint]
             return tuple(p @ placement.rotation.T + placement.translation for p in (side.starts, side.ends))
 
+        def between(first: Side, second: Side) -> float:
+            gaps = segment_distances(*world(first), *world(second))
+            return softmin(np.ravel(gaps - first.radii[:, None] - second.radii[None, :]))
+
         out = np.empty(len(self.rows))
         for k, row in enumerate(self.rows):
-            starts, ends = world(row.first)
-            if row.second is not None:
-                gaps = (segment_distances(starts, ends, *world(row.second))
-                        - row.first.radii[:, None] - row.second.radii[None, :])
+            if row.second is None:
+                out[k] = softmin(obstacle_distance(row.obstacle, world(row.first)[0]) - row.first.radii)
             else:
-                gaps = obstacle_distance(row.obstacle, starts) - row.first.radii
-            out[k] = softmin(np.ravel(gaps))
+                out[k] = between(row.first, row.second)
+                if row.coarse is not None:
+                    out[k] = smooth_max(out[k], between(*row.coarse))
         return out
 
 
 def proxy_for_spec(spec) -> ProxyRows | None:
     """The proxy rows of a joint-space spec with ``collision.constrain`` (else None); built once
-    per robot, object shape, obstacles and ``collision.capsules`` (about 1 s for one capsule per
-    body, 10 s for three). The rows are distances: the margin they keep is the spec's
+    per robot, object shape, obstacles and ``collision.capsules`` (about 0.2 s for one capsule
+    per body, 3 s for three on the Panda). The rows are distances: the margin they keep is the spec's
     ``collision.margin``."""
     if spec.robot is None or not spec.collision.constrain:
         return None

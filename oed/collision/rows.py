@@ -5,7 +5,8 @@ by the robot's own forward kinematics (:meth:`oed.model.robot.RobotModel.joint_p
 closest points of two segments in closed form (:func:`oed.collision.proxy.segment_distances`,
 its numeric twin: clamped parameters, so the distance is once differentiable and its curvature
 jumps where a closest point reaches a segment's end), distances regularised at zero by
-:data:`CENTRE_EPSILON`, and the soft minimum over the row's capsule pairs. A segment's squared
+:data:`CENTRE_EPSILON`, the soft minimum over the row's capsule pairs, and, where the row's
+covers are split, the smooth maximum of that and the one-capsule pair's. A segment's squared
 length is a constant of its body, so only the dot products move with q. The tests compare the
 rows with ProxyRows' Pinocchio evaluation. Symbolic construction only.
 """
@@ -29,6 +30,11 @@ def softmin(values: ca.SX, length: float = SOFTMIN_LENGTH) -> ca.SX:
     the value and its derivatives): smooth, at most the minimum, above it by less than ℓ ln n."""
     low = ca.mmin(values)
     return low - length * ca.log(ca.sum1(ca.exp(-(values - low) / length)))
+
+
+def smooth_max(a: ca.SX, b: ca.SX, length: float = SOFTMIN_LENGTH) -> ca.SX:
+    """``(a + b)/2 + (sqrt((a − b)² + ℓ²) − ℓ)/2`` (:func:`oed.collision.proxy.smooth_max`)."""
+    return 0.5 * (a + b) + 0.5 * (ca.sqrt((a - b) ** 2 + length**2) - length)
 
 
 def _norm(vector) -> ca.SX:
@@ -90,17 +96,22 @@ def obstacle_distance(obstacle: Shape, point) -> ca.SX:
 def proxy_rows(robot, rows: ProxyRows, q) -> ca.SX:
     """(rows,) m: each proxy row's soft minimum at joint angles q (nq,) (SX or MX)."""
     placements = robot.joint_placements(q)
+
+    def between(first: Side, second: Side) -> ca.SX:
+        gaps = [capsule_gap(a, b) - ra - rb
+                for a, ra in zip(_world_ends(placements, first), first.radii, strict=True)
+                for b, rb in zip(_world_ends(placements, second), second.radii, strict=True)]
+        return softmin(ca.vertcat(*gaps))
+
     out = []
     for row in rows.rows:
-        first = _world_ends(placements, row.first)
-        if row.second is not None:
-            second = _world_ends(placements, row.second)
-            gaps = [capsule_gap(a, b) - ra - rb for a, ra in zip(first, row.first.radii, strict=True)
-                    for b, rb in zip(second, row.second.radii, strict=True)]
+        if row.second is None:
+            out.append(softmin(ca.vertcat(*[
+                obstacle_distance(row.obstacle, a) - r
+                for (a, _, _), r in zip(_world_ends(placements, row.first), row.first.radii, strict=True)])))
         else:
-            gaps = [obstacle_distance(row.obstacle, a) - r
-                    for (a, _, _), r in zip(first, row.first.radii, strict=True)]
-        out.append(softmin(ca.vertcat(*gaps)))
+            value = between(row.first, row.second)
+            out.append(value if row.coarse is None else smooth_max(value, between(*row.coarse)))
     return ca.vertcat(*out)
 
 

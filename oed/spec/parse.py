@@ -95,13 +95,14 @@ def _collision(sec: Section, robot: RobotSpec | None) -> CollisionSpec:
 
 
 def _capsules(sec: Section, default: int) -> int:
-    """``collision.capsules``: the proxy's capsules at most per body, an integer 1 to MOST_CAPSULES."""
+    """``collision.capsules``: the proxy's capsules at most per body and capsule pairs at most per
+    row, an integer 1 to MOST_CAPSULES."""
     value = sec.raw("capsules", default)
     allowed = range(1, MOST_CAPSULES + 1)
     if isinstance(value, bool) or not isinstance(value, int) or value not in allowed:
         choices = ", ".join(str(n) for n in allowed[:-1]) + f" or {allowed[-1]}"
-        raise sec.error("capsules", f"expected {choices} (the capsules at most per body of the collision "
-                        f"proxy), got {value!r}")
+        raise sec.error("capsules", f"expected {choices} (the collision proxy's capsules at most per "
+                        f"body and capsule pairs per row), got {value!r}")
     return value
 
 

@@ -36,7 +36,8 @@ class ObjectSpec:
     shape: Shape | None = None  # its solid, for the collision checks (sensor frame)
 
 
-#: The most capsules per body the collision proxy may use (``collision.capsules``).
+#: The most capsules per body, and capsule pairs per row, the collision proxy may use
+#: (``collision.capsules``).
 MOST_CAPSULES = 3
 
 
@@ -49,9 +50,10 @@ class CollisionSpec:
     # keep the capsule proxy (oed.collision.proxy) above the margin at the nodes of the design
     constrain: bool = True
     obstacles: tuple[Shape, ...] = ()  # world frame; planes, boxes, cylinders, spheres
-    # the proxy's capsules at most per body (1 to MOST_CAPSULES; oed.collision.cover): more hug
-    # the links closer but make every row longer (slower to compile and to solve)
-    capsules: int = 1
+    # the proxy's capsules at most per body and capsule pairs at most per row (1 to MOST_CAPSULES;
+    # oed.collision.cover, oed.collision.proxy.pair_sides): more hug the links closer but make
+    # the rows longer (slower to compile)
+    capsules: int = 3
 
 
 @dataclass(frozen=True)

@@ -30,12 +30,16 @@ from oed.collision.cover import (
 from oed.collision.proxy import (
     SOFTMIN_LENGTH,
     ProxyRows,
+    Side,
     body_name,
+    pair_sides,
     proxy_for_spec,
     segment_distances,
+    smooth_max,
     softmin,
 )
 from oed.collision.rows import CENTRE_EPSILON, capsule_gap, proxy_function
+from oed.collision.rows import smooth_max as casadi_smooth_max
 from oed.errors import ModelError, OedError
 from oed.model.robot import RobotModel, load_model
 from oed.spec import Shape
@@ -58,13 +62,14 @@ def _scene(capsules: int) -> tuple[CollisionModel, ProxyRows]:
 
 @pytest.fixture(scope="module")
 def scene():
-    """That scene's proxy with one capsule per body (the spec's default)."""
+    """That scene's proxy with one capsule per body (``collision.capsules: 1``)."""
     return _scene(1)
 
 
 @pytest.fixture(scope="module")
 def split_scene():
-    """That scene's proxy with up to three capsules per body (``collision.capsules: 3``)."""
+    """That scene's proxy with up to three capsules per body and capsule pairs per row (the
+    spec's default, ``collision.capsules: 3``)."""
     return _scene(3)
 
 
@@ -155,7 +160,7 @@ def test_a_flat_slab_is_held_by_thinner_capsules_that_lie_less_deep_around_it():
 
 
 def test_one_capsule_per_body_is_the_one_enclosing_capsule_of_its_surface(scene):
-    """``collision.capsules: 1`` (the default) is the cover of one capsule per body: for a slab
+    """``collision.capsules: 1`` is the cover of one capsule per body: for a slab
     (that three capsules hold more closely) and a cylinder's prism, and for each mesh body of the
     Panda and the held rod in the proxy, the cover is exactly :func:`enclosing_capsule` of all
     its triangles' corners."""
@@ -193,6 +198,77 @@ def test_a_body_cover_keeps_a_sphere_geometry_as_itself_beside_its_meshes_capsul
         np.testing.assert_array_equal(cover.ends[0], cover.starts[0])
         assert cover.radii[0] == 0.05
     assert len(body_cover("body", [ball, bar], 3).radii) > 2  # the slab splits
+
+
+def test_the_smooth_maximum_is_below_the_maximum_by_at_most_half_its_length_and_casadis_agrees():
+    rng = np.random.default_rng(8)
+    a, b = rng.uniform(-0.05, 0.1, (2, 200))
+    value = smooth_max(a, b)
+    assert np.all(value <= np.maximum(a, b) + 1e-15)
+    assert np.all(value >= np.maximum(a, b) - SOFTMIN_LENGTH / 2 - 1e-15)
+    np.testing.assert_allclose(smooth_max(a, a), a, atol=1e-15)
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    twin = ca.Function("smooth_max", [x, y], [casadi_smooth_max(x, y)])
+    np.testing.assert_allclose(twin.map(a.size)(a[None], b[None]).full().ravel(), value, rtol=0, atol=1e-15)
+
+
+def test_a_row_spends_its_capsule_pairs_on_the_body_whose_cover_is_looser():
+    """Covers of one, two and three capsules with surface depths A 10, 6, 5 mm and B 3.0, 2.9,
+    2.8 mm: within one pair a row takes one capsule each (13 mm); within two, A's two (6 + 3 =
+    9 mm against 10 + 2.9 = 12.9 and 13); within three, A's three (5 + 3 = 8 mm, the least of 8,
+    9, 12.8, 12.9 and 13). Equal sums go to the fewer pairs."""
+    def covers(depths: list[float]) -> list:
+        return [(Side(1, np.zeros((k + 1, 3)), np.ones((k + 1, 3)), np.full(k + 1, 0.01)), d / 1000)
+                for k, d in enumerate(depths)]
+
+    a, b = covers([10, 6, 5]), covers([3.0, 2.9, 2.8])
+    for capsules, (i, j) in {1: (0, 0), 2: (1, 0), 3: (2, 0)}.items():
+        first, second = pair_sides(a, b, capsules)
+        assert (first, second) == (a[i][0], b[j][0]), capsules
+    first, second = pair_sides(a, b[:1], 3)
+    assert first is a[2][0] and second is b[0][0]
+    tied = covers([4, 3, 3])  # three capsules lie no less deep than two: two it is
+    assert pair_sides(tied, b[:1], 3)[0] is tied[1][0]
+
+
+def test_three_capsules_bring_the_rows_closer_to_the_meshes_within_three_pairs(scene, split_scene):
+    """Over random configurations where two bodies' meshes are within 8 cm, the proxy with up to
+    three capsules per body and pairs per row falls short of coal's mesh distance by less than
+    with one capsule (the median and the 90th percentile), while each row between two meshes
+    holds at most three capsule pairs beside the one-capsule pair; and no row is ever more than
+    the smooth maximum's ℓ/2 below the one-capsule proxy's (a split cover is not inside the one
+    capsule, so alone it would be, by up to 3 cm)."""
+    (model, one), (_, three) = scene, split_scene
+    objects = model.geometry.geometryObjects
+    obstacle_names = {objects[k].name for k in model.obstacles}
+    between_bodies = np.array([not set(row.name.split("–")) & obstacle_names for row in three.rows])
+    assert between_bodies.sum() > 10
+    for row, bodies in zip(three.rows, between_bodies, strict=True):
+        if bodies:
+            assert 1 <= len(row.first.radii) * len(row.second.radii) <= 3, row.name
+    names = one.names
+    assert three.names == names
+    row_of = {}
+    for k, pair in enumerate(model.geometry.collisionPairs):
+        a, b = (body_name(objects[i].name) if i not in model.obstacles else objects[i].name
+                for i in (pair.first, pair.second))
+        row_of[k] = names.index(f"{a}–{b}") if f"{a}–{b}" in names else names.index(f"{b}–{a}")
+    index = np.array([row_of[k] for k in range(len(row_of))])
+    pin.seed(5)
+    shortfalls = {1: [], 3: []}
+    for _ in range(150):
+        q = pin.randomConfiguration(model.model)
+        mesh = np.full(len(names), np.inf)
+        np.minimum.at(mesh, index, model.distances(q))
+        near = (mesh > 0) & (mesh < 0.08) & between_bodies
+        values = {1: one.distances(q), 3: three.distances(q)}
+        for capsules, value in values.items():
+            shortfalls[capsules] += list((mesh - value)[near])
+        assert np.all(values[3][between_bodies] >= values[1][between_bodies] - SOFTMIN_LENGTH / 2 - 1e-12)
+    one_capsule, split = np.array(shortfalls[1]), np.array(shortfalls[3])
+    assert len(split) > 100
+    assert np.median(split) < np.median(one_capsule) - 0.002
+    assert np.quantile(split, 0.9) < np.quantile(one_capsule, 0.9)
 
 
 def _coal_capsule(start: np.ndarray, end: np.ndarray, radius: float):

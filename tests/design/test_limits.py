@@ -23,7 +23,7 @@ from oed.execute.retime import TIMING_LIMITS
 EVERY_LIMIT = {**JOINT_SPACE, "quadrature": {"rule": "trapezoid", "nodes": 9},
                "object": {"mass": 1.0, "shape": {"kind": "box", "size": [0.05, 0.05, 0.2],
                                                  "position": [0, 0, 0.1]}},
-               "collision": {"constrain": True, "margin": 0.01,
+               "collision": {"constrain": True, "margin": 0.01, "capsules": 1,  # cheaper derivatives
                              "obstacles": [{"kind": "box", "size": [0.3, 0.3, 0.3], "position": [0.6, 0, 0.15]}]}}
 STEP = 1e-5  # s, central differences
 

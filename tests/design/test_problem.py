@@ -140,7 +140,8 @@ ASSEMBLED = [("joint", "E", "com"), ("joint", "D", "full"), ("joint", "A", "com"
 #: (5 nodes: the assembly is the same at any number, and CasADi's reference Hessian is dear).
 COLLISION_SPACE = {**JOINT_SPACE, "quadrature": {"rule": "trapezoid", "nodes": 5}, "object": {"mass": 1.0, "shape": {"kind": "box", "size": [0.05, 0.05, 0.25],
                                                                     "position": [0, 0, 0.125]}},
-                   "collision": {"constrain": True, "obstacles": [
+                   # one capsule per body: the assembly is the same with three, their Hessian dearer
+                   "collision": {"constrain": True, "capsules": 1, "obstacles": [
                        {"kind": "plane", "height": -0.05},
                        {"kind": "box", "size": [0.3, 0.3, 0.3], "position": [0.6, 0, 0.15], "rpy": [0, 0, 0.4]}]}}
 

@@ -16,7 +16,8 @@ from oed.design.sampling import limit_samples, sample, target_samples
 pytestmark = pytest.mark.slow
 
 #: The small Panda spec with its collision proxy kept (the arm's own links).
-COLLIDING = {**JOINT_SPACE, "collision": {"constrain": True, "margin": 0.02}}
+#: One capsule per body: the refinement is the same with three, whose derivatives cost more.
+COLLIDING = {**JOINT_SPACE, "collision": {"constrain": True, "margin": 0.02, "capsules": 1}}
 
 
 @pytest.fixture(scope="module")

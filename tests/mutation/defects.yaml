@@ -73,6 +73,36 @@
   find: "excess = np.c_[np.linalg.norm(local[:, :2], axis=1) - half[0], np.abs(local[:, 2]) - half[1]]"
   replace: "excess = np.c_[np.linalg.norm(local[:, :2], axis=1) - half[0], local[:, 2] - half[1]]"
   tests: [tests/collision/test_proxy.py]
+- name: row-covers-budget-off-by-one
+  class: margins
+  file: oed/collision/proxy.py
+  find: "if (i + 1) * (j + 1) <= capsules]"
+  replace: "if i * j <= capsules]"
+  tests: [tests/collision/test_proxy.py]
+- name: row-covers-deepest
+  class: margins
+  file: oed/collision/proxy.py
+  find: "choices = [(d_i + d_j, (i + 1) * (j + 1), i, j)"
+  replace: "choices = [(-d_i - d_j, (i + 1) * (j + 1), i, j)"
+  tests: [tests/collision/test_proxy.py]
+- name: row-covers-one-each
+  class: margins
+  file: oed/collision/proxy.py
+  find: "sides = pair_sides(first_covers, second_covers, capsules)"
+  replace: "sides = pair_sides(first_covers, second_covers, 1)"
+  tests: [tests/collision/test_proxy.py]
+- name: row-without-the-one-capsule-pair
+  class: margins
+  file: oed/collision/proxy.py
+  find: "coarse=None if all(map(operator.is_, sides, coarse)) else coarse)"
+  replace: "coarse=None)"
+  tests: [tests/collision/test_proxy.py]
+- name: casadi-smooth-max-is-a-min
+  class: margins
+  file: oed/collision/rows.py
+  find: "return 0.5 * (a + b) + 0.5 * (ca.sqrt((a - b) ** 2 + length**2) - length)"
+  replace: "return 0.5 * (a + b) - 0.5 * (ca.sqrt((a - b) ** 2 + length**2) - length)"
+  tests: [tests/collision/test_proxy.py]
 - name: casadi-softmin-above-minimum
   class: margins
   file: oed/collision/rows.py

@@ -492,11 +492,12 @@ def test_a_key_given_twice_is_an_error_naming_it_and_its_line(tmp_path):
 # --- collision.capsules ---------------------------------------------------------------------------
 
 
-def test_collision_capsules_defaults_to_one_and_round_trips():
-    """One capsule per body unless asked; 1, 2 or 3 written back as given, through YAML too."""
+def test_collision_capsules_defaults_to_three_and_round_trips():
+    """Three capsules per body (and capsule pairs per row) unless asked; 1, 2 or 3 written back as
+    given, through YAML too."""
     from oed.spec import spec_to_dict
 
-    assert parse_spec(JOINT_SPACE).collision.capsules == 1
+    assert parse_spec(JOINT_SPACE).collision.capsules == 3
     for capsules in (1, 2, 3):
         spec = parse_spec({**JOINT_SPACE, "collision": {"capsules": capsules}})
         assert spec.collision.capsules == capsules
@@ -508,8 +509,8 @@ def test_collision_capsules_defaults_to_one_and_round_trips():
 
 @pytest.mark.parametrize("value", [0, 4, -1, 2.5, 3.0, "many", True, None, [2]])
 def test_a_bad_collision_capsules_is_one_error_naming_the_key(value):
-    with pytest.raises(SpecError, match=r"collision\.capsules: expected 1, 2 or 3 \(the capsules at most per "
-                                        r"body of the collision proxy\), got ") as error:
+    with pytest.raises(SpecError, match=r"collision\.capsules: expected 1, 2 or 3 \(the collision proxy's "
+                                        r"capsules at most per body and capsule pairs per row\), got ") as error:
         parse_spec({**JOINT_SPACE, "collision": {"capsules": value}})
     assert error.value.key == "collision.capsules"
     assert str(error.value).endswith(f"got {value!r}")
