@@ -3,7 +3,7 @@
 A capsule is a segment swept by a ball: the points within ``r`` of the segment from ``start`` to
 ``end`` (a sphere when they coincide). Each body (a geometry, or the parts of one finger, in the
 frame of the joint they move with) gets at most ``capsules`` capsules (the spec's
-``collision.capsules``: 1, the default, to :data:`oed.spec.types.MOST_CAPSULES`) whose union
+``collision.capsules``: 1 to :data:`oed.spec.types.MOST_CAPSULES`, 3 by default) whose union
 holds its convex hull, so every corner of its triangles and, a capsule being convex, the triangles:
 
 * One capsule (:func:`enclosing_capsule`): its axis the least-volume one of :data:`AXES`

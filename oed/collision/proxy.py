@@ -3,9 +3,9 @@
 Mesh distances are neither smooth nor cheap, so the design keeps distances between capsules
 instead (a capsule: the points within r of a segment; a sphere when the segment is a point).
 Each body's surface is held by one capsule, or up to three (``collision.capsules``, 3 by
-default; :mod:`oed.collision.cover`), and a row between two bodies spends at most that many
-capsule pairs, on the body whose cover is the looser (:func:`pair_sides`). Two disjoint solids
-are at least as far apart as any capsule covers of theirs,
+default; :mod:`oed.collision.cover`), and a row between two bodies splits their meshes into
+at most that many pairs of pieces, spent where they gain the most (:func:`pair_sides`). Two
+disjoint solids are at least as far apart as any capsule covers of theirs,
 ``min dist(segment_a, segment_b) − r_a − r_b``, because their closest points lie on
 their surfaces, each inside some capsule. So the proxy never exceeds the mesh distance, and
 where the surfaces cross it is negative too.
@@ -13,28 +13,29 @@ where the surfaces cross it is negative too.
 The segment distance (:func:`segment_distances`) is the closed form of the closest points of two
 segments (Ericson, *Real-Time Collision Detection*, 5.1.9): the parameter of the first from the
 unconstrained optimum, clamped, the second's from it, clamped, and the first's again from that.
-Where two bodies are within 8 cm, the proxy lies a median 2.0 cm below coal's mesh distance
-with one capsule per body (90 % of the time under 3.3 cm; 512 such pairs in 600 random
-configurations, the Panda holding a 25 cm rod), and 1.5 cm (2.3 cm) with up to three; with
-three, the worst rows are link 0's against the hand, link 7 and the fingers (1.8–2.0 cm).
-tests/collision/test_proxy.py checks the bound for both, and the segment distance against
-coal's capsule distance.
+Where two bodies are within 8 cm (565 such pairs in 600 random configurations, the
+Panda holding a 25 cm rod), the proxy lies a median 1.6 cm below coal's mesh distance with the
+default (90 % of the time under 2.4 cm), 2.0 cm (3.1 cm) with one capsule per body; the worst
+rows are link 0's against links 5–7 and the hand (1.9–3.1 cm). tests/collision/test_proxy.py
+checks the bound for one, two and three, and the segment distance against coal's capsule
+distance.
 
 The rows (:class:`ProxyRows`) are one per pair of bodies that :class:`oed.collision.check.CollisionModel`
 pairs: the SRDF-enabled self pairs, the object against the arm, and each obstacle against what
 moves. Each row is the soft minimum :func:`softmin` over its capsule pairs, which is never above
-their minimum. Obstacles are exact for a plane (a capsule's lower end) and a sphere (the segment's
-distance from its centre); against a box or cylinder a capsule is points every
-:data:`OBSTACLE_STEP` along its segment, each counted half a step closer than it is, since a
-signed distance changes no faster than the point moves (:func:`obstacle_gaps`). Numeric only;
-the CasADi rows are in :mod:`oed.collision.rows`.
+their minimum, and, where its covers are split, the smooth maximum (:func:`smooth_max`) of that
+and the same row's with the one capsule of each body. Obstacles are exact for a plane (a
+capsule's lower end) and a sphere (the segment's distance from its centre); against a box or
+cylinder a capsule is points every :data:`OBSTACLE_STEP` along its segment, each counted half a
+step closer than it is, since a signed distance changes no faster than the point moves
+(:func:`obstacle_side`). Numeric only; the CasADi rows are in :mod:`oed.collision.rows`.
 """
 
 from __future__ import annotations
 
 import operator
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -95,16 +96,18 @@ class Side:
 @dataclass(frozen=True)
 class ProxyRow:
     """One row: the soft minimum of the capsule distances between two bodies, or between one
-    body's spheres and an exact obstacle (``second`` None; see :func:`obstacle_side`)."""
+    body's spheres and an exact obstacle (``second`` None; see :func:`obstacle_side`); with a
+    ``coarse`` row, the smooth maximum of the two."""
 
     name: str  # "body_a–body_b"
     first: Side
     second: Side | None
     obstacle: Shape | None = None
-    #: the two bodies' one-capsule covers, where the row's own are finer: the row is then the
-    #: smooth maximum (:func:`smooth_max`) of both soft minima, each a lower bound of the mesh
-    #: distance, since a split cover is not inside the one capsule and is at places the lower
-    coarse: tuple[Side, Side] | None = None
+    #: the same row with the bodies' one-capsule covers, where the row's own are finer: the row
+    #: is then the smooth maximum (:func:`smooth_max`) of the two soft minima, each a lower bound
+    #: of the mesh distance, since a split cover is not inside the one capsule and is at places
+    #: the lower
+    coarse: ProxyRow | None = None
 
 
 def obstacle_side(side: Side, obstacle: Shape) -> tuple[Side, Side | None]:
@@ -141,12 +144,16 @@ def pair_sides(first: list[tuple[Side, float]], second: list[tuple[Side, float]]
                capsules: int) -> tuple[Side, Side]:
     """The covers of two bodies that a row between them uses: of each body's covers with i and j
     capsules (:func:`oed.collision.cover.body_covers`, their surface depths d_i, d_j m), the pair
-    with i·j ≤ ``capsules`` capsule pairs whose depths sum least (fewer pairs on a tie). Where
-    two surfaces touch, the proxy falls short of their distance by about the two depths there,
-    so the budget of pairs goes to the body whose cover is the looser: the tapering forearm
-    against a finger is the forearm split, the finger whole. Any cover of each body keeps the
-    proxy below the mesh distance."""
-    choices = [(d_i + d_j, (i + 1) * (j + 1), i, j)
+    with i·j ≤ ``capsules`` whose depths sum least (fewer pieces on a tie; a depth not measured
+    counts as infinite). Where two surfaces touch, the proxy falls short of their distance by
+    about the two depths there, so the budget goes to the body whose split gains the more: link 0
+    against the hand is the hand in three (12.7 → 5.5 mm deep) and link 0 whole (25.5 → 19.0
+    mm), link 0 against a finger link 0 in three.
+    The budget counts the pieces of the bodies' meshes: a sphere geometry is one more capsule
+    in every cover of its body. Any cover of each body keeps the proxy below the mesh distance.
+    The depths are means over random surface points, so two covers within a few µm of each
+    other (a finger against link 5) are chosen by that sampling (fixed: the same in every run)."""
+    choices = [(np.inf if np.isnan(d_i + d_j) else d_i + d_j, (i + 1) * (j + 1), i, j)
                for i, (_, d_i) in enumerate(first) for j, (_, d_j) in enumerate(second)
                if (i + 1) * (j + 1) <= capsules]
     _, _, i, j = min(choices)
@@ -186,7 +193,7 @@ def obstacle_distance(obstacle: Shape, points: np.ndarray) -> np.ndarray:
 class ProxyRows:
     """The proxy's rows for one :class:`oed.collision.check.CollisionModel` (see the module doc)."""
 
-    def __init__(self, collision_model, capsules: int = 1) -> None:
+    def __init__(self, collision_model, capsules: int = 3) -> None:
         """``capsules``: the most capsules per body (:func:`oed.collision.cover.body_covers`) and
         per row's pair of bodies (:func:`pair_sides`)."""
         geometry = collision_model.geometry
@@ -213,7 +220,7 @@ class ProxyRows:
             joint = int(objects[ks[0]].parentJoint)
             self.covers[name] = [(Side(joint, c.starts, c.ends, c.radii, c.hull), c.depth)
                                  for c in body_covers(name, [objects[k] for k in ks], capsules)]
-        #: body name → its finest cover (against an obstacle, the only other side's one capsule)
+        #: body name → its finest cover (what a row against an obstacle uses)
         self.bodies = {name: covers[-1][0] for name, covers in self.covers.items()}
         rows: dict[tuple[str, str], ProxyRow] = {}
         for pair in geometry.collisionPairs:
@@ -224,26 +231,40 @@ class ProxyRows:
             if second in obstacles:
                 key = (a, objects[second].name)
                 if key not in rows:
-                    near, far = obstacle_side(self.bodies[a], obstacles[second])
-                    rows[key] = ProxyRow(f"{a}–{key[1]}", near, far, None if far else obstacles[second])
+                    rows[key] = self._obstacle_row(f"{a}–{key[1]}", self.covers[a], obstacles[second])
                 continue
             b = body_name(objects[second].name)
             key = (b, a) if (b, a) in rows else (a, b)
             if key not in rows:
+                name = f"{key[0]}–{key[1]}"
                 first_covers, second_covers = self.covers[key[0]], self.covers[key[1]]
                 sides = pair_sides(first_covers, second_covers, capsules)
                 coarse = (first_covers[0][0], second_covers[0][0])
-                rows[key] = ProxyRow(f"{key[0]}–{key[1]}", *sides,
-                                     coarse=None if all(map(operator.is_, sides, coarse)) else coarse)
+                rows[key] = ProxyRow(name, *sides, coarse=None if all(map(operator.is_, sides, coarse))
+                                     else ProxyRow(name, *coarse))
         self.rows = list(rows.values())
+
+    @staticmethod
+    def _obstacle_row(name: str, covers: list[tuple[Side, float]], obstacle: Shape) -> ProxyRow:
+        """A body's row against an obstacle (:func:`obstacle_side`) with its finest cover, and,
+        where that is split, the same row with its one capsule beside it (``coarse``); against a
+        plane the hull's corners are exact whatever the cover."""
+        def row(side: Side) -> ProxyRow:
+            near, far = obstacle_side(side, obstacle)
+            return ProxyRow(name, near, far, None if far else obstacle)
+
+        finest, one = covers[-1][0], covers[0][0]
+        exact = obstacle.kind == "plane" and finest.hull is not None
+        return replace(row(finest), coarse=None if finest is one or exact else row(one))
 
     @property
     def names(self) -> list[str]:
         return [row.name for row in self.rows]
 
     def distances(self, q: np.ndarray) -> np.ndarray:
-        """(rows,) m at configuration q: each row's soft minimum, through Pinocchio's forward
-        kinematics (the reference for the CasADi rows)."""
+        """(rows,) m at configuration q: each row's soft minimum (with its one-capsule row's, the
+        smooth maximum of the two), through Pinocchio's forward kinematics (the reference for
+        the CasADi rows)."""
         import pinocchio as pin
 
         model, data = self.collision_model.model, self.collision_model.data
@@ -253,19 +274,15 @@ class ProxyRows:
             placement = data.oMi[side.joint]
             return tuple(p @ placement.rotation.T + placement.translation for p in (side.starts, side.ends))
 
-        def between(first: Side, second: Side) -> float:
-            gaps = segment_distances(*world(first), *world(second))
-            return softmin(np.ravel(gaps - first.radii[:, None] - second.radii[None, :]))
-
-        out = np.empty(len(self.rows))
-        for k, row in enumerate(self.rows):
+        def value(row: ProxyRow) -> float:
             if row.second is None:
-                out[k] = softmin(obstacle_distance(row.obstacle, world(row.first)[0]) - row.first.radii)
+                own = softmin(obstacle_distance(row.obstacle, world(row.first)[0]) - row.first.radii)
             else:
-                out[k] = between(row.first, row.second)
-                if row.coarse is not None:
-                    out[k] = smooth_max(out[k], between(*row.coarse))
-        return out
+                gaps = segment_distances(*world(row.first), *world(row.second))
+                own = softmin(np.ravel(gaps - row.first.radii[:, None] - row.second.radii[None, :]))
+            return own if row.coarse is None else smooth_max(own, value(row.coarse))
+
+        return np.array([value(row) for row in self.rows])
 
 
 def proxy_for_spec(spec) -> ProxyRows | None:

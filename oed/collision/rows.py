@@ -16,7 +16,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from oed.collision.proxy import PARALLEL, SOFTMIN_LENGTH, ProxyRows, Side
+from oed.collision.proxy import PARALLEL, SOFTMIN_LENGTH, ProxyRow, ProxyRows, Side
 from oed.collision.shapes import frame, half_extents
 from oed.errors import ModelError
 from oed.spec.shapes import Shape
@@ -94,25 +94,22 @@ def obstacle_distance(obstacle: Shape, point) -> ca.SX:
 
 
 def proxy_rows(robot, rows: ProxyRows, q) -> ca.SX:
-    """(rows,) m: each proxy row's soft minimum at joint angles q (nq,) (SX or MX)."""
+    """(rows,) m: each proxy row's soft minimum at joint angles q (nq,) (SX or MX), with its
+    one-capsule row's the smooth maximum of the two (:class:`oed.collision.proxy.ProxyRow`)."""
     placements = robot.joint_placements(q)
 
-    def between(first: Side, second: Side) -> ca.SX:
-        gaps = [capsule_gap(a, b) - ra - rb
-                for a, ra in zip(_world_ends(placements, first), first.radii, strict=True)
-                for b, rb in zip(_world_ends(placements, second), second.radii, strict=True)]
-        return softmin(ca.vertcat(*gaps))
-
-    out = []
-    for row in rows.rows:
+    def value(row: ProxyRow) -> ca.SX:
+        first = _world_ends(placements, row.first)
         if row.second is None:
-            out.append(softmin(ca.vertcat(*[
-                obstacle_distance(row.obstacle, a) - r
-                for (a, _, _), r in zip(_world_ends(placements, row.first), row.first.radii, strict=True)])))
+            gaps = [obstacle_distance(row.obstacle, a) - r
+                    for (a, _, _), r in zip(first, row.first.radii, strict=True)]
         else:
-            value = between(row.first, row.second)
-            out.append(value if row.coarse is None else smooth_max(value, between(*row.coarse)))
-    return ca.vertcat(*out)
+            gaps = [capsule_gap(a, b) - ra - rb for a, ra in zip(first, row.first.radii, strict=True)
+                    for b, rb in zip(_world_ends(placements, row.second), row.second.radii, strict=True)]
+        own = softmin(ca.vertcat(*gaps))
+        return own if row.coarse is None else smooth_max(own, value(row.coarse))
+
+    return ca.vertcat(*[value(row) for row in rows.rows])
 
 
 def check_joints(robot, rows: ProxyRows) -> None:

@@ -224,7 +224,7 @@ def test_a_row_spends_its_capsule_pairs_on_the_body_whose_cover_is_looser():
     a, b = covers([10, 6, 5]), covers([3.0, 2.9, 2.8])
     for capsules, (i, j) in {1: (0, 0), 2: (1, 0), 3: (2, 0)}.items():
         first, second = pair_sides(a, b, capsules)
-        assert (first, second) == (a[i][0], b[j][0]), capsules
+        assert first is a[i][0] and second is b[j][0], capsules
     first, second = pair_sides(a, b[:1], 3)
     assert first is a[2][0] and second is b[0][0]
     tied = covers([4, 3, 3])  # three capsules lie no less deep than two: two it is
@@ -235,9 +235,9 @@ def test_three_capsules_bring_the_rows_closer_to_the_meshes_within_three_pairs(s
     """Over random configurations where two bodies' meshes are within 8 cm, the proxy with up to
     three capsules per body and pairs per row falls short of coal's mesh distance by less than
     with one capsule (the median and the 90th percentile), while each row between two meshes
-    holds at most three capsule pairs beside the one-capsule pair; and no row is ever more than
-    the smooth maximum's ℓ/2 below the one-capsule proxy's (a split cover is not inside the one
-    capsule, so alone it would be, by up to 3 cm)."""
+    holds at most three capsule pairs beside the one-capsule pair; and no row, against a body or
+    an obstacle, is ever more than the smooth maximum's ℓ/2 below the one-capsule proxy's (a
+    split cover is not inside the one capsule, so alone it would be, by up to 3 cm)."""
     (model, one), (_, three) = scene, split_scene
     objects = model.geometry.geometryObjects
     obstacle_names = {objects[k].name for k in model.obstacles}
@@ -264,7 +264,7 @@ def test_three_capsules_bring_the_rows_closer_to_the_meshes_within_three_pairs(s
         values = {1: one.distances(q), 3: three.distances(q)}
         for capsules, value in values.items():
             shortfalls[capsules] += list((mesh - value)[near])
-        assert np.all(values[3][between_bodies] >= values[1][between_bodies] - SOFTMIN_LENGTH / 2 - 1e-12)
+        assert np.all(values[3] >= values[1] - SOFTMIN_LENGTH / 2 - 1e-12)  # obstacle rows too
     one_capsule, split = np.array(shortfalls[1]), np.array(shortfalls[3])
     assert len(split) > 100
     assert np.median(split) < np.median(one_capsule) - 0.002
@@ -372,11 +372,19 @@ def test_the_soft_minimum_is_below_the_minimum_by_less_than_its_bound():
     assert softmin(np.array([0.3, 0.3])) == pytest.approx(0.3 - SOFTMIN_LENGTH * np.log(2), abs=1e-15)
 
 
-@pytest.mark.parametrize(("proxy_scene", "configurations"), [("scene", 200), ("split_scene", 60)])
+@pytest.fixture(scope="module")
+def two_scene():
+    """That scene's proxy with up to two capsules per body and capsule pairs per row."""
+    return _scene(2)
+
+
+@pytest.mark.parametrize(("proxy_scene", "configurations"),
+                         [("scene", 200), ("two_scene", 40), ("split_scene", 60)])
 def test_the_proxy_never_exceeds_the_mesh_distance(proxy_scene, configurations, request):
     """Over random configurations, each row (a pair of bodies, or a body and an obstacle) is at most
     the smallest coal distance between their geometries; where the meshes touch, the proxy does too.
-    With one capsule per body and with up to three (fewer configurations: its rows are longer)."""
+    With one capsule per body, up to two and up to three (fewer configurations: their rows are
+    longer)."""
     model, rows = request.getfixturevalue(proxy_scene)
     objects = model.geometry.geometryObjects
     names = rows.names

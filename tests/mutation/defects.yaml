@@ -82,8 +82,8 @@
 - name: row-covers-deepest
   class: margins
   file: oed/collision/proxy.py
-  find: "choices = [(d_i + d_j, (i + 1) * (j + 1), i, j)"
-  replace: "choices = [(-d_i - d_j, (i + 1) * (j + 1), i, j)"
+  find: "choices = [(np.inf if np.isnan(d_i + d_j) else d_i + d_j, (i + 1) * (j + 1), i, j)"
+  replace: "choices = [(np.inf if np.isnan(d_i + d_j) else -d_i - d_j, (i + 1) * (j + 1), i, j)"
   tests: [tests/collision/test_proxy.py]
 - name: row-covers-one-each
   class: margins
@@ -94,8 +94,14 @@
 - name: row-without-the-one-capsule-pair
   class: margins
   file: oed/collision/proxy.py
-  find: "coarse=None if all(map(operator.is_, sides, coarse)) else coarse)"
-  replace: "coarse=None)"
+  find: "rows[key] = ProxyRow(name, *sides, coarse=None if all(map(operator.is_, sides, coarse))"
+  replace: "rows[key] = ProxyRow(name, *sides, coarse=None if True"
+  tests: [tests/collision/test_proxy.py]
+- name: obstacle-row-without-the-one-capsule-row
+  class: margins
+  file: oed/collision/proxy.py
+  find: "return replace(row(finest), coarse=None if finest is one or exact else row(one))"
+  replace: "return row(finest)"
   tests: [tests/collision/test_proxy.py]
 - name: casadi-smooth-max-is-a-min
   class: margins
