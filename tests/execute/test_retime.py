@@ -296,3 +296,36 @@ def test_auto_never_writes_a_timing_that_breaks_a_limit_when_another_keeps_them(
     assert not by_name["stretched"].holds and by_name["slowed"].holds
     assert by_name["stretched"].criterion > by_name["slowed"].criterion
     assert retimed.mode is RetimeMode.SLOW
+
+
+def test_the_slowing_brings_a_torque_over_its_margin_but_under_its_limit_inside(heavy):
+    """TOPPRA's spline stands in for a path whose torque alone leaves its margined limit: the
+    elbow swinging 0.05 rad over 0.5 s (1 − cos) with the 3 kg object held out. Its torque uses
+    104 % of (1 − margin) of the effort limit (94 % of the limit itself; Pinocchio's rnea),
+    while its velocity, acceleration and jerk stay well inside their margined limits. The
+    slowing stretches it until the torque is inside its margin, and no further than one 2 %
+    step beyond that (the gravity part does not scale with the speed)."""
+    from oed.execute.retime import _resample, _slow_into_limits
+
+    problem, _ = heavy
+    limits, keep = problem.robot.limits, 1 - problem.spec.limits.margin
+    base = np.array([0.0, 0.785, 0.0, -2.356, 0.0, 2.356, 0.785])
+    period, amplitude, w = 0.5, 0.05, 2 * np.pi / 0.5
+
+    def path(tau, order):
+        tau = np.atleast_1d(np.asarray(tau, dtype=float))
+        swing = [amplitude * (1 - np.cos(w * tau)), amplitude * w * np.sin(w * tau),
+                 amplitude * w**2 * np.cos(w * tau)][order]
+        out = np.tile(base, (tau.size, 1)) if order == 0 else np.zeros((tau.size, 7))
+        out[:, 3] += swing
+        return out
+
+    before = _resample(path, period, period, 1000.0)
+    assert np.max(np.abs(before.dq) / (keep * limits.velocity)) < 0.5
+    assert np.max(np.abs(before.ddq) / (keep * limits.acceleration)) < 0.8
+    assert np.max(np.abs(before.dddq) / (keep * limits.jerk)) < 0.1
+    assert 1.02 < _torque_use(problem, before.q, before.dq, before.ddq) < 1 / keep
+    after, duration = _slow_into_limits(problem, path, period, period, before, 1000.0)
+    assert _torque_use(problem, after.q, after.dq, after.ddq) <= 1.0
+    slower = _resample(path, period, duration / 1.02, 1000.0)  # one step less
+    assert period < duration and _torque_use(problem, slower.q, slower.dq, slower.ddq) > 1.0

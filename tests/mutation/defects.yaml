@@ -437,10 +437,11 @@
   replace: "elif spec_limits.torque and _torque_ratio(problem, trajectory) > 1.0:"
   tests: [tests/execute/test_retime.py]
   note: >-
-    blind; survives. Not equivalent, but the branch is reached only when the torque alone leaves
-    its margined limit between TOPPRA's grid points: on every Panda path tried TOPPRA's spline
-    also overshoots the margined acceleration (by 0.2-10 %), and the slowing that mends it brings
-    the torque inside too. A test needs a torque-bound path whose accelerations stay inside.
+    blind. The branch is reached only when the torque alone leaves its margined limit between
+    TOPPRA's grid points: on every Panda path tried TOPPRA's spline also overshoots the margined
+    acceleration (by 0.2-10 %), and the slowing that mends it brings the torque inside too. It
+    survived until a test gave the slowing a torque-bound path whose accelerations stay inside
+    (test_the_slowing_brings_a_torque_over_its_margin_but_under_its_limit_inside).
 - name: limit-use-of-the-margined-limits
   class: margins
   file: oed/execute/run.py
