@@ -59,7 +59,8 @@ VARIANTS: dict[str, tuple[dict, float]] = {
     "stop when acceptable: tol 1e-4 for 5 iterations": (
         {"ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 5}, 1.0),
     "stop when acceptable: tol 1e-3, objective change 1e-5, 3 iterations": (
-        {"ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 3, "ipopt.acceptable_obj_change_tol": 1e-5}, 1.0),
+        {"ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 3,
+         "ipopt.acceptable_obj_change_tol": 1e-5}, 1.0),
 }
 
 
