@@ -279,9 +279,13 @@ def nested_covers(triangles: np.ndarray,
     one :func:`enclosing_capsule`, then, again and again, the previous cover with the piece whose
     split (:func:`split_capsules`) leaves the surface least deep inside the cover
     (:func:`surface_depth`), while that lessens the depth. Each is (starts (K, 3), ends (K, 3),
-    radii (K,), its surface depth m), K = 1, 2, …; fewer than ``capsules`` where no split pays."""
+    radii (K,), its surface depth m), K = 1, 2, …; fewer than ``capsules`` where no split pays.
+    With ``capsules`` 1, the one capsule alone and its depth NaN (no surface samples drawn)."""
     if capsules < 1:
         raise ValueError(f"a cover has at least one capsule, not {capsules}")
+    if capsules == 1:
+        start, end, radius = enclosing_capsule(triangles.reshape(-1, 3))
+        return [(start[None], end[None], np.array([radius]), np.nan)]
     corners = hull_corners(triangles.reshape(-1, 3))
     start, end, radius = enclosing_capsule(corners)
     samples = surface_samples(triangles)
@@ -309,29 +313,19 @@ def nested_covers(triangles: np.ndarray,
         candidates = [k for k in range(len(pieces)) if splits[k]]
         if not candidates:
             break
-        best = min(candidates, key=lambda k: depth(pieces[:k] + splits[k] + pieces[k + 1:]))
-        cover = pieces[:best] + splits[best] + pieces[best + 1:]
-        if depth(cover) >= covers[-1][3]:
+        split_depth, best = min((depth(pieces[:k] + splits[k] + pieces[k + 1:]), k) for k in candidates)
+        if split_depth >= covers[-1][3]:
             break
-        pieces, splits = cover, splits[:best] + [None, None] + splits[best + 1:]  # the halves are new
-        covers.append((*arrays(pieces), depth(pieces)))
+        pieces = pieces[:best] + splits[best] + pieces[best + 1:]
+        splits = splits[:best] + [None, None] + splits[best + 1:]  # the halves are new
+        covers.append((*arrays(pieces), split_depth))
     return covers
 
 
 def cover_points(triangles: np.ndarray, capsules: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Capsules (starts (K, 3), ends (K, 3), radii (K,), K ≤ ``capsules``) whose union holds the
-    convex hull of a surface (T, 3, 3) m: the last of :func:`nested_covers` (one
-    :func:`enclosing_capsule` alone when ``capsules`` is 1)."""
-    if capsules < 1:
-        raise ValueError(f"a cover has at least one capsule, not {capsules}")
-    return _one_capsule(triangles) if capsules == 1 else nested_covers(triangles, capsules)[-1][:3]
-
-
-def _one_capsule(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The :func:`enclosing_capsule` of a surface's corners (T, 3, 3) m as a cover of one
-    (starts (1, 3), ends (1, 3), radii (1,)), without the depth's surface samples."""
-    start, end, radius = enclosing_capsule(triangles.reshape(-1, 3))
-    return start[None], end[None], np.array([radius])
+    convex hull of a surface (T, 3, 3) m: the last of :func:`nested_covers`."""
+    return nested_covers(triangles, capsules)[-1][:3]
 
 
 def cover_surface(name: str, triangles: np.ndarray, capsules: int) -> Cover:
@@ -406,10 +400,9 @@ def body_covers(name: str, geometry_objects: list, capsules: int) -> list[Cover]
         return [Cover(name, centres, centres.copy(), sphere_radii, depth=0.0)]
     triangles = np.concatenate(surfaces)
     hull = None if spheres else hull_corners(triangles.reshape(-1, 3))  # what a plane comes closest to
-    covers = [(*_one_capsule(triangles), np.nan)] if capsules == 1 else nested_covers(triangles, capsules)
     return [Cover(name, np.vstack([centres, starts]), np.vstack([centres, ends]),
                   np.concatenate([sphere_radii, radii]), hull, depth)
-            for starts, ends, radii, depth in covers]
+            for starts, ends, radii, depth in nested_covers(triangles, capsules)]
 
 
 def body_cover(name: str, geometry_objects: list, capsules: int) -> Cover:

@@ -212,6 +212,26 @@ def test_the_smooth_maximum_is_below_the_maximum_by_at_most_half_its_length_and_
     np.testing.assert_allclose(twin.map(a.size)(a[None], b[None]).full().ravel(), value, rtol=0, atol=1e-15)
 
 
+def _mesh_rows(model: CollisionModel, names: list[str]):
+    """``q ↦ (rows,)`` m: for each proxy row (by name: two bodies, or a body and an obstacle) the
+    least coal distance between their geometries at q."""
+    objects = model.geometry.geometryObjects
+
+    def row_of(pair) -> int:
+        a, b = (objects[k].name if k in model.obstacles else body_name(objects[k].name)
+                for k in (pair.first, pair.second))
+        return names.index(f"{a}–{b}") if f"{a}–{b}" in names else names.index(f"{b}–{a}")
+
+    index = np.array([row_of(pair) for pair in model.geometry.collisionPairs])
+
+    def distances(q: np.ndarray) -> np.ndarray:
+        mesh = np.full(len(names), np.inf)
+        np.minimum.at(mesh, index, model.distances(q))
+        return mesh
+
+    return distances
+
+
 def test_a_row_spends_its_capsule_pairs_on_the_body_whose_cover_is_looser():
     """Covers of one, two and three capsules with surface depths A 10, 6, 5 mm and B 3.0, 2.9,
     2.8 mm: within one pair a row takes one capsule each (13 mm); within two, A's two (6 + 3 =
@@ -246,20 +266,13 @@ def test_three_capsules_bring_the_rows_closer_to_the_meshes_within_three_pairs(s
     for row, bodies in zip(three.rows, between_bodies, strict=True):
         if bodies:
             assert 1 <= len(row.first.radii) * len(row.second.radii) <= 3, row.name
-    names = one.names
-    assert three.names == names
-    row_of = {}
-    for k, pair in enumerate(model.geometry.collisionPairs):
-        a, b = (body_name(objects[i].name) if i not in model.obstacles else objects[i].name
-                for i in (pair.first, pair.second))
-        row_of[k] = names.index(f"{a}–{b}") if f"{a}–{b}" in names else names.index(f"{b}–{a}")
-    index = np.array([row_of[k] for k in range(len(row_of))])
+    assert three.names == one.names
+    mesh_rows = _mesh_rows(model, one.names)
     pin.seed(5)
     shortfalls = {1: [], 3: []}
     for _ in range(150):
         q = pin.randomConfiguration(model.model)
-        mesh = np.full(len(names), np.inf)
-        np.minimum.at(mesh, index, model.distances(q))
+        mesh = mesh_rows(q)
         near = (mesh > 0) & (mesh < 0.08) & between_bodies
         values = {1: one.distances(q), 3: three.distances(q)}
         for capsules, value in values.items():
@@ -386,21 +399,12 @@ def test_the_proxy_never_exceeds_the_mesh_distance(proxy_scene, configurations, 
     With one capsule per body, up to two and up to three (fewer configurations: their rows are
     longer)."""
     model, rows = request.getfixturevalue(proxy_scene)
-    objects = model.geometry.geometryObjects
-    names = rows.names
-
-    def row_of(pair) -> int:
-        a, b = (body_name(objects[k].name) for k in (pair.first, pair.second))
-        a, b = (objects[k].name if k in model.obstacles else n for k, n in ((pair.first, a), (pair.second, b)))
-        return names.index(f"{a}–{b}") if f"{a}–{b}" in names else names.index(f"{b}–{a}")
-
-    index = np.array([row_of(pair) for pair in model.geometry.collisionPairs])
+    mesh_rows = _mesh_rows(model, rows.names)
     pin.seed(4)
     near = 0
     for _ in range(configurations):
         q = pin.randomConfiguration(model.model)
-        mesh = np.full(len(names), np.inf)
-        np.minimum.at(mesh, index, model.distances(q))
+        mesh = mesh_rows(q)
         proxy = rows.distances(q)
         apart = mesh > 0
         assert np.all(proxy[apart] <= mesh[apart] + 1e-9)
